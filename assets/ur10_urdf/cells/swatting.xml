@@ -1,0 +1,29 @@
+<!--
+  Work cell for swatting: a 12 mm plywood board lying on a table in front of the robot, under
+  the swatter's arc. Two contact microphones sit at opposite ends of the board, along the
+  direction in which the base speed moves the strike, so that their time difference and level
+  ratio encode where the blade landed.
+
+  World frame: origin at the robot's base, z up. The robot stands on a stand; the board's top is
+  0.25 m below the base. The shoulder's travel (1.125 v^2 / a) ranges from 0.4 to 1.15 rad
+  over the action space: the board is high enough that the shortest swings still reach it with
+  the blade (98 % of random actions strike) and low enough that the longest ones only bend the
+  shaft; a long swing that pins the shaft ends in the UR's protective stop, as on the robot. The
+  board spans the strike positions of base speeds -0.5 ... 0.5 rad/s (y from +0.10 to -0.36 m).
+  Board: 0.45 m (x) x 0.60 m (y) x 12 mm; plywood, 600 kg/m^3.
+-->
+<mujoco model="swatting">
+  <compiler angle="radian"/>
+  <worldbody>
+    <geom name="floor" type="plane" pos="0 0 -0.9" size="3 3 0.1" contype="1" conaffinity="0" rgba="0.5 0.5 0.5 1"/>
+    <geom name="stand" type="box" pos="0 0 -0.45" size="0.15 0.15 0.45" contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>
+    <geom name="table" type="box" pos="-0.8 -0.18 -0.60" size="0.35 0.45 0.298" contype="0" conaffinity="0" rgba="0.55 0.45 0.35 1"/>
+    <body name="swat_board" pos="-0.80 -0.18 -0.256">
+      <geom name="swat_board" type="box" size="0.225 0.30 0.006" contype="1" conaffinity="0" condim="3"
+            friction="0.5 0.005 0.0001" solref="0.004 0.5" solimp="0.95 0.99 0.001" density="600" rgba="0.8 0.65 0.45 1"/>
+      <site name="mic_board_left" pos="0 0.28 0.006" size="0.008" rgba="0.1 0.9 0.1 1"/>
+      <site name="mic_board_right" pos="0 -0.28 0.006" size="0.008" rgba="0.1 0.9 0.1 1"/>
+    </body>
+    <body name="ur10_mount"/>
+  </worldbody>
+</mujoco>

@@ -1,0 +1,230 @@
+//! What one executed trajectory produced: audio, the joint log, contact events and timing.
+
+use crate::robot::JointVector;
+use crate::task::TaskId;
+use serde::Serialize;
+
+/// Multi-channel audio, one channel per microphone, samples in [-1, 1].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Audio {
+    pub sample_rate: u32,
+    pub channel_names: Vec<String>,
+    pub channels: Vec<Vec<f32>>,
+}
+
+impl Audio {
+    /// Samples per channel (0 for no channels).
+    pub fn len(&self) -> usize {
+        self.channels.first().map_or(0, Vec::len)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.len() as f64 / f64::from(self.sample_rate)
+    }
+}
+
+/// One controller-rate sample of the arm.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct JointSample {
+    /// Seconds since the start of the recording.
+    pub t: f64,
+    pub q: JointVector,
+    pub qd: JointVector,
+    pub q_target: JointVector,
+    pub qd_target: JointVector,
+}
+
+/// The arm's state at the controller rate.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct JointLog {
+    pub rate_hz: f64,
+    pub samples: Vec<JointSample>,
+}
+
+/// One contact point at one physics step (simulation only).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ContactSample {
+    /// Time of the physics step, s.
+    pub t: f64,
+    /// Indices into [`ContactEvents::bodies`]; the normal points from `body1` to `body2`.
+    pub body1: u16,
+    pub body2: u16,
+    /// Indices into [`ContactEvents::geoms`].
+    pub geom1: u16,
+    pub geom2: u16,
+    pub position: [f64; 3],
+    pub normal: [f64; 3],
+    /// Normal force, N (>= 0).
+    pub normal_force: f64,
+    /// Penetration depth, m (>= 0).
+    pub depth: f64,
+    /// Speed at which the surfaces approach along the normal, m/s (negative: separating).
+    pub normal_speed: f64,
+    /// Slip speed in the tangent plane, m/s.
+    pub tangential_speed: f64,
+}
+
+/// The start of a contact that arrived fast enough to ring: one strike.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Impact {
+    /// When the surfaces met, s; interpolated inside the physics step from the depth and the
+    /// approach speed, never later than the step that first saw the contact.
+    pub onset: f64,
+    pub body1: u16,
+    pub body2: u16,
+    pub geom1: u16,
+    pub geom2: u16,
+    /// Normal impulse over the impact, N s.
+    pub impulse: f64,
+    /// Normal approach speed just before contact, m/s.
+    pub approach_speed: f64,
+    /// Largest normal force seen during the impact, N.
+    pub peak_force: f64,
+    /// Where it hit, world frame, m.
+    pub position: [f64; 3],
+    pub normal: [f64; 3],
+}
+
+/// A contact that lasted: resting, pressing, sliding or dragging.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SustainedContact {
+    pub body1: u16,
+    pub body2: u16,
+    pub geom1: u16,
+    pub geom2: u16,
+    pub start: f64,
+    pub end: f64,
+    /// Per physics step: (time, normal force N, slip speed m/s, position).
+    pub track: Vec<(f64, f64, f64, [f64; 3])>,
+}
+
+impl SustainedContact {
+    pub fn mean_normal_force(&self) -> f64 {
+        mean(self.track.iter().map(|s| s.1))
+    }
+
+    pub fn mean_slip_speed(&self) -> f64 {
+        mean(self.track.iter().map(|s| s.2))
+    }
+
+    /// Distance slid, m.
+    pub fn slip_distance(&self) -> f64 {
+        self.track.windows(2).map(|w| 0.5 * (w[0].2 + w[1].2) * (w[1].0 - w[0].0)).sum()
+    }
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 { 0.0 } else { sum / n as f64 }
+}
+
+/// The contact stream of a simulated episode and its grouping into impacts and sustained
+/// contacts.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ContactEvents {
+    /// Body names; samples and events refer to them by index.
+    pub bodies: Vec<String>,
+    /// Geom names (or `body#k` for unnamed geoms).
+    pub geoms: Vec<String>,
+    /// Physics step, s.
+    pub timestep: f64,
+    pub samples: Vec<ContactSample>,
+    pub impacts: Vec<Impact>,
+    pub sustained: Vec<SustainedContact>,
+}
+
+impl ContactEvents {
+    /// Impacts whose bodies include one whose name starts with `prefix`.
+    pub fn impacts_involving<'a>(&'a self, prefix: &'a str) -> impl Iterator<Item = &'a Impact> + 'a {
+        self.impacts.iter().filter(move |i| {
+            self.bodies[i.body1 as usize].starts_with(prefix) || self.bodies[i.body2 as usize].starts_with(prefix)
+        })
+    }
+
+    /// Impacts between a body named `a*` and one named `b*`, either way round.
+    pub fn impacts_between<'a>(&'a self, a: &'a str, b: &'a str) -> impl Iterator<Item = &'a Impact> + 'a {
+        self.impacts.iter().filter(move |i| {
+            let (n1, n2) = (&self.bodies[i.body1 as usize], &self.bodies[i.body2 as usize]);
+            (n1.starts_with(a) && n2.starts_with(b)) || (n1.starts_with(b) && n2.starts_with(a))
+        })
+    }
+}
+
+/// When things happened, in seconds since the recording started.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Timing {
+    /// The program's first motion command.
+    pub program_start: f64,
+    /// Each row's end (its target speed reached).
+    pub row_ends: Vec<f64>,
+    /// The final stop completed.
+    pub program_end: f64,
+    /// Length of the recording.
+    pub duration: f64,
+    /// Why the controller stopped the program early (a protective stop), if it did.
+    pub fault: Option<String>,
+}
+
+/// Everything one executed trajectory produced.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Episode {
+    pub task: TaskId,
+    pub action: Vec<f64>,
+    /// The seed of the reset that started this episode; the same seed gives the same episode.
+    pub seed: u64,
+    /// The microphones' recording; `None` from a backend that produces no sound.
+    pub audio: Option<Audio>,
+    pub joints: JointLog,
+    /// Simulation only.
+    pub contacts: Option<ContactEvents>,
+    pub timing: Timing,
+}
+
+/// A compact account of an episode's contacts: what `aurl sim` prints and what a dataset's
+/// manifest keeps per episode.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ContactSummary {
+    pub impacts: usize,
+    pub sustained: usize,
+    /// Onset of the first impact on a sounding body, s.
+    pub first_strike: Option<f64>,
+    /// Impacts on a sounding body.
+    pub strikes: usize,
+    /// Their summed normal impulse, N s.
+    pub strike_impulse: f64,
+    pub max_approach_speed: f64,
+    /// Impulse-weighted mean position of the strikes, m.
+    pub strike_centroid: Option<[f64; 3]>,
+}
+
+impl ContactEvents {
+    /// Summarises the events; `sounding(body_name)` says which bodies' impacts make the task's
+    /// sound (the board, the box top, the rattle's shell, the tambourine's jingles).
+    pub fn summary(&self, sounding: impl Fn(&str) -> bool) -> ContactSummary {
+        let is_strike = |i: &Impact| sounding(&self.bodies[i.body1 as usize]) || sounding(&self.bodies[i.body2 as usize]);
+        let strikes: Vec<&Impact> = self.impacts.iter().filter(|i| is_strike(i)).collect();
+        let strike_impulse: f64 = strikes.iter().map(|i| i.impulse).sum();
+        let strike_centroid = (strike_impulse > 0.0).then(|| {
+            let mut c = [0.0; 3];
+            for i in &strikes {
+                for k in 0..3 {
+                    c[k] += i.impulse * i.position[k] / strike_impulse;
+                }
+            }
+            c
+        });
+        ContactSummary {
+            impacts: self.impacts.len(),
+            sustained: self.sustained.len(),
+            first_strike: strikes.iter().map(|i| i.onset).reduce(f64::min),
+            strikes: strikes.len(),
+            strike_impulse,
+            max_approach_speed: strikes.iter().map(|i| i.approach_speed).fold(0.0, f64::max),
+            strike_centroid,
+        }
+    }
+}

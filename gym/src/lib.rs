@@ -1,0 +1,29 @@
+//! aurl-gym: the vocabulary every other aurl crate speaks.
+//!
+//! - [`Space`]: boxes of actions with integer dimensions.
+//! - [`TaskSpec`]: the five dynamic tasks of AuRL, defined once, as data.
+//! - [`primitive`]: action vector -> [`Trajectory`] of `speedj` rows, the one definition of the
+//!   motion primitives, shared by the simulator and the real robot.
+//! - [`RobotBackend`] and [`Episode`]: what a backend (simulated or real) does with a trajectory.
+//! - [`Env`]: gymnasium's reset/step shape over any backend.
+//!
+//! This crate depends on nothing else of aurl; the arrows point into it.
+
+pub mod backend;
+pub mod env;
+pub mod episode;
+pub mod primitive;
+pub mod robot;
+pub mod space;
+pub mod task;
+
+pub use backend::RobotBackend;
+pub use env::{Env, EnvError, Info, Observation, Step, TaskEnv};
+pub use episode::{
+    Audio, ContactEvents, ContactSample, ContactSummary, Episode, Impact, JointLog, JointSample, SustainedContact,
+    Timing,
+};
+pub use primitive::{Movej, SpeedjRow, Trajectory, trajectory};
+pub use robot::{JOINT_NAMES, JointVector, RobotLimits, UR10_CB3};
+pub use space::{Space, SpaceError};
+pub use task::{TaskId, TaskSpec, Tool, UnknownTask};

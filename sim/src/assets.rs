@@ -1,0 +1,65 @@
+//! The robot, tool and work-cell descriptions under `assets/ur10_urdf/`, embedded in the binary
+//! so that `aurl` runs from anywhere on its defaults, or read from a directory a user edits.
+
+use crate::SimError;
+use aurl_gym::{TaskId, Tool};
+use std::path::PathBuf;
+
+/// Where scene descriptions come from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Assets {
+    /// The files as they were when this binary was built.
+    #[default]
+    Embedded,
+    /// A copy of `assets/ur10_urdf/` (same layout) to read at run time.
+    Dir(PathBuf),
+}
+
+macro_rules! embedded {
+    ($($path:literal),* $(,)?) => {
+        &[$(($path, include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/ur10_urdf/", $path)))),*]
+    };
+}
+
+const EMBEDDED: &[(&str, &str)] = embedded![
+    "ur10.urdf",
+    "tools/rattle.xml",
+    "tools/tambourine.xml",
+    "tools/fly_swatter.xml",
+    "tools/rope_ball.xml",
+    "cells/rattling.xml",
+    "cells/shaking.xml",
+    "cells/swatting.xml",
+    "cells/striking-horizontal.xml",
+    "cells/striking-vertical.xml",
+];
+
+impl Assets {
+    /// The text of `relative` (e.g. `tools/rattle.xml`).
+    pub fn read(&self, relative: &str) -> Result<String, SimError> {
+        match self {
+            Assets::Embedded => EMBEDDED
+                .iter()
+                .find(|(p, _)| *p == relative)
+                .map(|(_, text)| text.to_string())
+                .ok_or_else(|| SimError::Asset { path: relative.into(), reason: "not among the embedded assets".into() }),
+            Assets::Dir(dir) => {
+                let path = dir.join(relative);
+                std::fs::read_to_string(&path)
+                    .map_err(|e| SimError::Asset { path: path.display().to_string(), reason: e.to_string() })
+            }
+        }
+    }
+
+    pub fn robot_path() -> &'static str {
+        "ur10.urdf"
+    }
+
+    pub fn tool_path(tool: Tool) -> String {
+        format!("tools/{}.xml", tool.asset_name())
+    }
+
+    pub fn cell_path(task: TaskId) -> String {
+        format!("cells/{}.xml", task.name())
+    }
+}

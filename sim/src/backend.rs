@@ -1,0 +1,385 @@
+//! [`SimBackend`]: the MuJoCo implementation of [`RobotBackend`].
+//!
+//! An episode records `clip_seconds` of the task from the moment audio capture starts. As on the
+//! real robot, the program starts a little after capture (the script's transfer and the
+//! controller's next tick), and that latency varies from episode to episode; the controller's
+//! tick phase relative to the recording varies too. With the loose parts' initial state (beads,
+//! jingles, rope), these are what make repeats of one action differ, reproducibly from the seed.
+
+use crate::assets::Assets;
+use crate::contacts::ContactRecorder;
+use crate::controller::{Segment, UrController, program};
+use crate::scene::{self, Physics};
+use crate::SimError;
+use aurl_gym::{
+    Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, TaskId, TaskSpec, Timing, Tool,
+    Trajectory, UR10_CB3,
+};
+use mujoco_rs::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+/// Settings of the simulated robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimConfig {
+    pub assets: Assets,
+    pub physics: Physics,
+    /// Range of the delay from the start of recording to the program's first command, s.
+    pub start_latency: (f64, f64),
+    /// How long the scene settles at home before recording starts, s.
+    pub settle_seconds: f64,
+    /// Keep every per-step contact sample in the episode (the grouped events are always kept).
+    pub keep_contact_samples: bool,
+    /// Stop stepping once the program has ended and everything is at rest; the rest of the
+    /// recording is then silent and the joint log holds the last pose.
+    pub stop_when_still: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            assets: Assets::Embedded,
+            physics: Physics::default(),
+            start_latency: (0.03, 0.09),
+            settle_seconds: 0.3,
+            keep_contact_samples: true,
+            stop_when_still: true,
+        }
+    }
+}
+
+/// Where the loose parts of the tool live in `qpos`, to set their state at reset.
+#[derive(Clone, Debug, Default)]
+struct LooseParts {
+    /// Slide joints (beads, jingles) with the amplitude of their random initial offset, m.
+    slides: Vec<(usize, f64)>,
+    /// Hinge joints (swatter) with their random offset amplitude, rad.
+    hinges: Vec<(usize, f64)>,
+    /// The rope's first ball joint (qpos address) and the body it hangs from.
+    rope: Option<(usize, usize)>,
+}
+
+struct LoadedScene {
+    task: TaskId,
+    model: Arc<MjModel>,
+    data: MjData<Arc<MjModel>>,
+    arm_qpos: [usize; 6],
+    arm_dof: [usize; 6],
+    loose: LooseParts,
+    recorder: ContactRecorder,
+    /// Seconds of physics per controller period.
+    steps_per_tick: usize,
+}
+
+/// The MuJoCo backend. One instance owns one `MjData`; run one per worker thread.
+pub struct SimBackend {
+    config: SimConfig,
+    scene: Option<LoadedScene>,
+    episode: Option<(u64, ChaCha8Rng)>,
+}
+
+/// The UR's default safety force limit, N: a sustained push on the work cell beyond it makes the
+/// controller stop the program (a protective stop), as the real robot's collision detection does.
+pub const PROTECTIVE_STOP_FORCE: f64 = 150.0;
+/// How long the push must last, s (three controller ticks: an impact's brief peak does not count).
+const PROTECTIVE_STOP_SECONDS: f64 = 0.024;
+
+/// Largest speed of any degree of freedom still counted as at rest, rad/s or m/s.
+const STILL_SPEED: f64 = 2e-3;
+/// How long everything must stay at rest before stepping stops, s.
+const STILL_SECONDS: f64 = 0.1;
+
+impl SimBackend {
+    pub fn new(config: SimConfig) -> Self {
+        Self { config, scene: None, episode: None }
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The compiled model of the last reset's task.
+    pub fn model(&self) -> Option<&MjModel> {
+        self.scene.as_ref().map(|s| s.model.as_ref())
+    }
+
+    fn load(&mut self, task: &TaskSpec) -> Result<&mut LoadedScene, SimError> {
+        if self.scene.as_ref().is_none_or(|s| s.task != task.id) {
+            self.scene = Some(Self::build(task, &self.config)?);
+        }
+        Ok(self.scene.as_mut().expect("just loaded"))
+    }
+
+    fn build(task: &TaskSpec, config: &SimConfig) -> Result<LoadedScene, SimError> {
+        let model = Arc::new(scene::build(task, &config.assets, &config.physics)?);
+        let period = UR10_CB3.control_period;
+        let steps_per_tick = (period / model.opt().timestep).round() as usize;
+        if steps_per_tick == 0 || (steps_per_tick as f64 * model.opt().timestep - period).abs() > 1e-9 {
+            return Err(SimError::Scene(format!(
+                "the physics step {} s does not divide the {period} s controller period",
+                model.opt().timestep
+            )));
+        }
+        let joint = |name: &str| {
+            model
+                .name_to_id(MjtObjBase::mjOBJ_JOINT, name)
+                .ok_or_else(|| SimError::Scene(format!("the scene has no joint {name}")))
+        };
+        let mut arm_qpos = [0; 6];
+        let mut arm_dof = [0; 6];
+        for (j, name) in JOINT_NAMES.iter().enumerate() {
+            let id = joint(name)?;
+            arm_qpos[j] = model.jnt_qposadr()[id] as usize;
+            arm_dof[j] = model.jnt_dofadr()[id] as usize;
+        }
+        let mut loose = LooseParts::default();
+        for id in 0..model.njnt() as usize {
+            let name = model.id_to_name(MjtObjBase::mjOBJ_JOINT, id).unwrap_or_default().to_string();
+            let body = model.jnt_bodyid()[id] as usize;
+            let body_name = model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or_default();
+            let adr = model.jnt_qposadr()[id] as usize;
+            if body_name.starts_with("rattle_bead") {
+                loose.slides.push((adr, 0.004));
+            } else if body_name.starts_with("tambourine_jingle") {
+                loose.slides.push((adr, 0.0005));
+            } else if name.starts_with("swatter_bend") {
+                loose.hinges.push((adr, 0.002));
+            } else if name == "rope_j0" {
+                loose.rope = Some((adr, model.body_parentid()[body] as usize));
+            }
+        }
+        if task.tool == Tool::RopeBall && loose.rope.is_none() {
+            return Err(SimError::Scene("the rope-ball tool has no joint rope_j0".into()));
+        }
+        let data = MjData::new(model.clone());
+        let recorder = ContactRecorder::new(&model);
+        Ok(LoadedScene { task: task.id, model, data, arm_qpos, arm_dof, loose, recorder, steps_per_tick })
+    }
+}
+
+impl LoadedScene {
+    fn set_servo_reference(&mut self, q: &JointVector, qd: &JointVector) {
+        let ctrl = self.data.ctrl_mut();
+        for j in 0..6 {
+            ctrl[2 * j] = q[j];
+            ctrl[2 * j + 1] = qd[j];
+        }
+    }
+
+    fn joints(&self) -> (JointVector, JointVector) {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        (self.arm_qpos.map(|a| qpos[a]), self.arm_dof.map(|a| qvel[a]))
+    }
+
+    /// Fails on a non-finite state or any MuJoCo warning (bad qacc, full contact buffer, ...).
+    fn check_stable(&self) -> Result<(), SimError> {
+        let time = self.data.time();
+        if let Some(i) = self.data.qpos().iter().chain(self.data.qvel()).position(|v| !v.is_finite()) {
+            return Err(SimError::Unstable { time, what: format!("state entry {i} is not finite") });
+        }
+        for (kind, w) in self.data.warning().iter().enumerate() {
+            if w.number > 0 {
+                return Err(SimError::Unstable {
+                    time,
+                    what: format!("MuJoCo warning {kind} (mjtWarning) raised {} times, last info {}", w.number, w.lastinfo),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Every degree of freedom moves slower than [`STILL_SPEED`].
+    fn is_still(&self) -> bool {
+        self.data.qvel().iter().all(|v| v.abs() < STILL_SPEED)
+    }
+
+    /// Turns the rope's first joint so that the rope hangs along gravity.
+    fn hang_rope(&mut self, tilt: [f64; 2]) {
+        let Some((adr, parent)) = self.loose.rope else { return };
+        self.data.forward();
+        let m = self.data.xmat()[parent];
+        // Gravity direction in the parent's frame: R^T (0, 0, -1).
+        let g = [-m[6], -m[7], -m[8]];
+        let down = [0.0, 0.0, -1.0];
+        // The shortest rotation taking the rope's own -z to g, then a small random tilt.
+        let axis = [down[1] * g[2] - down[2] * g[1], down[2] * g[0] - down[0] * g[2], down[0] * g[1] - down[1] * g[0]];
+        let sin = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        let cos = down[0] * g[0] + down[1] * g[1] + down[2] * g[2];
+        let angle = sin.atan2(cos);
+        let unit = if sin > 1e-12 { axis.map(|a| a / sin) } else { [1.0, 0.0, 0.0] };
+        let (h, c) = ((angle / 2.0).sin(), (angle / 2.0).cos());
+        let q_hang = [c, unit[0] * h, unit[1] * h, unit[2] * h];
+        let q_tilt = {
+            let (hx, hy) = (tilt[0] / 2.0, tilt[1] / 2.0);
+            quat_mul([hx.cos(), hx.sin(), 0.0, 0.0], [hy.cos(), 0.0, hy.sin(), 0.0])
+        };
+        let q = quat_mul(q_hang, q_tilt);
+        self.data.qpos_mut()[adr..adr + 4].copy_from_slice(&q);
+    }
+}
+
+fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+impl RobotBackend for SimBackend {
+    type Error = SimError;
+
+    fn name(&self) -> &str {
+        "mujoco"
+    }
+
+    /// Places the arm at the task's home pose (the reset moves themselves are not simulated:
+    /// they only bring the arm home), gives the loose parts a random initial state, and lets
+    /// the scene settle with the servos holding home.
+    fn reset(&mut self, task: &TaskSpec, seed: u64) -> Result<(), SimError> {
+        let settle = self.config.settle_seconds;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let scene = self.load(task)?;
+        scene.data.reset();
+        for j in 0..6 {
+            scene.data.qpos_mut()[scene.arm_qpos[j]] = task.home[j];
+        }
+        for &(adr, amplitude) in scene.loose.slides.iter().chain(&scene.loose.hinges) {
+            scene.data.qpos_mut()[adr] = rng.random_range(-amplitude..amplitude);
+        }
+        let tilt = [rng.random_range(-0.02..0.02), rng.random_range(-0.02..0.02)];
+        scene.hang_rope(tilt);
+        scene.set_servo_reference(&task.home, &[0.0; 6]);
+        let steps = (settle / scene.model.opt().timestep).round() as usize;
+        for _ in 0..steps {
+            scene.data.step();
+        }
+        scene.check_stable()?;
+        scene.data.set_time(0.0);
+        self.episode = Some((seed, rng));
+        Ok(())
+    }
+
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<Episode, SimError> {
+        let keep_samples = self.config.keep_contact_samples;
+        let stop_when_still = self.config.stop_when_still;
+        let (latency_lo, latency_hi) = self.config.start_latency;
+        let scene = self.scene.as_mut().ok_or_else(|| SimError::NotReset { task: trajectory.task.to_string() })?;
+        if scene.task != trajectory.task {
+            return Err(SimError::WrongTask { trajectory: trajectory.task.to_string(), scene: scene.task.to_string() });
+        }
+        let (seed, mut rng) = self.episode.take().ok_or_else(|| SimError::NotReset { task: trajectory.task.to_string() })?;
+        let spec = trajectory.task.spec();
+        let dt = scene.model.opt().timestep;
+        let steps_per_tick = scene.steps_per_tick;
+        let total_steps = (spec.clip_seconds / dt).round() as usize;
+        // The controller's ticks fall at a random phase of the recording's clock; the program
+        // starts at the first tick after the capture-to-command latency.
+        let phase_steps = rng.random_range(0..steps_per_tick);
+        let latency = if latency_hi > latency_lo { rng.random_range(latency_lo..latency_hi) } else { latency_lo };
+
+        let (home_q, _) = scene.joints();
+        let mut controller = UrController::new(UR10_CB3, home_q);
+        let motions = program(trajectory);
+        let n_motions = motions.len();
+        let mut loaded = false;
+        let mut timing = Timing { duration: spec.clip_seconds, ..Default::default() };
+        let mut log = JointLog { rate_hz: 1.0 / UR10_CB3.control_period, samples: Vec::new() };
+        let mut segment = Segment { q0: home_q, qd0: [0.0; 6], qdd: [0.0; 6] };
+        let mut tick_start = 0.0;
+        let mut still_since: Option<f64> = None;
+        let mut program_done = false;
+        let mut push_since: Option<f64> = None;
+        let mut tick_force = 0.0;
+        scene.recorder.clear();
+        let mut step = 0;
+        while step < total_steps {
+            let t = step as f64 * dt;
+            if step >= phase_steps && (step - phase_steps) % steps_per_tick == 0 {
+                // A controller tick.
+                if !loaded && t >= latency {
+                    controller.load(motions.iter().copied());
+                    timing.program_start = t;
+                    loaded = true;
+                }
+                let (target_q, target_qd) = (controller.q(), controller.qd());
+                let (q, qd) = scene.joints();
+                log.samples.push(JointSample { t, q, qd, q_target: target_q, qd_target: target_qd });
+                let (seg, report) = controller.tick();
+                segment = seg;
+                tick_start = t;
+                if let Some(index) = report.finished {
+                    if index + 1 < n_motions {
+                        timing.row_ends.push(t + controller.period());
+                    } else {
+                        timing.program_end = t + controller.period();
+                        program_done = true;
+                    }
+                }
+                let mut fault = report.fault;
+                let mean_force = tick_force / steps_per_tick as f64;
+                tick_force = 0.0;
+                if loaded && timing.fault.is_none() && mean_force > PROTECTIVE_STOP_FORCE {
+                    let since = *push_since.get_or_insert(t);
+                    if t - since >= PROTECTIVE_STOP_SECONDS {
+                        // The arm brakes where it is, which also ends the push.
+                        controller.protective_stop(Some(q));
+                        fault = Some(format!(
+                            "protective stop: the tool pushed on the work cell with {mean_force:.0} N (limit {PROTECTIVE_STOP_FORCE} N)"
+                        ));
+                    }
+                } else {
+                    push_since = None;
+                }
+                if let Some(fault) = fault {
+                    tracing::debug!("{}: {fault}", spec.name);
+                    timing.program_end = t;
+                    timing.fault = Some(fault);
+                    program_done = true;
+                }
+                scene.check_stable()?;
+            }
+            let (q_ref, qd_ref) = segment.at(t - tick_start);
+            scene.set_servo_reference(&q_ref, &qd_ref);
+            scene.data.step();
+            scene.recorder.record(&scene.data, t);
+            tick_force += scene.recorder.last_cell_force();
+            step += 1;
+            if stop_when_still && program_done {
+                if scene.is_still() {
+                    let since = *still_since.get_or_insert(t);
+                    if t - since >= STILL_SECONDS {
+                        break;
+                    }
+                } else {
+                    still_since = None;
+                }
+            }
+        }
+        scene.check_stable()?;
+        // Pad the joint log to the end of the recording with the pose at rest.
+        if let Some(last) = log.samples.last().copied() {
+            let period = UR10_CB3.control_period;
+            let mut t = last.t + period;
+            while t < spec.clip_seconds {
+                log.samples.push(JointSample { t, qd: [0.0; 6], qd_target: [0.0; 6], ..last });
+                t += period;
+            }
+        }
+        let mut contacts = scene.recorder.finish();
+        if !keep_samples {
+            contacts.samples = Vec::new();
+        }
+        Ok(Episode {
+            task: trajectory.task,
+            action: trajectory.action.clone(),
+            seed,
+            audio: None,
+            joints: log,
+            contacts: Some(contacts),
+            timing,
+        })
+    }
+}

@@ -1,0 +1,327 @@
+//! The contact-event stream: every contact of every physics step, and its grouping into
+//! impacts (a strike: onset, impulse, approach speed, place) and sustained contacts (resting,
+//! pressing, sliding: normal force and slip speed over time).
+//!
+//! Contacts are matched across steps by geom pair. A pair that appears with an approach speed
+//! of at least [`IMPACT_MIN_SPEED`] starts an impact whose impulse integrates the normal force
+//! over [`IMPACT_WINDOW`] (or until the pair separates); whatever remains of a run of at least
+//! [`SUSTAINED_MIN_STEPS`] steps is a sustained contact.
+
+use aurl_gym::{ContactEvents, ContactSample, Impact, SustainedContact};
+use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::traits::ModelType;
+use std::collections::HashMap;
+
+/// Slowest approach that counts as a strike, m/s. Gentler touches start sustained contacts.
+pub const IMPACT_MIN_SPEED: f64 = 0.01;
+/// How long after its onset an impact's force is counted as the impact, s. Longer than the
+/// stiffest contact's duration here (2-3 solref time constants of 4-10 ms), short enough that a
+/// body coming to rest adds little of its weight to the impulse.
+pub const IMPACT_WINDOW: f64 = 0.02;
+/// Shortest run of steps, after any impact, kept as a sustained contact.
+pub const SUSTAINED_MIN_STEPS: usize = 5;
+
+type PairKey = (u16, u16);
+
+/// A geom pair's contact points in one step, summed.
+#[derive(Clone, Copy, Debug)]
+struct PairStep {
+    body1: u16,
+    body2: u16,
+    force: f64,
+    weighted_position: [f64; 3],
+    first_position: [f64; 3],
+    normal: [f64; 3],
+    depth: f64,
+    approach: f64,
+    slip_weighted: f64,
+    slip_max: f64,
+}
+
+impl PairStep {
+    fn position(&self) -> [f64; 3] {
+        if self.force > 0.0 { self.weighted_position.map(|p| p / self.force) } else { self.first_position }
+    }
+
+    fn slip(&self) -> f64 {
+        if self.force > 0.0 { self.slip_weighted / self.force } else { self.slip_max }
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Run {
+    last_step: u64,
+    impact: Option<(Impact, f64)>,
+    sustained: SustainedContact,
+}
+
+/// Records the contacts of each step of one episode.
+#[derive(Debug)]
+pub struct ContactRecorder {
+    events: ContactEvents,
+    geom_body: Vec<u16>,
+    /// Bodies welded to the world (the work cell).
+    static_body: Vec<bool>,
+    /// Normal force between the work cell and moving bodies in the last step, N.
+    last_cell_force: f64,
+    open: HashMap<PairKey, Run>,
+    pairs: HashMap<PairKey, PairStep>,
+    step: u64,
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// Velocity of the material point of `geom` at `point`, world frame.
+fn point_velocity<M: ModelType>(data: &MjData<M>, geom: usize, point: [f64; 3]) -> [f64; 3] {
+    let v = data.object_velocity(MjtObjBase::mjOBJ_GEOM, geom, false);
+    let (angular, linear) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+    let arm = sub(point, data.geom_xpos()[geom]);
+    let spin = cross(angular, arm);
+    [linear[0] + spin[0], linear[1] + spin[1], linear[2] + spin[2]]
+}
+
+impl ContactRecorder {
+    pub fn new(model: &MjModel) -> Self {
+        let name = |kind, id: usize| model.id_to_name(kind, id).map(str::to_string);
+        let bodies: Vec<String> =
+            (0..model.nbody() as usize).map(|b| name(MjtObjBase::mjOBJ_BODY, b).unwrap_or_else(|| format!("body{b}"))).collect();
+        let geom_body: Vec<u16> = model.geom_bodyid().iter().map(|&b| b as u16).collect();
+        let geoms = (0..model.ngeom() as usize)
+            .map(|g| name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or_else(|| format!("{}#{g}", bodies[geom_body[g] as usize])))
+            .collect();
+        let static_body = model.body_weldid().iter().map(|&w| w == 0).collect();
+        let events = ContactEvents { bodies, geoms, timestep: model.opt().timestep, ..Default::default() };
+        Self { events, geom_body, static_body, last_cell_force: 0.0, open: HashMap::new(), pairs: HashMap::new(), step: 0 }
+    }
+
+    /// Starts a new episode (keeps the name tables).
+    pub fn clear(&mut self) {
+        self.events.samples.clear();
+        self.events.impacts.clear();
+        self.events.sustained.clear();
+        self.open.clear();
+        self.step = 0;
+    }
+
+    /// Records the contacts found by the step that just ran; `t` is the time of the state they
+    /// were computed from (the step's start).
+    pub fn record<M: ModelType>(&mut self, data: &MjData<M>, t: f64) {
+        self.step += 1;
+        self.pairs.clear();
+        self.last_cell_force = 0.0;
+        for (i, c) in data.contact().iter().enumerate() {
+            if c.exclude != 0 || c.geom1 < 0 || c.geom2 < 0 {
+                continue;
+            }
+            let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
+            let force = data.contact_force(i)[0].max(0.0);
+            let normal = [c.frame[0], c.frame[1], c.frame[2]];
+            let relative = sub(point_velocity(data, g2, c.pos), point_velocity(data, g1, c.pos));
+            let along = dot(relative, normal);
+            let tangential = sub(relative, normal.map(|n| n * along));
+            let slip = dot(tangential, tangential).sqrt();
+            let depth = (-c.dist).max(0.0);
+            let (body1, body2) = (self.geom_body[g1], self.geom_body[g2]);
+            if self.static_body[body1 as usize] != self.static_body[body2 as usize] {
+                self.last_cell_force += force;
+            }
+            self.events.samples.push(ContactSample {
+                t,
+                body1,
+                body2,
+                geom1: g1 as u16,
+                geom2: g2 as u16,
+                position: c.pos,
+                normal,
+                normal_force: force,
+                depth,
+                normal_speed: -along,
+                tangential_speed: slip,
+            });
+            let entry = self.pairs.entry((g1 as u16, g2 as u16)).or_insert(PairStep {
+                body1,
+                body2,
+                force: 0.0,
+                weighted_position: [0.0; 3],
+                first_position: c.pos,
+                normal,
+                depth: 0.0,
+                approach: f64::NEG_INFINITY,
+                slip_weighted: 0.0,
+                slip_max: 0.0,
+            });
+            entry.force += force;
+            for k in 0..3 {
+                entry.weighted_position[k] += force * c.pos[k];
+            }
+            entry.depth = entry.depth.max(depth);
+            entry.approach = entry.approach.max(-along);
+            entry.slip_weighted += force * slip;
+            entry.slip_max = entry.slip_max.max(slip);
+        }
+        let dt = self.events.timestep;
+        let step = self.step;
+        let pairs: Vec<(PairKey, PairStep)> = self.pairs.iter().map(|(k, v)| (*k, *v)).collect();
+        for (key, p) in pairs {
+            let continuing = self.open.get(&key).is_some_and(|r| r.last_step + 1 == step);
+            if !continuing {
+                if let Some(run) = self.open.remove(&key) {
+                    self.close(run);
+                }
+                let impact = (p.approach >= IMPACT_MIN_SPEED).then(|| {
+                    let lead = (p.depth / p.approach).clamp(0.0, dt);
+                    let impact = Impact {
+                        onset: t - lead,
+                        body1: p.body1,
+                        body2: p.body2,
+                        geom1: key.0,
+                        geom2: key.1,
+                        impulse: 0.0,
+                        approach_speed: p.approach,
+                        peak_force: 0.0,
+                        position: p.position(),
+                        normal: p.normal,
+                    };
+                    (impact, t - lead + IMPACT_WINDOW)
+                });
+                let sustained = SustainedContact {
+                    body1: p.body1,
+                    body2: p.body2,
+                    geom1: key.0,
+                    geom2: key.1,
+                    start: t,
+                    end: t,
+                    track: Vec::new(),
+                };
+                self.open.insert(key, Run { last_step: step, impact, sustained });
+            }
+            let run = self.open.get_mut(&key).expect("inserted above");
+            run.last_step = step;
+            let mut in_impact = false;
+            if let Some((impact, window_end)) = &mut run.impact {
+                if t < *window_end {
+                    impact.impulse += p.force * dt;
+                    impact.peak_force = impact.peak_force.max(p.force);
+                    in_impact = true;
+                } else {
+                    let (done, _) = run.impact.take().expect("checked");
+                    self.events.impacts.push(done);
+                }
+            }
+            if !in_impact {
+                if run.sustained.track.is_empty() {
+                    run.sustained.start = t;
+                }
+                run.sustained.end = t + dt;
+                run.sustained.track.push((t, p.force, p.slip(), p.position()));
+            }
+        }
+        let stale: Vec<PairKey> = self.open.iter().filter(|(_, r)| r.last_step != step).map(|(k, _)| *k).collect();
+        for key in stale {
+            let run = self.open.remove(&key).expect("listed");
+            self.close(run);
+        }
+    }
+
+    /// Normal force the work cell took from moving bodies in the last recorded step, N.
+    pub fn last_cell_force(&self) -> f64 {
+        self.last_cell_force
+    }
+
+    fn close(&mut self, run: Run) {
+        if let Some((impact, _)) = run.impact {
+            self.events.impacts.push(impact);
+        }
+        if run.sustained.track.len() >= SUSTAINED_MIN_STEPS {
+            self.events.sustained.push(run.sustained);
+        }
+    }
+
+    /// Closes every open contact and returns the episode's events, impacts in onset order.
+    pub fn finish(&mut self) -> ContactEvents {
+        let open: Vec<Run> = self.open.drain().map(|(_, r)| r).collect();
+        for run in open {
+            self.close(run);
+        }
+        let mut events = self.events.clone();
+        events.impacts.sort_by(|a, b| a.onset.total_cmp(&b.onset).then(a.geom1.cmp(&b.geom1)).then(a.geom2.cmp(&b.geom2)));
+        events.sustained.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.geom1.cmp(&b.geom1)).then(a.geom2.cmp(&b.geom2)));
+        self.clear();
+        events
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 50 g ball dropped from rest onto a plane: one impact whose impulse is m (1 + e) v at most
+    /// and at least m v, arriving at the free-fall time; then it rests (a sustained contact
+    /// pressing with its weight).
+    #[test]
+    fn a_dropped_ball_makes_one_impact_then_rests() {
+        let xml = r#"<mujoco><option timestep="0.001" integrator="implicitfast"/>
+            <worldbody><geom name="floor" type="plane" size="1 1 0.1"/>
+            <body name="ball" pos="0 0 0.2"><freejoint/>
+            <geom name="ball" type="sphere" size="0.02" mass="0.05" solref="0.005 1"/></body></worldbody></mujoco>"#;
+        let model = MjModel::from_xml_string(xml).unwrap();
+        let mut data = MjData::new(&model);
+        let mut rec = ContactRecorder::new(&model);
+        for _ in 0..1000 {
+            let t = data.time();
+            data.step();
+            rec.record(&data, t);
+        }
+        let events = rec.finish();
+        assert_eq!(events.impacts.len(), 1, "{:?}", events.impacts);
+        let impact = events.impacts[0];
+        let g = 9.81;
+        let drop = 0.2 - 0.02;
+        let v = (2.0 * g * drop).sqrt();
+        let t_hit = (2.0 * drop / g).sqrt();
+        assert!((impact.onset - t_hit).abs() < 0.002, "onset {} vs {t_hit}", impact.onset);
+        assert!((impact.approach_speed - v).abs() < 0.05 * v, "{} vs {v}", impact.approach_speed);
+        assert!(impact.impulse >= 0.9 * 0.05 * v && impact.impulse <= 2.1 * 0.05 * v, "impulse {}", impact.impulse);
+        assert_eq!(events.bodies[impact.body1 as usize], "world");
+        assert_eq!(events.bodies[impact.body2 as usize], "ball");
+        assert!(impact.normal[2] > 0.99);
+        let rest = events.sustained.last().expect("the ball rests on the floor");
+        assert!((rest.mean_normal_force() - 0.05 * g).abs() < 0.05, "{}", rest.mean_normal_force());
+        assert!(rest.mean_slip_speed() < 1e-3);
+    }
+
+    /// A box pushed sideways over a plane slides: a sustained contact whose slip speed is the
+    /// box's speed.
+    #[test]
+    fn a_sliding_box_reports_its_slip_speed() {
+        let xml = r#"<mujoco><option timestep="0.001"/>
+            <worldbody><geom name="floor" type="plane" size="2 2 0.1" friction="0.2"/>
+            <body name="box" pos="0 0 0.0199"><freejoint/>
+            <geom type="box" size="0.02 0.02 0.02" mass="0.1" friction="0.2"/></body></worldbody></mujoco>"#;
+        let model = MjModel::from_xml_string(xml).unwrap();
+        let mut data = MjData::new(&model);
+        data.qvel_mut()[0] = 1.0;
+        let mut rec = ContactRecorder::new(&model);
+        for _ in 0..200 {
+            let t = data.time();
+            data.step();
+            rec.record(&data, t);
+        }
+        let events = rec.finish();
+        assert!(events.impacts.is_empty(), "{:?}", events.impacts);
+        let slide = &events.sustained[0];
+        // Friction 0.2 g decelerates it: v(t) = 1 - 1.962 t, so the mean over 0.2 s is ~0.80 m/s.
+        assert!((slide.mean_slip_speed() - 0.80).abs() < 0.05, "{}", slide.mean_slip_speed());
+        assert!((slide.slip_distance() - (0.2 - 0.5 * 1.962 * 0.04)).abs() < 0.02, "{}", slide.slip_distance());
+    }
+}

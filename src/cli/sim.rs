@@ -1,0 +1,159 @@
+//! `aurl sim`: one simulated episode, summarised.
+
+use super::{parse_action, parse_task};
+use anyhow::{Result, bail};
+use aurl_gym::{ContactSummary, Episode, RobotBackend, TaskSpec, trajectory};
+use aurl_sim::scene::is_sounding_body;
+use aurl_sim::{Assets, SimBackend, SimConfig};
+use clap::Args;
+use rand::SeedableRng;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct SimArgs {
+    /// Task name or alias (see `aurl tasks`).
+    #[arg(long)]
+    task: String,
+    /// The action vector, comma-separated, in the order `aurl tasks` lists.
+    #[arg(long, conflicts_with = "random", allow_hyphen_values = true)]
+    action: Option<String>,
+    /// Draw the action uniformly from the task's action space (seeded by --seed).
+    #[arg(long)]
+    random: bool,
+    /// Seed of the episode (initial state of loose parts, controller timing).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Read the robot, tool and cell descriptions from this copy of assets/ur10_urdf.
+    #[arg(long)]
+    assets: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One impact on a sounding body.
+#[derive(Serialize)]
+pub struct Strike {
+    pub onset_s: f64,
+    pub impulse_ns: f64,
+    pub approach_speed: f64,
+    pub position: [f64; 3],
+    /// The two geoms that met.
+    pub geoms: [String; 2],
+}
+
+/// What `aurl sim` reports about one episode.
+#[derive(Serialize)]
+pub struct EpisodeReport {
+    pub task: &'static str,
+    pub action: Vec<f64>,
+    pub seed: u64,
+    pub program_start_s: f64,
+    pub program_end_s: f64,
+    pub rows: usize,
+    pub peak_joint_speed: [f64; 6],
+    pub contacts: ContactSummary,
+    /// The strikes on the sounding bodies.
+    pub strikes: Vec<Strike>,
+    pub wall_ms: f64,
+}
+
+impl EpisodeReport {
+    pub fn new(spec: &TaskSpec, episode: &Episode, wall_ms: f64) -> Self {
+        let contacts = episode.contacts.clone().unwrap_or_default();
+        let sounding = |name: &str| is_sounding_body(spec.id, name);
+        let strikes = contacts
+            .impacts
+            .iter()
+            .filter(|i| sounding(&contacts.bodies[i.body1 as usize]) || sounding(&contacts.bodies[i.body2 as usize]))
+            .map(|i| Strike {
+                onset_s: i.onset,
+                impulse_ns: i.impulse,
+                approach_speed: i.approach_speed,
+                position: i.position,
+                geoms: [contacts.geoms[i.geom1 as usize].clone(), contacts.geoms[i.geom2 as usize].clone()],
+            })
+            .collect();
+        let mut peak = [0.0_f64; 6];
+        for s in &episode.joints.samples {
+            for j in 0..6 {
+                peak[j] = peak[j].max(s.qd[j].abs());
+            }
+        }
+        Self {
+            task: spec.name,
+            action: episode.action.clone(),
+            seed: episode.seed,
+            program_start_s: episode.timing.program_start,
+            program_end_s: episode.timing.program_end,
+            rows: episode.timing.row_ends.len(),
+            peak_joint_speed: peak,
+            contacts: contacts.summary(sounding),
+            strikes,
+            wall_ms,
+        }
+    }
+
+    pub fn print(&self) {
+        let c = &self.contacts;
+        println!("{} action {:?} seed {}", self.task, self.action, self.seed);
+        println!(
+            "  program {:.3} s -> {:.3} s ({} rows), peak joint speeds {:.2?} rad/s",
+            self.program_start_s, self.program_end_s, self.rows, self.peak_joint_speed
+        );
+        println!(
+            "  contacts: {} impacts, {} sustained; {} strikes on the sounding body, total impulse {:.4} N s",
+            c.impacts, c.sustained, c.strikes, c.strike_impulse
+        );
+        match c.first_strike {
+            Some(t) => println!("  first strike at {t:.4} s, fastest approach {:.2} m/s", c.max_approach_speed),
+            None => println!("  no strike"),
+        }
+        if let Some(p) = c.strike_centroid {
+            println!("  strikes landed around ({:.3}, {:.3}, {:.3}) m (impulse-weighted)", p[0], p[1], p[2]);
+        }
+        for s in self.strikes.iter().take(8) {
+            let p = s.position;
+            println!(
+                "    {:.4} s  {:.5} N s  {:.2} m/s  at ({:.3}, {:.3}, {:.3})  {} / {}",
+                s.onset_s, s.impulse_ns, s.approach_speed, p[0], p[1], p[2], s.geoms[0], s.geoms[1]
+            );
+        }
+        if self.strikes.len() > 8 {
+            println!("    ... {} more", self.strikes.len() - 8);
+        }
+        println!("  simulated in {:.1} ms", self.wall_ms);
+    }
+}
+
+/// Runs one episode on the simulator.
+pub fn simulate(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Result<EpisodeReport> {
+    let trajectory = trajectory(spec, action)?;
+    let start = Instant::now();
+    backend.reset(spec, seed)?;
+    let episode = backend.execute(&trajectory)?;
+    Ok(EpisodeReport::new(spec, &episode, start.elapsed().as_secs_f64() * 1e3))
+}
+
+pub fn run(args: SimArgs) -> Result<()> {
+    let spec = parse_task(&args.task)?;
+    let action = match (&args.action, args.random) {
+        (Some(text), _) => parse_action(&spec, text)?,
+        (None, true) => spec.sample_action(&mut rand_chacha::ChaCha8Rng::seed_from_u64(args.seed)),
+        (None, false) => bail!("give --action a,b,... or --random"),
+    };
+    let mut config = SimConfig::default();
+    if let Some(dir) = args.assets {
+        config.assets = Assets::Dir(dir);
+    }
+    let mut backend = SimBackend::new(config);
+    let report = simulate(&mut backend, &spec, &action, args.seed)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        report.print();
+    }
+    Ok(())
+}

@@ -1,0 +1,38 @@
+//! `aurl`: the command line of the auditory robot-learning testbed. Each subcommand is a thin
+//! layer over the crates, in a file of its own under `cli/`.
+
+mod cli;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "aurl", version, about = "Auditory robot learning: a simulated UR10 with contact microphones, the AuRL tasks, collection, training and evaluation")]
+struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Runs the pipeline end to end on its embedded defaults (for now: every task on a few actions).
+    Demo(cli::demo::DemoArgs),
+    /// Lists the five tasks with their action spaces, microphones and clip lengths.
+    Tasks(cli::tasks::TasksArgs),
+    /// Simulates one episode and reports the motion and its contact events.
+    Sim(cli::sim::SimArgs),
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match Args::parse().command {
+        Command::Demo(args) => cli::demo::run(args),
+        Command::Tasks(args) => cli::tasks::run(args),
+        Command::Sim(args) => cli::sim::run(args),
+    }
+}

@@ -1,0 +1,195 @@
+//! `cargo xtask`: the project's set-up and task runner.
+//!
+//! - `cargo xtask setup`: provision the official MuJoCo 3.17.0 library (idempotent).
+//! - `cargo xtask demo [ARGS]`: set up, then run `aurl demo` (release build).
+//! - `cargo xtask test [ARGS]`: set up, then run the whole test suite.
+//! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`.
+//!
+//! MuJoCo is not on crates.io; its official Linux build is shipped inside the `mujoco==3.17.0`
+//! wheel of the Python package index. `setup` fetches that wheel with `python3 -m pip download`
+//! (no other network access) and unpacks only the native library, its headers and plugins into
+//! `.mujoco/3.17.0/`, where `.cargo/config.toml` points mujoco-rs and the run path.
+//! A user with their own install sets `MUJOCO_DYNAMIC_LINK_DIR` and `setup` leaves it alone.
+
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const MUJOCO_VERSION: &str = "3.17.0";
+
+fn main() -> Result<()> {
+    let mut args = std::env::args().skip(1);
+    let task = args.next().unwrap_or_else(|| "help".into());
+    let rest: Vec<String> = args.collect();
+    let root = workspace_root();
+    match task.as_str() {
+        "setup" => {
+            let dir = provision_mujoco(&root)?;
+            println!("MuJoCo {MUJOCO_VERSION} ready in {}", dir.display());
+            Ok(())
+        }
+        "demo" => {
+            provision_mujoco(&root)?;
+            let mut cargo_args = vec!["run", "--release", "--quiet", "--", "demo"];
+            cargo_args.extend(rest.iter().map(String::as_str));
+            cargo(&root, &cargo_args)
+        }
+        "test" => {
+            provision_mujoco(&root)?;
+            let mut cargo_args = vec!["test", "--workspace"];
+            cargo_args.extend(rest.iter().map(String::as_str));
+            cargo(&root, &cargo_args)
+        }
+        "lint" => {
+            provision_mujoco(&root)?;
+            cargo(&root, &["fmt", "--all", "--", "--check"])?;
+            cargo(&root, &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"])
+        }
+        _ => {
+            eprintln!("usage: cargo xtask <setup | demo [ARGS] | test [ARGS] | lint>");
+            if task == "help" { Ok(()) } else { bail!("unknown task '{task}'") }
+        }
+    }
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+}
+
+fn cargo(root: &Path, args: &[&str]) -> Result<()> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(&cargo)
+        .args(args)
+        .current_dir(root)
+        .status()
+        .with_context(|| format!("could not run {cargo}"))?;
+    if !status.success() {
+        bail!("cargo {} failed ({status})", args.join(" "));
+    }
+    Ok(())
+}
+
+/// Makes sure a MuJoCo library that mujoco-rs can link exists, and returns its directory.
+fn provision_mujoco(root: &Path) -> Result<PathBuf> {
+    if let Ok(user_dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
+        let user_dir = PathBuf::from(user_dir);
+        let default_dir = root.join(".mujoco").join(MUJOCO_VERSION).join("lib");
+        // Cargo exports the config's default to this process too; only a different value is the
+        // user's own install.
+        if user_dir != default_dir {
+            if !user_dir.join("libmujoco.so").is_file() && !user_dir.join("libmujoco.dylib").is_file() {
+                bail!(
+                    "MUJOCO_DYNAMIC_LINK_DIR={} holds no libmujoco.so: point it at the lib/ folder \
+                     of a MuJoCo {MUJOCO_VERSION} install, or unset it to let `cargo xtask setup` provision one",
+                    user_dir.display()
+                );
+            }
+            return Ok(user_dir);
+        }
+    }
+    let home = root.join(".mujoco").join(MUJOCO_VERSION);
+    let lib_dir = home.join("lib");
+    let versioned = lib_dir.join(format!("libmujoco.so.{MUJOCO_VERSION}"));
+    if versioned.is_file() && lib_dir.join("libmujoco.so").exists() {
+        return Ok(lib_dir);
+    }
+    if std::env::consts::OS != "linux" {
+        bail!(
+            "automatic MuJoCo provisioning supports Linux only; install MuJoCo {MUJOCO_VERSION} and set \
+             MUJOCO_DYNAMIC_LINK_DIR to its lib/ folder"
+        );
+    }
+    let python = find_python()?;
+    let download = home.join("download");
+    std::fs::create_dir_all(&download)?;
+    let arch = match std::env::consts::ARCH {
+        "x86_64" => "x86_64",
+        "aarch64" => "aarch64",
+        other => bail!("no official MuJoCo wheel for the {other} architecture"),
+    };
+    eprintln!("provisioning MuJoCo {MUJOCO_VERSION} from the mujoco=={MUJOCO_VERSION} wheel ...");
+    // Pin the wheel's tags so that the same file is fetched whatever Python runs pip: only the
+    // native library inside is used, and it does not depend on the Python version.
+    let status = Command::new(&python)
+        .args(["-m", "pip", "download", "--quiet", "--no-deps", "--only-binary=:all:"])
+        .args(["--python-version", "3.12", "--implementation", "cp", "--abi", "cp312"])
+        .args(["--platform", &format!("manylinux_2_28_{arch}")])
+        .arg(format!("mujoco=={MUJOCO_VERSION}"))
+        .arg("-d")
+        .arg(&download)
+        .status()
+        .with_context(|| format!("could not run {python} -m pip"))?;
+    if !status.success() {
+        bail!("`{python} -m pip download mujoco=={MUJOCO_VERSION}` failed ({status}); is pip able to reach the Python package index?");
+    }
+    let wheel = std::fs::read_dir(&download)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            name.starts_with(&format!("mujoco-{MUJOCO_VERSION}-")) && name.ends_with(".whl")
+        })
+        .context("pip reported success but left no mujoco wheel")?;
+    unpack_wheel(&wheel, &home)?;
+    let link = lib_dir.join("libmujoco.so");
+    if link.symlink_metadata().is_ok() {
+        std::fs::remove_file(&link)?;
+    }
+    std::os::unix::fs::symlink(format!("libmujoco.so.{MUJOCO_VERSION}"), &link)?;
+    std::fs::remove_dir_all(&download).ok();
+    if !versioned.is_file() {
+        bail!("the mujoco wheel held no libmujoco.so.{MUJOCO_VERSION}");
+    }
+    Ok(lib_dir)
+}
+
+/// Unpacks the native library (into lib/), its headers (include/) and plugins (plugin/); the
+/// Python parts of the wheel are not needed. Files are written under a temporary name and
+/// renamed, so an interrupted set-up never leaves a truncated library behind.
+fn unpack_wheel(wheel: &Path, home: &Path) -> Result<()> {
+    let file = std::fs::File::open(wheel).with_context(|| format!("open {}", wheel.display()))?;
+    let mut archive = zip::ZipArchive::new(file).with_context(|| format!("{} is not a valid wheel", wheel.display()))?;
+    for i in 0..archive.len() {
+        let mut entry = archive.by_index(i)?;
+        if !entry.is_file() {
+            continue;
+        }
+        let name = entry.name().map(|n| n.to_string()).unwrap_or_default();
+        let target = if let Some(rest) = name.strip_prefix("mujoco/include/") {
+            home.join("include").join(rest)
+        } else if let Some(rest) = name.strip_prefix("mujoco/plugin/") {
+            home.join("plugin").join(rest)
+        } else if name == format!("mujoco/libmujoco.so.{MUJOCO_VERSION}") {
+            home.join("lib").join(format!("libmujoco.so.{MUJOCO_VERSION}"))
+        } else {
+            continue;
+        };
+        if target.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
+            bail!("wheel entry {name} escapes the install folder");
+        }
+        std::fs::create_dir_all(target.parent().expect("has a parent"))?;
+        let partial = target.with_extension("partial");
+        let mut out = std::fs::File::create(&partial)?;
+        std::io::copy(&mut entry, &mut out)?;
+        out.sync_all()?;
+        std::fs::rename(&partial, &target)?;
+    }
+    Ok(())
+}
+
+fn find_python() -> Result<String> {
+    for candidate in ["python3", "python"] {
+        let ok = Command::new(candidate)
+            .args(["-m", "pip", "--version"])
+            .output()
+            .map(|o| o.status.success())
+            .unwrap_or(false);
+        if ok {
+            return Ok(candidate.into());
+        }
+    }
+    bail!(
+        "MuJoCo {MUJOCO_VERSION} is provisioned from the Python package index with `python3 -m pip download`, \
+         but no python3 with pip was found. Install them (Debian/Ubuntu: `apt-get install python3-pip`), \
+         or install MuJoCo {MUJOCO_VERSION} yourself and set MUJOCO_DYNAMIC_LINK_DIR to its lib/ folder."
+    )
+}
