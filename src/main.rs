@@ -7,7 +7,11 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "aurl", version, about = "Auditory robot learning: a simulated UR10 with contact microphones, the AuRL tasks, collection, training and evaluation")]
+#[command(
+    name = "aurl",
+    version,
+    about = "Auditory robot learning: a simulated UR10 with contact microphones, the AuRL tasks, collection, training and evaluation"
+)]
 struct Args {
     #[command(subcommand)]
     command: Command,
@@ -26,7 +30,8 @@ enum Command {
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .with_writer(std::io::stderr)
         .init();

@@ -149,17 +149,30 @@ impl<B: RobotBackend> Env for TaskEnv<B> {
 
     fn reset(&mut self, seed: Option<u64>) -> Result<(Observation, Info), EnvError> {
         let seed = seed.unwrap_or_else(|| self.seeds.next_u64());
-        self.backend.reset(&self.spec, seed).map_err(backend_error)?;
+        self.backend
+            .reset(&self.spec, seed)
+            .map_err(backend_error)?;
         self.current_seed = Some(seed);
         let mut info = Info::new();
         info.insert("seed".into(), seed.into());
         info.insert("task".into(), self.spec.name.into());
         let audio = Audio {
             sample_rate: SAMPLE_RATE,
-            channel_names: self.spec.microphones.iter().map(|m| m.to_string()).collect(),
+            channel_names: self
+                .spec
+                .microphones
+                .iter()
+                .map(|m| m.to_string())
+                .collect(),
             channels: vec![Vec::new(); self.spec.channels()],
         };
-        Ok((Observation { joint_positions: self.spec.home, audio: Some(audio) }, info))
+        Ok((
+            Observation {
+                joint_positions: self.spec.home,
+                audio: Some(audio),
+            },
+            info,
+        ))
     }
 
     fn step(&mut self, action: &[f64]) -> Result<Step<Observation>, EnvError> {
@@ -177,9 +190,22 @@ impl<B: RobotBackend> Env for TaskEnv<B> {
                 info.insert("first_impact_s".into(), first.onset.into());
             }
         }
-        let q = episode.joints.samples.last().map_or(self.spec.home, |s| s.q);
-        let obs = Observation { joint_positions: q, audio: episode.audio.clone() };
+        let q = episode
+            .joints
+            .samples
+            .last()
+            .map_or(self.spec.home, |s| s.q);
+        let obs = Observation {
+            joint_positions: q,
+            audio: episode.audio.clone(),
+        };
         self.last_episode = Some(episode);
-        Ok(Step { obs, reward, terminated: true, truncated: false, info })
+        Ok(Step {
+            obs,
+            reward,
+            terminated: true,
+            truncated: false,
+            info,
+        })
     }
 }

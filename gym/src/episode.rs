@@ -113,7 +113,10 @@ impl SustainedContact {
 
     /// Distance slid, m.
     pub fn slip_distance(&self) -> f64 {
-        self.track.windows(2).map(|w| 0.5 * (w[0].2 + w[1].2) * (w[1].0 - w[0].0)).sum()
+        self.track
+            .windows(2)
+            .map(|w| 0.5 * (w[0].2 + w[1].2) * (w[1].0 - w[0].0))
+            .sum()
     }
 }
 
@@ -139,16 +142,27 @@ pub struct ContactEvents {
 
 impl ContactEvents {
     /// Impacts whose bodies include one whose name starts with `prefix`.
-    pub fn impacts_involving<'a>(&'a self, prefix: &'a str) -> impl Iterator<Item = &'a Impact> + 'a {
+    pub fn impacts_involving<'a>(
+        &'a self,
+        prefix: &'a str,
+    ) -> impl Iterator<Item = &'a Impact> + 'a {
         self.impacts.iter().filter(move |i| {
-            self.bodies[i.body1 as usize].starts_with(prefix) || self.bodies[i.body2 as usize].starts_with(prefix)
+            self.bodies[i.body1 as usize].starts_with(prefix)
+                || self.bodies[i.body2 as usize].starts_with(prefix)
         })
     }
 
     /// Impacts between a body named `a*` and one named `b*`, either way round.
-    pub fn impacts_between<'a>(&'a self, a: &'a str, b: &'a str) -> impl Iterator<Item = &'a Impact> + 'a {
+    pub fn impacts_between<'a>(
+        &'a self,
+        a: &'a str,
+        b: &'a str,
+    ) -> impl Iterator<Item = &'a Impact> + 'a {
         self.impacts.iter().filter(move |i| {
-            let (n1, n2) = (&self.bodies[i.body1 as usize], &self.bodies[i.body2 as usize]);
+            let (n1, n2) = (
+                &self.bodies[i.body1 as usize],
+                &self.bodies[i.body2 as usize],
+            );
             (n1.starts_with(a) && n2.starts_with(b)) || (n1.starts_with(b) && n2.starts_with(a))
         })
     }
@@ -205,14 +219,16 @@ impl ContactEvents {
     /// Summarises the events; `sounding(body_name)` says which bodies' impacts make the task's
     /// sound (the board, the box top, the rattle's shell, the tambourine's jingles).
     pub fn summary(&self, sounding: impl Fn(&str) -> bool) -> ContactSummary {
-        let is_strike = |i: &Impact| sounding(&self.bodies[i.body1 as usize]) || sounding(&self.bodies[i.body2 as usize]);
+        let is_strike = |i: &Impact| {
+            sounding(&self.bodies[i.body1 as usize]) || sounding(&self.bodies[i.body2 as usize])
+        };
         let strikes: Vec<&Impact> = self.impacts.iter().filter(|i| is_strike(i)).collect();
         let strike_impulse: f64 = strikes.iter().map(|i| i.impulse).sum();
         let strike_centroid = (strike_impulse > 0.0).then(|| {
             let mut c = [0.0; 3];
             for i in &strikes {
-                for k in 0..3 {
-                    c[k] += i.impulse * i.position[k] / strike_impulse;
+                for (ck, pk) in c.iter_mut().zip(i.position) {
+                    *ck += i.impulse * pk / strike_impulse;
                 }
             }
             c

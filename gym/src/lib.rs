@@ -20,8 +20,8 @@ pub mod task;
 pub use backend::RobotBackend;
 pub use env::{Env, EnvError, Info, Observation, Step, TaskEnv};
 pub use episode::{
-    Audio, ContactEvents, ContactSample, ContactSummary, Episode, Impact, JointLog, JointSample, SustainedContact,
-    Timing,
+    Audio, ContactEvents, ContactSample, ContactSummary, Episode, Impact, JointLog, JointSample,
+    SustainedContact, Timing,
 };
 pub use primitive::{Movej, SpeedjRow, Trajectory, trajectory};
 pub use robot::{JOINT_NAMES, JointVector, RobotLimits, UR10_CB3};

@@ -51,21 +51,36 @@ pub fn trajectory(task: &TaskSpec, action: &[f64]) -> Result<Trajectory, SpaceEr
             let rows = (0..n)
                 .map(|i| {
                     let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-                    SpeedjRow { qd: [0.0, 0.0, sign * v, 0.0, 0.0, 0.0], acc }
+                    SpeedjRow {
+                        qd: [0.0, 0.0, sign * v, 0.0, 0.0, 0.0],
+                        acc,
+                    }
                 })
                 .collect();
             (rows, acc)
         }
         TaskId::Swatting => {
             let (base, shoulder, acc) = (action[0], action[1], action[2]);
-            (vec![SpeedjRow { qd: [base, shoulder, 0.0, 0.0, 0.0, 0.0], acc }], acc)
+            (
+                vec![SpeedjRow {
+                    qd: [base, shoulder, 0.0, 0.0, 0.0, 0.0],
+                    acc,
+                }],
+                acc,
+            )
         }
         TaskId::StrikingHorizontal => horizontal_rows(action),
         TaskId::StrikingVertical => {
             let acc = action[6];
             let rows = vec![
-                SpeedjRow { qd: [action[0], 0.0, action[1], action[2], 0.0, 0.0], acc },
-                SpeedjRow { qd: [0.0, -action[3], -action[4], -action[5], 0.0, 0.0], acc },
+                SpeedjRow {
+                    qd: [action[0], 0.0, action[1], action[2], 0.0, 0.0],
+                    acc,
+                },
+                SpeedjRow {
+                    qd: [0.0, -action[3], -action[4], -action[5], 0.0, 0.0],
+                    acc,
+                },
             ];
             (rows, acc)
         }
@@ -125,7 +140,12 @@ mod tests {
     use super::*;
 
     fn rows(task: TaskId, action: &[f64]) -> Vec<JointVector> {
-        trajectory(&task.spec(), action).unwrap().rows.iter().map(|r| r.qd).collect()
+        trajectory(&task.spec(), action)
+            .unwrap()
+            .rows
+            .iter()
+            .map(|r| r.qd)
+            .collect()
     }
 
     #[test]
@@ -150,7 +170,10 @@ mod tests {
     #[test]
     fn shaking_uses_its_own_count_range() {
         assert_eq!(rows(TaskId::Shaking, &[1.0, 5.0, 7.0]).len(), 7);
-        assert!(trajectory(&TaskId::Shaking.spec(), &[1.0, 5.0, 2.0]).is_err(), "n >= 3");
+        assert!(
+            trajectory(&TaskId::Shaking.spec(), &[1.0, 5.0, 2.0]).is_err(),
+            "n >= 3"
+        );
         let r = rows(TaskId::Shaking, &[0.8, 5.0, 4.0]);
         assert_eq!(r[3], [0.0, 0.0, -0.8, 0.0, 0.0, 0.0]);
     }
@@ -158,19 +181,30 @@ mod tests {
     #[test]
     fn swatting_is_one_row() {
         let t = trajectory(&TaskId::Swatting.spec(), &[-0.3, 1.4, 3.0]).unwrap();
-        assert_eq!(t.rows, vec![SpeedjRow { qd: [-0.3, 1.4, 0.0, 0.0, 0.0, 0.0], acc: 3.0 }]);
+        assert_eq!(
+            t.rows,
+            vec![SpeedjRow {
+                qd: [-0.3, 1.4, 0.0, 0.0, 0.0, 0.0],
+                acc: 3.0
+            }]
+        );
         assert_eq!(t.wait_after, 2.0);
     }
 
     #[test]
     fn horizontal_ramps_each_joint_over_its_count() {
         // s = 5, e = 4, w = 6: N = 6, 7 rows.
-        let r = rows(TaskId::StrikingHorizontal, &[-0.5, 1.5, 1.2, 3.8, 5.0, 4.0, 6.0]);
+        let r = rows(
+            TaskId::StrikingHorizontal,
+            &[-0.5, 1.5, 1.2, 3.8, 5.0, 4.0, 6.0],
+        );
         assert_eq!(r.len(), 7);
         assert_eq!(r[0], [0.0, 0.5, -1.5, -1.2, 0.0, 0.0]);
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         // Row 1: k v / n.
-        assert!(close(r[1][1], -0.5 / 5.0) && close(r[1][2], 1.5 / 4.0) && close(r[1][3], 1.2 / 6.0));
+        assert!(
+            close(r[1][1], -0.5 / 5.0) && close(r[1][2], 1.5 / 4.0) && close(r[1][3], 1.2 / 6.0)
+        );
         // Row 4: the elbow reaches its full speed, the others are part-way.
         assert!(close(r[4][1], -0.4) && close(r[4][2], 1.5) && close(r[4][3], 0.8));
         // Row 5: the elbow has stopped, the shoulder is at full speed.
@@ -183,22 +217,43 @@ mod tests {
     #[test]
     fn horizontal_clamps_the_elbow_count() {
         // e = 9 > max(s, w) - 1 = 6: clamped to 6, so N = max(5, 6, 7) = 7 and 8 rows.
-        let clamped = rows(TaskId::StrikingHorizontal, &[-0.2, 1.4, 1.5, 3.6, 5.0, 9.0, 7.0]);
-        let explicit = rows(TaskId::StrikingHorizontal, &[-0.2, 1.4, 1.5, 3.6, 5.0, 6.0, 7.0]);
+        let clamped = rows(
+            TaskId::StrikingHorizontal,
+            &[-0.2, 1.4, 1.5, 3.6, 5.0, 9.0, 7.0],
+        );
+        let explicit = rows(
+            TaskId::StrikingHorizontal,
+            &[-0.2, 1.4, 1.5, 3.6, 5.0, 6.0, 7.0],
+        );
         assert_eq!(clamped, explicit);
         assert_eq!(clamped.len(), 8);
         assert!((clamped[6][2] - 1.4).abs() < 1e-12 && clamped[7][2] == 0.0);
         // Equal counts: s = w = 10, e clamped to 9; 11 rows.
-        let r = rows(TaskId::StrikingHorizontal, &[0.0, 1.3, 1.8, 4.0, 10.0, 9.0, 10.0]);
+        let r = rows(
+            TaskId::StrikingHorizontal,
+            &[0.0, 1.3, 1.8, 4.0, 10.0, 9.0, 10.0],
+        );
         assert_eq!(r.len(), 11);
-        assert_eq!(r[0][1], 0.0, "a zero shoulder speed is -0.0 or 0.0, still zero");
+        assert_eq!(
+            r[0][1], 0.0,
+            "a zero shoulder speed is -0.0 or 0.0, still zero"
+        );
         assert!((r[9][2] - 1.3).abs() < 1e-12 && r[10][2] == 0.0);
     }
 
     #[test]
     fn vertical_swings_then_strikes() {
-        let r = rows(TaskId::StrikingVertical, &[0.5, 0.6, 0.7, -0.3, 1.5, 1.6, 3.7]);
-        assert_eq!(r, vec![[0.5, 0.0, 0.6, 0.7, 0.0, 0.0], [0.0, 0.3, -1.5, -1.6, 0.0, 0.0]]);
+        let r = rows(
+            TaskId::StrikingVertical,
+            &[0.5, 0.6, 0.7, -0.3, 1.5, 1.6, 3.7],
+        );
+        assert_eq!(
+            r,
+            vec![
+                [0.5, 0.0, 0.6, 0.7, 0.0, 0.0],
+                [0.0, 0.3, -1.5, -1.6, 0.0, 0.0]
+            ]
+        );
     }
 
     #[test]
@@ -220,7 +275,10 @@ mod tests {
             let spec = task.spec();
             for _ in 0..200 {
                 let t = trajectory(&spec, &spec.sample_action(&mut rng)).unwrap();
-                assert!(crate::UR10_CB3.speed_violation(&t.peak_speeds()).is_none(), "{task}");
+                assert!(
+                    crate::UR10_CB3.speed_violation(&t.peak_speeds()).is_none(),
+                    "{task}"
+                );
                 assert!(t.rows.iter().all(|r| r.acc <= crate::UR10_CB3.acceleration));
             }
         }

@@ -37,7 +37,14 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 /// 330/330/150/56/56/56 N m, 125 Hz (reference/FACTS.md).
 pub const UR10_CB3: RobotLimits = RobotLimits {
     position: [TWO_PI; 6],
-    speed: [120.0 * DEG, 120.0 * DEG, 180.0 * DEG, 180.0 * DEG, 180.0 * DEG, 180.0 * DEG],
+    speed: [
+        120.0 * DEG,
+        120.0 * DEG,
+        180.0 * DEG,
+        180.0 * DEG,
+        180.0 * DEG,
+        180.0 * DEG,
+    ],
     torque: [330.0, 330.0, 150.0, 56.0, 56.0, 56.0],
     acceleration: 40.0,
     control_period: 1.0 / 125.0,

@@ -18,11 +18,20 @@ pub struct Space {
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SpaceError {
     #[error("action has {got} values, the space has {expected} ({names})")]
-    Length { expected: usize, got: usize, names: String },
+    Length {
+        expected: usize,
+        got: usize,
+        names: String,
+    },
     #[error("action value '{name}' is {value}, not a finite number")]
     NotFinite { name: String, value: f64 },
     #[error("action value '{name}' = {value} is outside [{low}, {high}]")]
-    OutOfRange { name: String, value: f64, low: f64, high: f64 },
+    OutOfRange {
+        name: String,
+        value: f64,
+        low: f64,
+        high: f64,
+    },
     #[error("action value '{name}' = {value} must be a whole number")]
     NotInteger { name: String, value: f64 },
     #[error("invalid space: {0}")]
@@ -34,10 +43,14 @@ impl Space {
     pub fn new(dims: &[(&str, f64, f64, bool)]) -> Result<Self, SpaceError> {
         for (name, low, high, integer) in dims {
             if !(low.is_finite() && high.is_finite() && low <= high) {
-                return Err(SpaceError::Invalid(format!("'{name}': bounds [{low}, {high}]")));
+                return Err(SpaceError::Invalid(format!(
+                    "'{name}': bounds [{low}, {high}]"
+                )));
             }
             if *integer && (low.fract() != 0.0 || high.fract() != 0.0) {
-                return Err(SpaceError::Invalid(format!("'{name}': integer bounds [{low}, {high}]")));
+                return Err(SpaceError::Invalid(format!(
+                    "'{name}': integer bounds [{low}, {high}]"
+                )));
             }
         }
         Ok(Self {
@@ -89,7 +102,12 @@ impl Space {
                 return Err(SpaceError::NotFinite { name, value: v });
             }
             if v < self.low[i] || v > self.high[i] {
-                return Err(SpaceError::OutOfRange { name, value: v, low: self.low[i], high: self.high[i] });
+                return Err(SpaceError::OutOfRange {
+                    name,
+                    value: v,
+                    low: self.low[i],
+                    high: self.high[i],
+                });
             }
             if self.integer[i] && v.fract() != 0.0 {
                 return Err(SpaceError::NotInteger { name, value: v });
@@ -106,7 +124,13 @@ impl Space {
     pub fn clip(&self, x: &[f64]) -> Vec<f64> {
         x.iter()
             .enumerate()
-            .map(|(i, &v)| if v.is_nan() { self.low[i] } else { v.clamp(self.low[i], self.high[i]) })
+            .map(|(i, &v)| {
+                if v.is_nan() {
+                    self.low[i]
+                } else {
+                    v.clamp(self.low[i], self.high[i])
+                }
+            })
             .collect()
     }
 
@@ -115,7 +139,13 @@ impl Space {
     pub fn round(&self, x: &[f64]) -> Vec<f64> {
         x.iter()
             .enumerate()
-            .map(|(i, &v)| if self.integer[i] { (v + 0.5).floor() } else { v })
+            .map(|(i, &v)| {
+                if self.integer[i] {
+                    (v + 0.5).floor()
+                } else {
+                    v
+                }
+            })
             .collect()
     }
 
@@ -130,7 +160,11 @@ impl Space {
             .enumerate()
             .map(|(i, &v)| {
                 let span = self.high[i] - self.low[i];
-                if span == 0.0 { 0.0 } else { (v - self.low[i]) / span }
+                if span == 0.0 {
+                    0.0
+                } else {
+                    (v - self.low[i]) / span
+                }
             })
             .collect()
     }
@@ -156,17 +190,33 @@ mod tests {
             assert!(s.contains(&x), "{x:?}");
             seen[(x[1] - 2.0) as usize] = true;
         }
-        assert_eq!(seen, [true; 4], "every integer of [2, 5] is drawn, both ends included");
+        assert_eq!(
+            seen, [true; 4],
+            "every integer of [2, 5] is drawn, both ends included"
+        );
     }
 
     #[test]
     fn check_names_the_bad_dimension() {
         let s = space();
-        assert!(matches!(s.check(&[0.5]), Err(SpaceError::Length { expected: 2, got: 1, .. })));
+        assert!(matches!(
+            s.check(&[0.5]),
+            Err(SpaceError::Length {
+                expected: 2,
+                got: 1,
+                ..
+            })
+        ));
         let e = s.check(&[f64::NAN, 3.0]).unwrap_err();
         assert!(e.to_string().contains("'v'"), "{e}");
-        assert!(matches!(s.check(&[0.5, 6.0]), Err(SpaceError::OutOfRange { .. })));
-        assert!(matches!(s.check(&[0.5, 3.5]), Err(SpaceError::NotInteger { .. })));
+        assert!(matches!(
+            s.check(&[0.5, 6.0]),
+            Err(SpaceError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            s.check(&[0.5, 3.5]),
+            Err(SpaceError::NotInteger { .. })
+        ));
         assert!(s.check(&[1.1, 5.0]).is_ok(), "bounds are inclusive");
     }
 

@@ -76,7 +76,9 @@ pub struct TaskSpec {
 
 /// A task name that is none of the five.
 #[derive(Debug, Error, Clone, PartialEq)]
-#[error("unknown task '{0}'; the tasks are rattling, shaking, swatting, striking-horizontal, striking-vertical (aliases rattle, tambourine, fly_swatter, horizontal_probing, vertical_probing)")]
+#[error(
+    "unknown task '{0}'; the tasks are rattling, shaking, swatting, striking-horizontal, striking-vertical (aliases rattle, tambourine, fly_swatter, horizontal_probing, vertical_probing)"
+)]
 pub struct UnknownTask(pub String);
 
 /// URScript's default `movej` acceleration and speed, used where the reference does not say.
@@ -91,11 +93,19 @@ const HORIZONTAL_HOME: JointVector = [3.0435, -1.4079, 2.1566, -1.7686, -1.5246,
 const VERTICAL_RESET: JointVector = [3.0445, -1.0582, 2.1565, -5.2998, -1.5246, 2.2728];
 
 fn movej(q: JointVector) -> Movej {
-    Movej { q, a: MOVEJ_DEFAULT_A, v: MOVEJ_DEFAULT_V }
+    Movej {
+        q,
+        a: MOVEJ_DEFAULT_A,
+        v: MOVEJ_DEFAULT_V,
+    }
 }
 
 fn slow_movej(q: JointVector) -> Movej {
-    Movej { q, a: 0.05, v: 0.05 }
+    Movej {
+        q,
+        a: 0.05,
+        v: 0.05,
+    }
 }
 
 impl TaskId {
@@ -129,31 +139,37 @@ impl TaskId {
 
     /// The task's full specification.
     pub fn spec(self) -> TaskSpec {
-        let space = |dims: &[(&str, f64, f64, bool)]| Space::new(dims).expect("task spaces are valid");
-        let common = |tool, action_space, reset_moves, home, microphones: Vec<&'static str>| TaskSpec {
-            id: self,
-            name: self.name(),
-            reference_name: self.reference_name(),
-            title: "",
-            tool,
-            action_space,
-            reset_moves,
-            home,
-            microphones,
-            clip_seconds: 4.0,
-            reference_clip_samples: 90_000,
-            envelope_frame: 256,
-            envelope_hop: 128,
-            wait_after_program: 4.0,
-            wait_after_reset: 3.0,
-        };
+        let space =
+            |dims: &[(&str, f64, f64, bool)]| Space::new(dims).expect("task spaces are valid");
+        let common =
+            |tool, action_space, reset_moves, home, microphones: Vec<&'static str>| TaskSpec {
+                id: self,
+                name: self.name(),
+                reference_name: self.reference_name(),
+                title: "",
+                tool,
+                action_space,
+                reset_moves,
+                home,
+                microphones,
+                clip_seconds: 4.0,
+                reference_clip_samples: 90_000,
+                envelope_frame: 256,
+                envelope_hop: 128,
+                wait_after_program: 4.0,
+                wait_after_reset: 3.0,
+            };
         match self {
             TaskId::Rattling => TaskSpec {
                 title: "Rattling a rattle",
                 reference_clip_samples: 100_000,
                 ..common(
                     Tool::Rattle,
-                    space(&[("elbow_vel", 0.4, 1.1, false), ("acc", 4.0, 9.0, false), ("n", 2.0, 5.0, true)]),
+                    space(&[
+                        ("elbow_vel", 0.4, 1.1, false),
+                        ("acc", 4.0, 9.0, false),
+                        ("n", 2.0, 5.0, true),
+                    ]),
                     vec![movej(RATTLING_HOME)],
                     RATTLING_HOME,
                     vec!["mic_rattle"],
@@ -164,7 +180,11 @@ impl TaskId {
                 reference_clip_samples: 100_000,
                 ..common(
                     Tool::Tambourine,
-                    space(&[("elbow_vel", 0.4, 1.1, false), ("acc", 4.0, 9.0, false), ("n", 3.0, 7.0, true)]),
+                    space(&[
+                        ("elbow_vel", 0.4, 1.1, false),
+                        ("acc", 4.0, 9.0, false),
+                        ("n", 3.0, 7.0, true),
+                    ]),
                     vec![movej(SHAKING_HOME)],
                     SHAKING_HOME,
                     vec!["mic_tambourine"],
@@ -220,7 +240,11 @@ impl TaskId {
                         ("wrist1_1_vel", 1.2, 1.8, false),
                         ("acc", 3.5, 4.0, false),
                     ]),
-                    vec![movej(VERTICAL_RESET), movej(HORIZONTAL_RESET), slow_movej(HORIZONTAL_HOME)],
+                    vec![
+                        movej(VERTICAL_RESET),
+                        movej(HORIZONTAL_RESET),
+                        slow_movej(HORIZONTAL_HOME),
+                    ],
                     HORIZONTAL_HOME,
                     vec!["mic_board_top", "mic_board_side"],
                 )
@@ -304,7 +328,10 @@ mod tests {
         assert_eq!(r.channels(), 1);
         assert_eq!(r.reference_clip_samples, 100_000);
         let sh = TaskId::Shaking.spec();
-        assert_eq!((sh.action_space.low[2], sh.action_space.high[2]), (3.0, 7.0));
+        assert_eq!(
+            (sh.action_space.low[2], sh.action_space.high[2]),
+            (3.0, 7.0)
+        );
         let sw = TaskId::Swatting.spec();
         assert_eq!((sw.envelope_frame, sw.envelope_hop), (64, 32));
         assert_eq!(sw.home, SHAKING_HOME);
@@ -313,13 +340,21 @@ mod tests {
         assert_eq!(sw.wait_after_program, 2.0);
         let h = TaskId::StrikingHorizontal.spec();
         assert_eq!(h.action_space.dim(), 7);
-        assert_eq!(h.reset_moves.last().unwrap().a, 0.05, "the move home is slow");
+        assert_eq!(
+            h.reset_moves.last().unwrap().a,
+            0.05,
+            "the move home is slow"
+        );
         let v = TaskId::StrikingVertical.spec();
         assert_eq!(v.reset_moves.len(), 3);
         assert_eq!(v.home, h.home);
         for t in TaskId::ALL {
             let s = t.spec();
-            assert_eq!(s.reset_moves.last().unwrap().q, s.home, "{t}: the last reset move ends at home");
+            assert_eq!(
+                s.reset_moves.last().unwrap().q,
+                s.home,
+                "{t}: the last reset move ends at home"
+            );
             assert_eq!(s.clip_seconds, 4.0);
         }
     }
@@ -338,6 +373,9 @@ mod tests {
             hit_low |= e == s.min(w) - 1.0 && s != w;
             hit_high |= e == s.max(w) - 1.0 && s != w;
         }
-        assert!(hit_low && hit_high, "both ends of the dependent range are drawn");
+        assert!(
+            hit_low && hit_high,
+            "both ends of the dependent range are drawn"
+        );
     }
 }

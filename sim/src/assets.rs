@@ -42,11 +42,16 @@ impl Assets {
                 .iter()
                 .find(|(p, _)| *p == relative)
                 .map(|(_, text)| text.to_string())
-                .ok_or_else(|| SimError::Asset { path: relative.into(), reason: "not among the embedded assets".into() }),
+                .ok_or_else(|| SimError::Asset {
+                    path: relative.into(),
+                    reason: "not among the embedded assets".into(),
+                }),
             Assets::Dir(dir) => {
                 let path = dir.join(relative);
-                std::fs::read_to_string(&path)
-                    .map_err(|e| SimError::Asset { path: path.display().to_string(), reason: e.to_string() })
+                std::fs::read_to_string(&path).map_err(|e| SimError::Asset {
+                    path: path.display().to_string(),
+                    reason: e.to_string(),
+                })
             }
         }
     }

@@ -6,14 +6,14 @@
 //! tick phase relative to the recording varies too. With the loose parts' initial state (beads,
 //! jingles, rope), these are what make repeats of one action differ, reproducibly from the seed.
 
+use crate::SimError;
 use crate::assets::Assets;
 use crate::contacts::ContactRecorder;
 use crate::controller::{Segment, UrController, program};
 use crate::scene::{self, Physics};
-use crate::SimError;
 use aurl_gym::{
-    Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, TaskId, TaskSpec, Timing, Tool,
-    Trajectory, UR10_CB3,
+    Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, TaskId, TaskSpec,
+    Timing, Tool, Trajectory, UR10_CB3,
 };
 use mujoco_rs::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -42,7 +42,7 @@ impl Default for SimConfig {
             assets: Assets::Embedded,
             physics: Physics::default(),
             start_latency: (0.03, 0.09),
-            settle_seconds: 0.3,
+            settle_seconds: 0.5,
             keep_contact_samples: true,
             stop_when_still: true,
         }
@@ -92,7 +92,11 @@ const STILL_SECONDS: f64 = 0.1;
 
 impl SimBackend {
     pub fn new(config: SimConfig) -> Self {
-        Self { config, scene: None, episode: None }
+        Self {
+            config,
+            scene: None,
+            episode: None,
+        }
     }
 
     pub fn config(&self) -> &SimConfig {
@@ -115,7 +119,9 @@ impl SimBackend {
         let model = Arc::new(scene::build(task, &config.assets, &config.physics)?);
         let period = UR10_CB3.control_period;
         let steps_per_tick = (period / model.opt().timestep).round() as usize;
-        if steps_per_tick == 0 || (steps_per_tick as f64 * model.opt().timestep - period).abs() > 1e-9 {
+        if steps_per_tick == 0
+            || (steps_per_tick as f64 * model.opt().timestep - period).abs() > 1e-9
+        {
             return Err(SimError::Scene(format!(
                 "the physics step {} s does not divide the {period} s controller period",
                 model.opt().timestep
@@ -135,9 +141,14 @@ impl SimBackend {
         }
         let mut loose = LooseParts::default();
         for id in 0..model.njnt() as usize {
-            let name = model.id_to_name(MjtObjBase::mjOBJ_JOINT, id).unwrap_or_default().to_string();
+            let name = model
+                .id_to_name(MjtObjBase::mjOBJ_JOINT, id)
+                .unwrap_or_default()
+                .to_string();
             let body = model.jnt_bodyid()[id] as usize;
-            let body_name = model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or_default();
+            let body_name = model
+                .id_to_name(MjtObjBase::mjOBJ_BODY, body)
+                .unwrap_or_default();
             let adr = model.jnt_qposadr()[id] as usize;
             if body_name.starts_with("rattle_bead") {
                 loose.slides.push((adr, 0.004));
@@ -150,11 +161,22 @@ impl SimBackend {
             }
         }
         if task.tool == Tool::RopeBall && loose.rope.is_none() {
-            return Err(SimError::Scene("the rope-ball tool has no joint rope_j0".into()));
+            return Err(SimError::Scene(
+                "the rope-ball tool has no joint rope_j0".into(),
+            ));
         }
         let data = MjData::new(model.clone());
         let recorder = ContactRecorder::new(&model);
-        Ok(LoadedScene { task: task.id, model, data, arm_qpos, arm_dof, loose, recorder, steps_per_tick })
+        Ok(LoadedScene {
+            task: task.id,
+            model,
+            data,
+            arm_qpos,
+            arm_dof,
+            loose,
+            recorder,
+            steps_per_tick,
+        })
     }
 }
 
@@ -169,20 +191,35 @@ impl LoadedScene {
 
     fn joints(&self) -> (JointVector, JointVector) {
         let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
-        (self.arm_qpos.map(|a| qpos[a]), self.arm_dof.map(|a| qvel[a]))
+        (
+            self.arm_qpos.map(|a| qpos[a]),
+            self.arm_dof.map(|a| qvel[a]),
+        )
     }
 
     /// Fails on a non-finite state or any MuJoCo warning (bad qacc, full contact buffer, ...).
     fn check_stable(&self) -> Result<(), SimError> {
         let time = self.data.time();
-        if let Some(i) = self.data.qpos().iter().chain(self.data.qvel()).position(|v| !v.is_finite()) {
-            return Err(SimError::Unstable { time, what: format!("state entry {i} is not finite") });
+        if let Some(i) = self
+            .data
+            .qpos()
+            .iter()
+            .chain(self.data.qvel())
+            .position(|v| !v.is_finite())
+        {
+            return Err(SimError::Unstable {
+                time,
+                what: format!("state entry {i} is not finite"),
+            });
         }
         for (kind, w) in self.data.warning().iter().enumerate() {
             if w.number > 0 {
                 return Err(SimError::Unstable {
                     time,
-                    what: format!("MuJoCo warning {kind} (mjtWarning) raised {} times, last info {}", w.number, w.lastinfo),
+                    what: format!(
+                        "MuJoCo warning {kind} (mjtWarning) raised {} times, last info {}",
+                        w.number, w.lastinfo
+                    ),
                 });
             }
         }
@@ -196,23 +233,36 @@ impl LoadedScene {
 
     /// Turns the rope's first joint so that the rope hangs along gravity.
     fn hang_rope(&mut self, tilt: [f64; 2]) {
-        let Some((adr, parent)) = self.loose.rope else { return };
+        let Some((adr, parent)) = self.loose.rope else {
+            return;
+        };
         self.data.forward();
         let m = self.data.xmat()[parent];
         // Gravity direction in the parent's frame: R^T (0, 0, -1).
         let g = [-m[6], -m[7], -m[8]];
         let down = [0.0, 0.0, -1.0];
         // The shortest rotation taking the rope's own -z to g, then a small random tilt.
-        let axis = [down[1] * g[2] - down[2] * g[1], down[2] * g[0] - down[0] * g[2], down[0] * g[1] - down[1] * g[0]];
+        let axis = [
+            down[1] * g[2] - down[2] * g[1],
+            down[2] * g[0] - down[0] * g[2],
+            down[0] * g[1] - down[1] * g[0],
+        ];
         let sin = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
         let cos = down[0] * g[0] + down[1] * g[1] + down[2] * g[2];
         let angle = sin.atan2(cos);
-        let unit = if sin > 1e-12 { axis.map(|a| a / sin) } else { [1.0, 0.0, 0.0] };
+        let unit = if sin > 1e-12 {
+            axis.map(|a| a / sin)
+        } else {
+            [1.0, 0.0, 0.0]
+        };
         let (h, c) = ((angle / 2.0).sin(), (angle / 2.0).cos());
         let q_hang = [c, unit[0] * h, unit[1] * h, unit[2] * h];
         let q_tilt = {
             let (hx, hy) = (tilt[0] / 2.0, tilt[1] / 2.0);
-            quat_mul([hx.cos(), hx.sin(), 0.0, 0.0], [hy.cos(), 0.0, hy.sin(), 0.0])
+            quat_mul(
+                [hx.cos(), hx.sin(), 0.0, 0.0],
+                [hy.cos(), 0.0, hy.sin(), 0.0],
+            )
         };
         let q = quat_mul(q_hang, q_tilt);
         self.data.qpos_mut()[adr..adr + 4].copy_from_slice(&q);
@@ -266,11 +316,18 @@ impl RobotBackend for SimBackend {
         let keep_samples = self.config.keep_contact_samples;
         let stop_when_still = self.config.stop_when_still;
         let (latency_lo, latency_hi) = self.config.start_latency;
-        let scene = self.scene.as_mut().ok_or_else(|| SimError::NotReset { task: trajectory.task.to_string() })?;
+        let scene = self.scene.as_mut().ok_or_else(|| SimError::NotReset {
+            task: trajectory.task.to_string(),
+        })?;
         if scene.task != trajectory.task {
-            return Err(SimError::WrongTask { trajectory: trajectory.task.to_string(), scene: scene.task.to_string() });
+            return Err(SimError::WrongTask {
+                trajectory: trajectory.task.to_string(),
+                scene: scene.task.to_string(),
+            });
         }
-        let (seed, mut rng) = self.episode.take().ok_or_else(|| SimError::NotReset { task: trajectory.task.to_string() })?;
+        let (seed, mut rng) = self.episode.take().ok_or_else(|| SimError::NotReset {
+            task: trajectory.task.to_string(),
+        })?;
         let spec = trajectory.task.spec();
         let dt = scene.model.opt().timestep;
         let steps_per_tick = scene.steps_per_tick;
@@ -278,16 +335,30 @@ impl RobotBackend for SimBackend {
         // The controller's ticks fall at a random phase of the recording's clock; the program
         // starts at the first tick after the capture-to-command latency.
         let phase_steps = rng.random_range(0..steps_per_tick);
-        let latency = if latency_hi > latency_lo { rng.random_range(latency_lo..latency_hi) } else { latency_lo };
+        let latency = if latency_hi > latency_lo {
+            rng.random_range(latency_lo..latency_hi)
+        } else {
+            latency_lo
+        };
 
         let (home_q, _) = scene.joints();
         let mut controller = UrController::new(UR10_CB3, home_q);
         let motions = program(trajectory);
         let n_motions = motions.len();
         let mut loaded = false;
-        let mut timing = Timing { duration: spec.clip_seconds, ..Default::default() };
-        let mut log = JointLog { rate_hz: 1.0 / UR10_CB3.control_period, samples: Vec::new() };
-        let mut segment = Segment { q0: home_q, qd0: [0.0; 6], qdd: [0.0; 6] };
+        let mut timing = Timing {
+            duration: spec.clip_seconds,
+            ..Default::default()
+        };
+        let mut log = JointLog {
+            rate_hz: 1.0 / UR10_CB3.control_period,
+            samples: Vec::new(),
+        };
+        let mut segment = Segment {
+            q0: home_q,
+            qd0: [0.0; 6],
+            qdd: [0.0; 6],
+        };
         let mut tick_start = 0.0;
         let mut still_since: Option<f64> = None;
         let mut program_done = false;
@@ -306,7 +377,13 @@ impl RobotBackend for SimBackend {
                 }
                 let (target_q, target_qd) = (controller.q(), controller.qd());
                 let (q, qd) = scene.joints();
-                log.samples.push(JointSample { t, q, qd, q_target: target_q, qd_target: target_qd });
+                log.samples.push(JointSample {
+                    t,
+                    q,
+                    qd,
+                    q_target: target_q,
+                    qd_target: target_qd,
+                });
                 let (seg, report) = controller.tick();
                 segment = seg;
                 tick_start = t;
@@ -364,7 +441,12 @@ impl RobotBackend for SimBackend {
             let period = UR10_CB3.control_period;
             let mut t = last.t + period;
             while t < spec.clip_seconds {
-                log.samples.push(JointSample { t, qd: [0.0; 6], qd_target: [0.0; 6], ..last });
+                log.samples.push(JointSample {
+                    t,
+                    qd: [0.0; 6],
+                    qd_target: [0.0; 6],
+                    ..last
+                });
                 t += period;
             }
         }

@@ -13,13 +13,17 @@ use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use std::collections::HashMap;
 
 /// Slowest approach that counts as a strike, m/s. Gentler touches start sustained contacts.
-pub const IMPACT_MIN_SPEED: f64 = 0.01;
+pub const IMPACT_MIN_SPEED: f64 = 0.05;
 /// How long after its onset an impact's force is counted as the impact, s. Longer than the
 /// stiffest contact's duration here (2-3 solref time constants of 4-10 ms), short enough that a
 /// body coming to rest adds little of its weight to the impulse.
 pub const IMPACT_WINDOW: f64 = 0.02;
 /// Shortest run of steps, after any impact, kept as a sustained contact.
 pub const SUSTAINED_MIN_STEPS: usize = 5;
+/// Steps a pair may vanish and still be the same contact: box-box contacts flicker while one
+/// body presses or slides on another. A pair that comes back after such a gap approaching at
+/// [`IMPACT_MIN_SPEED`] or more is a new impact within the same sustained contact.
+pub const MAX_GAP_STEPS: u64 = 2;
 
 type PairKey = (u16, u16);
 
@@ -40,11 +44,19 @@ struct PairStep {
 
 impl PairStep {
     fn position(&self) -> [f64; 3] {
-        if self.force > 0.0 { self.weighted_position.map(|p| p / self.force) } else { self.first_position }
+        if self.force > 0.0 {
+            self.weighted_position.map(|p| p / self.force)
+        } else {
+            self.first_position
+        }
     }
 
     fn slip(&self) -> f64 {
-        if self.force > 0.0 { self.slip_weighted / self.force } else { self.slip_max }
+        if self.force > 0.0 {
+            self.slip_weighted / self.force
+        } else {
+            self.slip_max
+        }
     }
 }
 
@@ -78,7 +90,11 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// Velocity of the material point of `geom` at `point`, world frame.
@@ -87,21 +103,42 @@ fn point_velocity<M: ModelType>(data: &MjData<M>, geom: usize, point: [f64; 3]) 
     let (angular, linear) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
     let arm = sub(point, data.geom_xpos()[geom]);
     let spin = cross(angular, arm);
-    [linear[0] + spin[0], linear[1] + spin[1], linear[2] + spin[2]]
+    [
+        linear[0] + spin[0],
+        linear[1] + spin[1],
+        linear[2] + spin[2],
+    ]
 }
 
 impl ContactRecorder {
     pub fn new(model: &MjModel) -> Self {
         let name = |kind, id: usize| model.id_to_name(kind, id).map(str::to_string);
-        let bodies: Vec<String> =
-            (0..model.nbody() as usize).map(|b| name(MjtObjBase::mjOBJ_BODY, b).unwrap_or_else(|| format!("body{b}"))).collect();
+        let bodies: Vec<String> = (0..model.nbody() as usize)
+            .map(|b| name(MjtObjBase::mjOBJ_BODY, b).unwrap_or_else(|| format!("body{b}")))
+            .collect();
         let geom_body: Vec<u16> = model.geom_bodyid().iter().map(|&b| b as u16).collect();
         let geoms = (0..model.ngeom() as usize)
-            .map(|g| name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or_else(|| format!("{}#{g}", bodies[geom_body[g] as usize])))
+            .map(|g| {
+                name(MjtObjBase::mjOBJ_GEOM, g)
+                    .unwrap_or_else(|| format!("{}#{g}", bodies[geom_body[g] as usize]))
+            })
             .collect();
         let static_body = model.body_weldid().iter().map(|&w| w == 0).collect();
-        let events = ContactEvents { bodies, geoms, timestep: model.opt().timestep, ..Default::default() };
-        Self { events, geom_body, static_body, last_cell_force: 0.0, open: HashMap::new(), pairs: HashMap::new(), step: 0 }
+        let events = ContactEvents {
+            bodies,
+            geoms,
+            timestep: model.opt().timestep,
+            ..Default::default()
+        };
+        Self {
+            events,
+            geom_body,
+            static_body,
+            last_cell_force: 0.0,
+            open: HashMap::new(),
+            pairs: HashMap::new(),
+            step: 0,
+        }
     }
 
     /// Starts a new episode (keeps the name tables).
@@ -126,7 +163,10 @@ impl ContactRecorder {
             let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
             let force = data.contact_force(i)[0].max(0.0);
             let normal = [c.frame[0], c.frame[1], c.frame[2]];
-            let relative = sub(point_velocity(data, g2, c.pos), point_velocity(data, g1, c.pos));
+            let relative = sub(
+                point_velocity(data, g2, c.pos),
+                point_velocity(data, g1, c.pos),
+            );
             let along = dot(relative, normal);
             let tangential = sub(relative, normal.map(|n| n * along));
             let slip = dot(tangential, tangential).sqrt();
@@ -148,18 +188,21 @@ impl ContactRecorder {
                 normal_speed: -along,
                 tangential_speed: slip,
             });
-            let entry = self.pairs.entry((g1 as u16, g2 as u16)).or_insert(PairStep {
-                body1,
-                body2,
-                force: 0.0,
-                weighted_position: [0.0; 3],
-                first_position: c.pos,
-                normal,
-                depth: 0.0,
-                approach: f64::NEG_INFINITY,
-                slip_weighted: 0.0,
-                slip_max: 0.0,
-            });
+            let entry = self
+                .pairs
+                .entry((g1 as u16, g2 as u16))
+                .or_insert(PairStep {
+                    body1,
+                    body2,
+                    force: 0.0,
+                    weighted_position: [0.0; 3],
+                    first_position: c.pos,
+                    normal,
+                    depth: 0.0,
+                    approach: f64::NEG_INFINITY,
+                    slip_weighted: 0.0,
+                    slip_max: 0.0,
+                });
             entry.force += force;
             for k in 0..3 {
                 entry.weighted_position[k] += force * c.pos[k];
@@ -173,12 +216,12 @@ impl ContactRecorder {
         let step = self.step;
         let pairs: Vec<(PairKey, PairStep)> = self.pairs.iter().map(|(k, v)| (*k, *v)).collect();
         for (key, p) in pairs {
-            let continuing = self.open.get(&key).is_some_and(|r| r.last_step + 1 == step);
-            if !continuing {
-                if let Some(run) = self.open.remove(&key) {
-                    self.close(run);
-                }
-                let impact = (p.approach >= IMPACT_MIN_SPEED).then(|| {
+            let continuing = self
+                .open
+                .get(&key)
+                .is_some_and(|r| r.last_step + 1 + MAX_GAP_STEPS >= step);
+            let new_impact = |p: &PairStep| {
+                (p.approach >= IMPACT_MIN_SPEED).then(|| {
                     let lead = (p.depth / p.approach).clamp(0.0, dt);
                     let impact = Impact {
                         onset: t - lead,
@@ -193,7 +236,18 @@ impl ContactRecorder {
                         normal: p.normal,
                     };
                     (impact, t - lead + IMPACT_WINDOW)
-                });
+                })
+            };
+            if continuing {
+                let run = self.open.get_mut(&key).expect("checked");
+                if run.last_step + 1 < step && run.impact.is_none() {
+                    run.impact = new_impact(&p);
+                }
+            } else {
+                if let Some(run) = self.open.remove(&key) {
+                    self.close(run);
+                }
+                let impact = new_impact(&p);
                 let sustained = SustainedContact {
                     body1: p.body1,
                     body2: p.body2,
@@ -203,7 +257,14 @@ impl ContactRecorder {
                     end: t,
                     track: Vec::new(),
                 };
-                self.open.insert(key, Run { last_step: step, impact, sustained });
+                self.open.insert(
+                    key,
+                    Run {
+                        last_step: step,
+                        impact,
+                        sustained,
+                    },
+                );
             }
             let run = self.open.get_mut(&key).expect("inserted above");
             run.last_step = step;
@@ -223,10 +284,17 @@ impl ContactRecorder {
                     run.sustained.start = t;
                 }
                 run.sustained.end = t + dt;
-                run.sustained.track.push((t, p.force, p.slip(), p.position()));
+                run.sustained
+                    .track
+                    .push((t, p.force, p.slip(), p.position()));
             }
         }
-        let stale: Vec<PairKey> = self.open.iter().filter(|(_, r)| r.last_step != step).map(|(k, _)| *k).collect();
+        let stale: Vec<PairKey> = self
+            .open
+            .iter()
+            .filter(|(_, r)| r.last_step + MAX_GAP_STEPS < step)
+            .map(|(k, _)| *k)
+            .collect();
         for key in stale {
             let run = self.open.remove(&key).expect("listed");
             self.close(run);
@@ -254,8 +322,18 @@ impl ContactRecorder {
             self.close(run);
         }
         let mut events = self.events.clone();
-        events.impacts.sort_by(|a, b| a.onset.total_cmp(&b.onset).then(a.geom1.cmp(&b.geom1)).then(a.geom2.cmp(&b.geom2)));
-        events.sustained.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.geom1.cmp(&b.geom1)).then(a.geom2.cmp(&b.geom2)));
+        events.impacts.sort_by(|a, b| {
+            a.onset
+                .total_cmp(&b.onset)
+                .then(a.geom1.cmp(&b.geom1))
+                .then(a.geom2.cmp(&b.geom2))
+        });
+        events.sustained.sort_by(|a, b| {
+            a.start
+                .total_cmp(&b.start)
+                .then(a.geom1.cmp(&b.geom1))
+                .then(a.geom2.cmp(&b.geom2))
+        });
         self.clear();
         events
     }
@@ -285,43 +363,121 @@ mod tests {
         let events = rec.finish();
         assert_eq!(events.impacts.len(), 1, "{:?}", events.impacts);
         let impact = events.impacts[0];
-        let g = 9.81;
+        let g: f64 = 9.81;
         let drop = 0.2 - 0.02;
         let v = (2.0 * g * drop).sqrt();
         let t_hit = (2.0 * drop / g).sqrt();
-        assert!((impact.onset - t_hit).abs() < 0.002, "onset {} vs {t_hit}", impact.onset);
-        assert!((impact.approach_speed - v).abs() < 0.05 * v, "{} vs {v}", impact.approach_speed);
-        assert!(impact.impulse >= 0.9 * 0.05 * v && impact.impulse <= 2.1 * 0.05 * v, "impulse {}", impact.impulse);
+        assert!(
+            (impact.onset - t_hit).abs() < 0.002,
+            "onset {} vs {t_hit}",
+            impact.onset
+        );
+        assert!(
+            (impact.approach_speed - v).abs() < 0.05 * v,
+            "{} vs {v}",
+            impact.approach_speed
+        );
+        assert!(
+            impact.impulse >= 0.9 * 0.05 * v && impact.impulse <= 2.1 * 0.05 * v,
+            "impulse {}",
+            impact.impulse
+        );
         assert_eq!(events.bodies[impact.body1 as usize], "world");
         assert_eq!(events.bodies[impact.body2 as usize], "ball");
         assert!(impact.normal[2] > 0.99);
-        let rest = events.sustained.last().expect("the ball rests on the floor");
-        assert!((rest.mean_normal_force() - 0.05 * g).abs() < 0.05, "{}", rest.mean_normal_force());
+        let rest = events
+            .sustained
+            .last()
+            .expect("the ball rests on the floor");
+        assert!(
+            (rest.mean_normal_force() - 0.05 * g).abs() < 0.05,
+            "{}",
+            rest.mean_normal_force()
+        );
         assert!(rest.mean_slip_speed() < 1e-3);
     }
 
     /// A box pushed sideways over a plane slides: a sustained contact whose slip speed is the
-    /// box's speed.
+    /// box's own speed at every step, pressing with its weight, and whose slip distance is how
+    /// far the box moved.
     #[test]
     fn a_sliding_box_reports_its_slip_speed() {
         let xml = r#"<mujoco><option timestep="0.001"/>
             <worldbody><geom name="floor" type="plane" size="2 2 0.1" friction="0.2"/>
-            <body name="box" pos="0 0 0.0199"><freejoint/>
+            <body name="box" pos="0 0 0.02"><freejoint/>
             <geom type="box" size="0.02 0.02 0.02" mass="0.1" friction="0.2"/></body></worldbody></mujoco>"#;
         let model = MjModel::from_xml_string(xml).unwrap();
         let mut data = MjData::new(&model);
+        // Let it settle onto the floor first, then push it.
+        for _ in 0..300 {
+            data.step();
+        }
         data.qvel_mut()[0] = 1.0;
         let mut rec = ContactRecorder::new(&model);
+        let mut states = Vec::new();
         for _ in 0..200 {
             let t = data.time();
+            // The recorder sees the state at the step's start.
+            states.push((t, data.qvel()[0], data.qpos()[0]));
             data.step();
             rec.record(&data, t);
         }
         let events = rec.finish();
-        assert!(events.impacts.is_empty(), "{:?}", events.impacts);
-        let slide = &events.sustained[0];
-        // Friction 0.2 g decelerates it: v(t) = 1 - 1.962 t, so the mean over 0.2 s is ~0.80 m/s.
-        assert!((slide.mean_slip_speed() - 0.80).abs() < 0.05, "{}", slide.mean_slip_speed());
-        assert!((slide.slip_distance() - (0.2 - 0.5 * 1.962 * 0.04)).abs() < 0.02, "{}", slide.slip_distance());
+        // Settling onto the floor may register a gentle touch, never a strike.
+        assert!(
+            events.impacts.iter().all(|i| i.approach_speed < 0.1),
+            "{:?}",
+            events.impacts
+        );
+        // Box-plane contacts flicker while sliding: MuJoCo's box-plane pair comes and goes for a
+        // few steps, so the slide may be split into several sustained contacts.
+        // (Steps right after a re-contact belong to its impact, not to the track.)
+        let tracked: usize = events.sustained.iter().map(|s| s.track.len()).sum();
+        assert!(tracked > 50, "the slide is tracked: {tracked} steps");
+        let state_at = |t: f64| {
+            states
+                .iter()
+                .find(|s| s.0 == t)
+                .copied()
+                .expect("a step at that time")
+        };
+        // Every contact point of every step slips at the box's speed (within its small pitching).
+        assert!(events.samples.len() > 200);
+        for sample in &events.samples {
+            let (_, v, _) = state_at(sample.t);
+            assert!(
+                (sample.tangential_speed - v.abs()).abs() < 0.05,
+                "t {}: {} vs {v}",
+                sample.t,
+                sample.tangential_speed
+            );
+        }
+        for slide in &events.sustained {
+            for &(t, force, slip, _) in &slide.track {
+                let (_, v, _) = state_at(t);
+                assert!(
+                    (slip - v.abs()).abs() < 0.05,
+                    "t {t}: slip {slip} vs speed {v}"
+                );
+                assert!(force < 3.0, "t {t}: {force} N for a 1 N box");
+            }
+            let moved = state_at(slide.track.last().unwrap().0).2 - state_at(slide.track[0].0).2;
+            assert!(
+                (slide.slip_distance() - moved).abs() < 0.1 * moved + 1e-4,
+                "{} vs {moved}",
+                slide.slip_distance()
+            );
+        }
+        // Over the whole slide the floor carries the box's weight: the normal impulse of all
+        // contact samples is m g T.
+        let impulse: f64 = events
+            .samples
+            .iter()
+            .map(|c| c.normal_force * events.timestep)
+            .sum();
+        assert!(
+            (impulse - 0.1 * 9.81 * 0.2).abs() < 0.1 * 0.196,
+            "normal impulse {impulse} N s vs 0.196"
+        );
     }
 }

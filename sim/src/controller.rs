@@ -29,8 +29,13 @@ pub fn program(trajectory: &Trajectory) -> Vec<Motion> {
     trajectory
         .rows
         .iter()
-        .map(|r| Motion::Speedj { qd: r.qd, acc: r.acc })
-        .chain(std::iter::once(Motion::Stopj { acc: trajectory.stop_acc }))
+        .map(|r| Motion::Speedj {
+            qd: r.qd,
+            acc: r.acc,
+        })
+        .chain(std::iter::once(Motion::Stopj {
+            acc: trajectory.stop_acc,
+        }))
         .collect()
 }
 
@@ -67,8 +72,16 @@ pub struct TickReport {
 #[derive(Clone, Debug)]
 enum Active {
     /// Per-joint target speed and signed acceleration magnitude.
-    Speed { target: JointVector, rate: JointVector },
-    Move { start: JointVector, delta: JointVector, profile: Trapezoid, elapsed: f64 },
+    Speed {
+        target: JointVector,
+        rate: JointVector,
+    },
+    Move {
+        start: JointVector,
+        delta: JointVector,
+        profile: Trapezoid,
+        elapsed: f64,
+    },
 }
 
 /// A rest-to-rest trapezoidal profile of a path parameter s in [0, 1].
@@ -83,7 +96,11 @@ struct Trapezoid {
 impl Trapezoid {
     fn new(distance: f64, a: f64, v: f64) -> Self {
         if distance <= 0.0 {
-            return Self { accel_time: 0.0, cruise_time: 0.0, peak: 0.0 };
+            return Self {
+                accel_time: 0.0,
+                cruise_time: 0.0,
+                peak: 0.0,
+            };
         }
         let (accel_time, peak_speed) = if distance < v * v / a {
             let t = (distance / a).sqrt();
@@ -92,7 +109,11 @@ impl Trapezoid {
             (v / a, v)
         };
         let cruise_time = (distance - peak_speed * accel_time) / peak_speed;
-        Self { accel_time, cruise_time: cruise_time.max(0.0), peak: peak_speed / distance }
+        Self {
+            accel_time,
+            cruise_time: cruise_time.max(0.0),
+            peak: peak_speed / distance,
+        }
     }
 
     fn duration(&self) -> f64 {
@@ -184,22 +205,38 @@ impl UrController {
             Motion::Stopj { acc } => self.start_speed([0.0; 6], acc),
             Motion::Movej(Movej { q, a, v }) => {
                 let a = self.clamp_acc(a);
-                let v = v.clamp(0.0, self.limits.speed.iter().copied().fold(f64::INFINITY, f64::min));
+                let v = v.clamp(
+                    0.0,
+                    self.limits
+                        .speed
+                        .iter()
+                        .copied()
+                        .fold(f64::INFINITY, f64::min),
+                );
                 let mut delta = [0.0; 6];
                 for j in 0..6 {
                     delta[j] = q[j] - self.q[j];
                 }
                 let distance = delta.iter().fold(0.0_f64, |m, d| m.max(d.abs()));
-                Active::Move { start: self.q, delta, profile: Trapezoid::new(distance, a, v.max(1e-9)), elapsed: 0.0 }
+                Active::Move {
+                    start: self.q,
+                    delta,
+                    profile: Trapezoid::new(distance, a, v.max(1e-9)),
+                    elapsed: 0.0,
+                }
             }
         }
     }
 
     fn clamp_acc(&mut self, acc: f64) -> f64 {
-        if !(acc > 0.0) || acc > self.limits.acceleration {
+        if acc.is_nan() || acc <= 0.0 || acc > self.limits.acceleration {
             self.clamped += 1;
         }
-        if acc > 0.0 { acc.min(self.limits.acceleration) } else { self.limits.acceleration }
+        if acc > 0.0 {
+            acc.min(self.limits.acceleration)
+        } else {
+            self.limits.acceleration
+        }
     }
 
     fn start_speed(&mut self, mut target: JointVector, acc: f64) -> Active {
@@ -208,7 +245,11 @@ impl UrController {
             let limit = self.limits.speed[j];
             if !t.is_finite() || t.abs() > limit {
                 self.clamped += 1;
-                *t = if t.is_finite() { t.clamp(-limit, limit) } else { 0.0 };
+                *t = if t.is_finite() {
+                    t.clamp(-limit, limit)
+                } else {
+                    0.0
+                };
             }
         }
         let change = (0..6).fold(0.0_f64, |m, j| m.max((target[j] - self.qd[j]).abs()));
@@ -235,7 +276,10 @@ impl UrController {
 
     fn fault(&mut self, why: String) -> TickReport {
         self.protective_stop(None);
-        TickReport { finished: None, fault: Some(why) }
+        TickReport {
+            finished: None,
+            fault: Some(why),
+        }
     }
 
     /// Advances one control period and returns the reference over it.
@@ -258,13 +302,25 @@ impl UrController {
                 for j in 0..6 {
                     let remaining = target[j] - qd0[j];
                     let step = rate[j] * dt;
-                    let new = if remaining.abs() <= step + SPEED_EPS { target[j] } else { qd0[j] + step * remaining.signum() };
+                    let new = if remaining.abs() <= step + SPEED_EPS {
+                        target[j]
+                    } else {
+                        qd0[j] + step * remaining.signum()
+                    };
                     all_reached &= new == target[j];
                     qdd[j] = (new - qd0[j]) / dt;
                 }
                 done = all_reached;
             }
-            Some((_, Active::Move { start, delta, profile, elapsed })) => {
+            Some((
+                _,
+                Active::Move {
+                    start,
+                    delta,
+                    profile,
+                    elapsed,
+                },
+            )) => {
                 *elapsed += dt;
                 let (s, _) = profile.at(*elapsed);
                 for j in 0..6 {
@@ -278,15 +334,30 @@ impl UrController {
         }
         let segment = Segment { q0, qd0, qdd };
         let (q_end, mut qd_end) = segment.at(dt);
-        if let Some((_, Active::Move { profile, elapsed, delta, .. })) = &self.active {
+        if let Some((
+            _,
+            Active::Move {
+                profile,
+                elapsed,
+                delta,
+                ..
+            },
+        )) = &self.active
+        {
             let (_, rate) = profile.at(*elapsed);
             for j in 0..6 {
                 qd_end[j] = delta[j] * rate;
             }
         }
         if let Some((j, v)) = self.limits.position_violation(&q_end) {
-            let report = self.fault(format!("protective stop: joint {j} target {v:.3} rad is outside its position limit"));
-            let hold = Segment { q0, qd0: [0.0; 6], qdd: [0.0; 6] };
+            let report = self.fault(format!(
+                "protective stop: joint {j} target {v:.3} rad is outside its position limit"
+            ));
+            let hold = Segment {
+                q0,
+                qd0: [0.0; 6],
+                qdd: [0.0; 6],
+            };
             return (hold, report);
         }
         self.q = q_end;
@@ -325,11 +396,18 @@ mod tests {
     #[test]
     fn speedj_reaches_its_speed_at_the_leading_axis_acceleration() {
         let mut c = UrController::new(UR10_CB3, [0.0; 6]);
-        c.load([Motion::Speedj { qd: [0.0, 0.0, 1.0, 0.5, 0.0, 0.0], acc: 5.0 }]);
+        c.load([Motion::Speedj {
+            qd: [0.0, 0.0, 1.0, 0.5, 0.0, 0.0],
+            acc: 5.0,
+        }]);
         let finished = run(&mut c, 1000);
         // 1.0 rad/s at 5 rad/s^2 takes 0.2 s = 25 ticks of 8 ms.
         assert_eq!(finished, vec![(0, 24)]);
-        assert_eq!(c.qd(), [0.0, 0.0, 1.0, 0.5, 0.0, 0.0], "the speed is held after speedj returns");
+        assert_eq!(
+            c.qd(),
+            [0.0, 0.0, 1.0, 0.5, 0.0, 0.0],
+            "the speed is held after speedj returns"
+        );
         // Both joints ramp together: positions are v^2 / 2a for the leader, half that for wrist 1.
         assert!((c.q()[2] - 0.1).abs() < 1e-9, "{}", c.q()[2]);
         assert!((c.q()[3] - 0.05).abs() < 1e-9, "{}", c.q()[3]);
@@ -352,13 +430,20 @@ mod tests {
         assert_eq!(c.qd(), [0.0; 6]);
         // Net elbow travel: +v^2/2a, then the reversals cancel pairwise, then the stop's v^2/2(0.8a).
         let expected = spec.home[2] + 0.8 * 0.8 / 16.0 + 0.8 * 0.8 / 12.8;
-        assert!((c.q()[2] - expected).abs() < 0.01, "{} vs {expected}", c.q()[2]);
+        assert!(
+            (c.q()[2] - expected).abs() < 0.01,
+            "{} vs {expected}",
+            c.q()[2]
+        );
     }
 
     #[test]
     fn speeds_and_accelerations_beyond_the_limits_are_clamped() {
         let mut c = UrController::new(UR10_CB3, [0.0; 6]);
-        c.load([Motion::Speedj { qd: [5.0, 0.0, 0.0, 0.0, 0.0, f64::NAN], acc: 100.0 }]);
+        c.load([Motion::Speedj {
+            qd: [5.0, 0.0, 0.0, 0.0, 0.0, f64::NAN],
+            acc: 100.0,
+        }]);
         run(&mut c, 1000);
         assert!((c.qd()[0] - UR10_CB3.speed[0]).abs() < 1e-12);
         assert_eq!(c.qd()[5], 0.0);
@@ -370,7 +455,13 @@ mod tests {
         let mut q = [0.0; 6];
         q[0] = 6.2;
         let mut c = UrController::new(UR10_CB3, q);
-        c.load([Motion::Speedj { qd: [2.0, 0.0, 0.0, 0.0, 0.0, 0.0], acc: 10.0 }, Motion::Stopj { acc: 10.0 }]);
+        c.load([
+            Motion::Speedj {
+                qd: [2.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                acc: 10.0,
+            },
+            Motion::Stopj { acc: 10.0 },
+        ]);
         let mut fault = None;
         for _ in 0..1000 {
             let (_, r) = c.tick();
@@ -388,14 +479,18 @@ mod tests {
     fn movej_arrives_at_rest_on_a_trapezoid() {
         let mut c = UrController::new(UR10_CB3, [0.0; 6]);
         let target = [1.0, -0.5, 0.25, 0.0, 0.0, 0.0];
-        c.load([Motion::Movej(Movej { q: target, a: 1.4, v: 1.05 })]);
+        c.load([Motion::Movej(Movej {
+            q: target,
+            a: 1.4,
+            v: 1.05,
+        })]);
         let finished = run(&mut c, 10_000);
         // Leading distance 1 rad: 0.75 s accelerating and braking, 0.2024 s cruising.
-        let duration = 2.0 * 1.05 / 1.4 + (1.0 - 1.05 * 1.05 / 1.4) / 1.05;
+        let duration: f64 = 2.0 * 1.05 / 1.4 + (1.0 - 1.05 * 1.05 / 1.4) / 1.05;
         let ticks = (duration / 0.008).ceil() as usize;
         assert_eq!(finished, vec![(0, ticks - 1)]);
-        for j in 0..6 {
-            assert!((c.q()[j] - target[j]).abs() < 1e-9);
+        for (q, t) in c.q().iter().zip(target) {
+            assert!((q - t).abs() < 1e-9);
         }
         assert!(c.qd().iter().all(|v| v.abs() < 1e-9));
     }

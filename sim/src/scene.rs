@@ -39,7 +39,9 @@ impl Default for Physics {
 pub fn is_sounding_body(task: TaskId, name: &str) -> bool {
     match task {
         TaskId::Rattling => name == "rattle_shell",
-        TaskId::Shaking => name.starts_with("tambourine_jingle") || name.starts_with("tambourine_slot"),
+        TaskId::Shaking => {
+            name.starts_with("tambourine_jingle") || name.starts_with("tambourine_slot")
+        }
         TaskId::Swatting => name == "swat_board",
         TaskId::StrikingHorizontal => name == "box_top",
         TaskId::StrikingVertical => name == "vertical_board",
@@ -47,8 +49,15 @@ pub fn is_sounding_body(task: TaskId, name: &str) -> bool {
 }
 
 /// Bodies of the arm; the controller compensates their weight, as the UR's does.
-const ARM_BODIES: [&str; 7] =
-    ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link", "tool0"];
+const ARM_BODIES: [&str; 7] = [
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+    "tool0",
+];
 
 static LOG_HOOK: Once = Once::new();
 
@@ -82,10 +91,12 @@ pub fn assemble(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<M
     let spec_error = |what: &str, e: MjEditError| SimError::Scene(format!("{what}: {e}"));
     let cell_path = Assets::cell_path(task.id);
     let tool_path = Assets::tool_path(task.tool);
-    let mut cell = MjSpec::from_xml_string(&assets.read(&cell_path)?).map_err(|e| spec_error(&cell_path, e))?;
-    let mut robot =
-        MjSpec::from_xml_string(&assets.read(Assets::robot_path())?).map_err(|e| spec_error(Assets::robot_path(), e))?;
-    let mut tool = MjSpec::from_xml_string(&assets.read(&tool_path)?).map_err(|e| spec_error(&tool_path, e))?;
+    let mut cell = MjSpec::from_xml_string(&assets.read(&cell_path)?)
+        .map_err(|e| spec_error(&cell_path, e))?;
+    let mut robot = MjSpec::from_xml_string(&assets.read(Assets::robot_path())?)
+        .map_err(|e| spec_error(Assets::robot_path(), e))?;
+    let mut tool = MjSpec::from_xml_string(&assets.read(&tool_path)?)
+        .map_err(|e| spec_error(&tool_path, e))?;
 
     // URDF has no collision filtering: the arm's collision geoms touch the work cell (class 1)
     // and nothing else, as the tools' parts do.
@@ -119,7 +130,9 @@ pub fn assemble(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<M
     }
 
     for (j, name) in JOINT_NAMES.iter().enumerate() {
-        let joint = cell.joint_mut(name).ok_or_else(|| SimError::Scene(format!("ur10.urdf has no joint {name}")))?;
+        let joint = cell
+            .joint_mut(name)
+            .ok_or_else(|| SimError::Scene(format!("ur10.urdf has no joint {name}")))?;
         joint.set_armature(physics.armature[j]);
         joint.set_actfrclimited(MjtLimited::mjLIMITED_TRUE);
         *joint.actfrcrange_mut() = [-UR10_CB3.torque[j], UR10_CB3.torque[j]];
@@ -132,13 +145,20 @@ pub fn assemble(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<M
     for (j, name) in JOINT_NAMES.iter().enumerate() {
         let position = cell.add_actuator().with_trntype(MjtTrn::mjTRN_JOINT);
         position.set_target(name);
-        position.set_name(&format!("servo_q_{name}")).map_err(|e| spec_error("actuator", e))?;
         position
-            .set_to_position(PositionConfig { kp: physics.servo_kp[j], ..Default::default() })
+            .set_name(&format!("servo_q_{name}"))
+            .map_err(|e| spec_error("actuator", e))?;
+        position
+            .set_to_position(PositionConfig {
+                kp: physics.servo_kp[j],
+                ..Default::default()
+            })
             .map_err(|e| spec_error("position servo", e))?;
         let velocity = cell.add_actuator().with_trntype(MjtTrn::mjTRN_JOINT);
         velocity.set_target(name);
-        velocity.set_name(&format!("servo_qd_{name}")).map_err(|e| spec_error("actuator", e))?;
+        velocity
+            .set_name(&format!("servo_qd_{name}"))
+            .map_err(|e| spec_error("actuator", e))?;
         velocity.set_to_velocity(physics.servo_kv[j]);
     }
     Ok(cell)

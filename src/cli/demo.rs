@@ -28,8 +28,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
             let action = spec.sample_action(&mut rng);
             let report = simulate(&mut backend, &spec, &action, args.seed + k as u64)?;
             let c = &report.contacts;
-            let first = c.first_strike.map_or("none".to_string(), |t| format!("{t:.3} s"));
-            let at = c.strike_centroid.map_or(String::new(), |p| format!(" around ({:.2}, {:.2}, {:.2}) m", p[0], p[1], p[2]));
+            let first = c
+                .first_strike
+                .map_or("none".to_string(), |t| format!("{t:.3} s"));
+            let at = c.strike_centroid.map_or(String::new(), |p| {
+                format!(" around ({:.2}, {:.2}, {:.2}) m", p[0], p[1], p[2])
+            });
             println!(
                 "  {:<44} {:>4} strikes, {:.4} N s, first {first}{at}  [{:.0} ms]",
                 format!("{:.3?}", report.action),

@@ -14,10 +14,18 @@ pub fn parse_task(name: &str) -> Result<TaskSpec> {
 pub fn parse_action(spec: &TaskSpec, text: &str) -> Result<Vec<f64>> {
     let values = text
         .split(',')
-        .map(|v| v.trim().parse::<f64>().with_context(|| format!("'{}' in --action is not a number", v.trim())))
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .with_context(|| format!("'{}' in --action is not a number", v.trim()))
+        })
         .collect::<Result<Vec<f64>>>()?;
     if let Err(e) = spec.check_action(&values) {
-        bail!("--action for {}: {e} (the action is {})", spec.name, spec.action_space.names.join(", "));
+        bail!(
+            "--action for {}: {e} (the action is {})",
+            spec.name,
+            spec.action_space.names.join(", ")
+        );
     }
     Ok(values)
 }

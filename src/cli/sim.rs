@@ -67,19 +67,25 @@ impl EpisodeReport {
         let strikes = contacts
             .impacts
             .iter()
-            .filter(|i| sounding(&contacts.bodies[i.body1 as usize]) || sounding(&contacts.bodies[i.body2 as usize]))
+            .filter(|i| {
+                sounding(&contacts.bodies[i.body1 as usize])
+                    || sounding(&contacts.bodies[i.body2 as usize])
+            })
             .map(|i| Strike {
                 onset_s: i.onset,
                 impulse_ns: i.impulse,
                 approach_speed: i.approach_speed,
                 position: i.position,
-                geoms: [contacts.geoms[i.geom1 as usize].clone(), contacts.geoms[i.geom2 as usize].clone()],
+                geoms: [
+                    contacts.geoms[i.geom1 as usize].clone(),
+                    contacts.geoms[i.geom2 as usize].clone(),
+                ],
             })
             .collect();
         let mut peak = [0.0_f64; 6];
         for s in &episode.joints.samples {
-            for j in 0..6 {
-                peak[j] = peak[j].max(s.qd[j].abs());
+            for (p, v) in peak.iter_mut().zip(s.qd) {
+                *p = p.max(v.abs());
             }
         }
         Self {
@@ -108,11 +114,17 @@ impl EpisodeReport {
             c.impacts, c.sustained, c.strikes, c.strike_impulse
         );
         match c.first_strike {
-            Some(t) => println!("  first strike at {t:.4} s, fastest approach {:.2} m/s", c.max_approach_speed),
+            Some(t) => println!(
+                "  first strike at {t:.4} s, fastest approach {:.2} m/s",
+                c.max_approach_speed
+            ),
             None => println!("  no strike"),
         }
         if let Some(p) = c.strike_centroid {
-            println!("  strikes landed around ({:.3}, {:.3}, {:.3}) m (impulse-weighted)", p[0], p[1], p[2]);
+            println!(
+                "  strikes landed around ({:.3}, {:.3}, {:.3}) m (impulse-weighted)",
+                p[0], p[1], p[2]
+            );
         }
         for s in self.strikes.iter().take(8) {
             let p = s.position;
@@ -129,12 +141,21 @@ impl EpisodeReport {
 }
 
 /// Runs one episode on the simulator.
-pub fn simulate(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Result<EpisodeReport> {
+pub fn simulate(
+    backend: &mut SimBackend,
+    spec: &TaskSpec,
+    action: &[f64],
+    seed: u64,
+) -> Result<EpisodeReport> {
     let trajectory = trajectory(spec, action)?;
     let start = Instant::now();
     backend.reset(spec, seed)?;
     let episode = backend.execute(&trajectory)?;
-    Ok(EpisodeReport::new(spec, &episode, start.elapsed().as_secs_f64() * 1e3))
+    Ok(EpisodeReport::new(
+        spec,
+        &episode,
+        start.elapsed().as_secs_f64() * 1e3,
+    ))
 }
 
 pub fn run(args: SimArgs) -> Result<()> {

@@ -18,8 +18,15 @@ pub fn run(args: TasksArgs) -> Result<()> {
         return Ok(());
     }
     for spec in &specs {
-        println!("{} ({}; alias {})", spec.name, spec.title, spec.reference_name);
-        println!("  tool {:?}, microphones: {}", spec.tool, spec.microphones.join(", "));
+        println!(
+            "{} ({}; alias {})",
+            spec.name, spec.title, spec.reference_name
+        );
+        println!(
+            "  tool {:?}, microphones: {}",
+            spec.tool,
+            spec.microphones.join(", ")
+        );
         println!(
             "  clip {} s (reference code: {} samples at 44.1 kHz), envelope frame/hop {}/{}",
             spec.clip_seconds, spec.reference_clip_samples, spec.envelope_frame, spec.envelope_hop
@@ -29,7 +36,10 @@ pub fn run(args: TasksArgs) -> Result<()> {
         let space = &spec.action_space;
         for i in 0..space.dim() {
             let kind = if space.integer[i] { "integer" } else { "" };
-            println!("    {:<16} [{}, {}] {kind}", space.names[i], space.low[i], space.high[i]);
+            println!(
+                "    {:<16} [{}, {}] {kind}",
+                space.names[i], space.low[i], space.high[i]
+            );
         }
     }
     Ok(())

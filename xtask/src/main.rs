@@ -43,17 +43,34 @@ fn main() -> Result<()> {
         "lint" => {
             provision_mujoco(&root)?;
             cargo(&root, &["fmt", "--all", "--", "--check"])?;
-            cargo(&root, &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"])
+            cargo(
+                &root,
+                &[
+                    "clippy",
+                    "--workspace",
+                    "--all-targets",
+                    "--",
+                    "-D",
+                    "warnings",
+                ],
+            )
         }
         _ => {
             eprintln!("usage: cargo xtask <setup | demo [ARGS] | test [ARGS] | lint>");
-            if task == "help" { Ok(()) } else { bail!("unknown task '{task}'") }
+            if task == "help" {
+                Ok(())
+            } else {
+                bail!("unknown task '{task}'")
+            }
         }
     }
 }
 
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives in the workspace")
+        .to_path_buf()
 }
 
 fn cargo(root: &Path, args: &[&str]) -> Result<()> {
@@ -77,7 +94,9 @@ fn provision_mujoco(root: &Path) -> Result<PathBuf> {
         // Cargo exports the config's default to this process too; only a different value is the
         // user's own install.
         if user_dir != default_dir {
-            if !user_dir.join("libmujoco.so").is_file() && !user_dir.join("libmujoco.dylib").is_file() {
+            if !user_dir.join("libmujoco.so").is_file()
+                && !user_dir.join("libmujoco.dylib").is_file()
+            {
                 bail!(
                     "MUJOCO_DYNAMIC_LINK_DIR={} holds no libmujoco.so: point it at the lib/ folder \
                      of a MuJoCo {MUJOCO_VERSION} install, or unset it to let `cargo xtask setup` provision one",
@@ -111,8 +130,22 @@ fn provision_mujoco(root: &Path) -> Result<PathBuf> {
     // Pin the wheel's tags so that the same file is fetched whatever Python runs pip: only the
     // native library inside is used, and it does not depend on the Python version.
     let status = Command::new(&python)
-        .args(["-m", "pip", "download", "--quiet", "--no-deps", "--only-binary=:all:"])
-        .args(["--python-version", "3.12", "--implementation", "cp", "--abi", "cp312"])
+        .args([
+            "-m",
+            "pip",
+            "download",
+            "--quiet",
+            "--no-deps",
+            "--only-binary=:all:",
+        ])
+        .args([
+            "--python-version",
+            "3.12",
+            "--implementation",
+            "cp",
+            "--abi",
+            "cp312",
+        ])
         .args(["--platform", &format!("manylinux_2_28_{arch}")])
         .arg(format!("mujoco=={MUJOCO_VERSION}"))
         .arg("-d")
@@ -120,12 +153,17 @@ fn provision_mujoco(root: &Path) -> Result<PathBuf> {
         .status()
         .with_context(|| format!("could not run {python} -m pip"))?;
     if !status.success() {
-        bail!("`{python} -m pip download mujoco=={MUJOCO_VERSION}` failed ({status}); is pip able to reach the Python package index?");
+        bail!(
+            "`{python} -m pip download mujoco=={MUJOCO_VERSION}` failed ({status}); is pip able to reach the Python package index?"
+        );
     }
     let wheel = std::fs::read_dir(&download)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .find(|p| {
-            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             name.starts_with(&format!("mujoco-{MUJOCO_VERSION}-")) && name.ends_with(".whl")
         })
         .context("pip reported success but left no mujoco wheel")?;
@@ -147,7 +185,8 @@ fn provision_mujoco(root: &Path) -> Result<PathBuf> {
 /// renamed, so an interrupted set-up never leaves a truncated library behind.
 fn unpack_wheel(wheel: &Path, home: &Path) -> Result<()> {
     let file = std::fs::File::open(wheel).with_context(|| format!("open {}", wheel.display()))?;
-    let mut archive = zip::ZipArchive::new(file).with_context(|| format!("{} is not a valid wheel", wheel.display()))?;
+    let mut archive = zip::ZipArchive::new(file)
+        .with_context(|| format!("{} is not a valid wheel", wheel.display()))?;
     for i in 0..archive.len() {
         let mut entry = archive.by_index(i)?;
         if !entry.is_file() {
@@ -159,11 +198,15 @@ fn unpack_wheel(wheel: &Path, home: &Path) -> Result<()> {
         } else if let Some(rest) = name.strip_prefix("mujoco/plugin/") {
             home.join("plugin").join(rest)
         } else if name == format!("mujoco/libmujoco.so.{MUJOCO_VERSION}") {
-            home.join("lib").join(format!("libmujoco.so.{MUJOCO_VERSION}"))
+            home.join("lib")
+                .join(format!("libmujoco.so.{MUJOCO_VERSION}"))
         } else {
             continue;
         };
-        if target.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
+        if target
+            .components()
+            .any(|c| matches!(c, std::path::Component::ParentDir))
+        {
             bail!("wheel entry {name} escapes the install folder");
         }
         std::fs::create_dir_all(target.parent().expect("has a parent"))?;

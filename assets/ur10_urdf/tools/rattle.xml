@@ -4,7 +4,10 @@
 
   Frame: the flange (tool0), z out of the flange. Collision classes (contype/conaffinity bits):
   2 = the shell's inner walls, which only the beads (conaffinity 2) touch; bead-bead contacts
-  are off (they add many contacts for little sound, see NOTES-mujoco.md).
+  are off (they add many contacts for little sound, see NOTES-mujoco.md). Bead contacts are
+  frictionless (condim 1): a real bead rolls, and rolling costs it almost nothing, while a bead
+  on slide joints cannot roll, so sliding friction would glue it to the floor of the shell at the
+  primitive's accelerations (below 0.4 g sideways).
   Sizes: handle 0.10 m x 0.012 m radius; head 0.07 x 0.07 x 0.06 m outside, walls 4 mm ABS
   (1050 kg/m^3); beads: 8 polypropylene balls of 5 mm radius (0.5 g each).
 -->
@@ -12,16 +15,16 @@
   <compiler angle="radian"/>
   <default>
     <default class="rattle_wall">
-      <geom type="box" contype="2" conaffinity="0" condim="3" friction="0.4 0.005 0.0001"
-            solref="0.004 0.4" solimp="0.95 0.99 0.001" density="0" rgba="0 0 0 0"/>
+      <geom type="box" contype="2" conaffinity="0" condim="1" friction="0.4 0.005 0.0001"
+            solref="0.004 0.8" solimp="0.95 0.99 0.001" density="0" rgba="0 0 0 0"/>
     </default>
     <default class="rattle_look">
       <geom type="box" contype="0" conaffinity="0" density="1050" rgba="0.95 0.75 0.2 0.35"/>
     </default>
     <default class="rattle_bead">
-      <geom type="sphere" size="0.005" mass="0.0005" contype="0" conaffinity="2" condim="3"
-            friction="0.4 0.005 0.0001" solref="0.004 0.4" solimp="0.95 0.99 0.001" rgba="0.9 0.2 0.2 1"/>
-      <joint type="slide" damping="0" armature="0"/>
+      <geom type="sphere" size="0.005" mass="0.0005" contype="0" conaffinity="2" condim="1"
+            friction="0.4 0.005 0.0001" solref="0.004 0.8" solimp="0.95 0.99 0.001" rgba="0.9 0.2 0.2 1"/>
+      <joint type="slide" damping="0.0005" armature="0"/>
     </default>
   </default>
   <worldbody>

@@ -3,24 +3,29 @@
   45 mm) with four slots, each holding a pair of brass jingles free to slide on their pin.
   Jingle-jingle and jingle-slot collisions are the sound.
 
-  Frame: the flange (tool0), z out of the flange. The mount turns the tambourine about z so that
-  its axis (local x of tambourine_frame) is vertical at the shaking home pose, as it would be
-  held; pins are parallel to that axis, so the elbow's swing throws the jingles along them.
+  Frame: the flange (tool0), z out of the flange. The tambourine is clamped by its rim with its
+  head facing out of the flange: its axis (local x of tambourine_frame), and so the jingles'
+  pins, run along the flange's z, which is horizontal at the shaking home pose, and the mount
+  turns it about z so that it hangs below the flange. The elbow's swing has a component of
+  about 0.6 along the pins: at every reversal the jingles slide and clash. (With the pins
+  vertical they would never lift: the primitive's accelerations stay below g.)
   Collision classes: 4 = slot stops (frame), touched by jingles (conaffinity 4); 8 = jingles,
-  touching each other. Jingles: 45 mm brass discs, 0.5 mm thick (about 6 g), collision as thin
-  square plates (box-box is MuJoCo's cheap pair).
+  touching each other. Jingles: 45 mm brass discs (about 6 g), each pair's cupped discs colliding
+  as 3 mm square plates (box-box is MuJoCo's cheap pair; a thinner plate lets a fast disc pass
+  through its partner within one step), free to travel 3 mm along the pin between the slot's
+  stops; joint limits keep the two discs of a pair in order even at the fastest shakes.
 -->
 <mujoco model="tambourine">
   <compiler angle="radian"/>
   <default>
     <default class="tamb_stop">
       <geom type="box" size="0.004 0.016 0.016" contype="4" conaffinity="0" condim="3"
-            friction="0.3 0.005 0.0001" solref="0.004 0.3" solimp="0.95 0.99 0.001" density="700" rgba="0.55 0.35 0.15 1"/>
+            friction="0.3 0.005 0.0001" solref="0.004 0.6" solimp="0.95 0.99 0.001" density="700" rgba="0.55 0.35 0.15 1"/>
     </default>
     <default class="tamb_jingle">
-      <geom type="box" size="0.0005 0.016 0.016" mass="0.006" contype="8" conaffinity="12" condim="3"
-            friction="0.3 0.005 0.0001" solref="0.004 0.3" solimp="0.95 0.99 0.001" rgba="0.85 0.75 0.3 1"/>
-      <joint type="slide" axis="1 0 0" range="-0.0105 0.0105" limited="true" damping="0.002" armature="0"/>
+      <geom type="box" size="0.0015 0.016 0.016" mass="0.006" contype="8" conaffinity="12" condim="3"
+            friction="0.3 0.005 0.0001" solref="0.004 0.6" solimp="0.95 0.99 0.001" rgba="0.85 0.75 0.3 1"/>
+      <joint type="slide" axis="1 0 0" limited="true" damping="0.02" armature="0"/>
     </default>
     <default class="tamb_ring">
       <geom type="box" size="0.0225 0.004 0.027" contype="0" conaffinity="0" density="700" rgba="0.6 0.4 0.2 1"/>
@@ -29,7 +34,7 @@
   <worldbody>
     <body name="tambourine_mount" euler="0 0 2.435">
       <geom name="tambourine_clamp" type="box" pos="0 0 0.012" size="0.015 0.015 0.012" contype="0" conaffinity="0" density="1200" rgba="0.3 0.3 0.3 1"/>
-      <body name="tambourine_frame" pos="0 0 0.124">
+      <body name="tambourine_frame" pos="-0.124 0 0.03" euler="0 -1.5708 0">
         <!-- The ring, in the local y-z plane: 12 staves around a 0.10 m radius. -->
         <geom class="tamb_ring" pos="0 0.1000 0.0000" euler="0 0 0"/>
         <geom class="tamb_ring" pos="0 0.0866 0.0500" euler="0.5236 0 0"/>
@@ -46,28 +51,28 @@
         <site name="mic_tambourine" pos="0 0 -0.104" size="0.006" rgba="0.1 0.9 0.1 1"/>
         <!-- Four slots at 45, 135, 225 and 315 degrees; stops above and below each jingle pair. -->
         <body name="tambourine_slot0" pos="0 0.0707 0.0707">
-          <geom name="tambourine_stop0_top" class="tamb_stop" pos=" 0.0155 0 0"/>
-          <geom name="tambourine_stop0_bottom" class="tamb_stop" pos="-0.0155 0 0"/>
-          <body name="tambourine_jingle0a" pos=" 0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
-          <body name="tambourine_jingle0b" pos="-0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
+          <geom name="tambourine_stop0_top" class="tamb_stop" pos=" 0.010 0 0"/>
+          <geom name="tambourine_stop0_bottom" class="tamb_stop" pos="-0.010 0 0"/>
+          <body name="tambourine_jingle0a" pos=" 0.0015 0 0"><joint class="tamb_jingle" range="-0.0015 0.0035"/><geom class="tamb_jingle"/></body>
+          <body name="tambourine_jingle0b" pos="-0.0015 0 0"><joint class="tamb_jingle" range="-0.0035 0.0015"/><geom class="tamb_jingle"/></body>
         </body>
         <body name="tambourine_slot1" pos="0 -0.0707 0.0707">
-          <geom name="tambourine_stop1_top" class="tamb_stop" pos=" 0.0155 0 0"/>
-          <geom name="tambourine_stop1_bottom" class="tamb_stop" pos="-0.0155 0 0"/>
-          <body name="tambourine_jingle1a" pos=" 0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
-          <body name="tambourine_jingle1b" pos="-0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
+          <geom name="tambourine_stop1_top" class="tamb_stop" pos=" 0.010 0 0"/>
+          <geom name="tambourine_stop1_bottom" class="tamb_stop" pos="-0.010 0 0"/>
+          <body name="tambourine_jingle1a" pos=" 0.0015 0 0"><joint class="tamb_jingle" range="-0.0015 0.0035"/><geom class="tamb_jingle"/></body>
+          <body name="tambourine_jingle1b" pos="-0.0015 0 0"><joint class="tamb_jingle" range="-0.0035 0.0015"/><geom class="tamb_jingle"/></body>
         </body>
         <body name="tambourine_slot2" pos="0 -0.0707 -0.0707">
-          <geom name="tambourine_stop2_top" class="tamb_stop" pos=" 0.0155 0 0"/>
-          <geom name="tambourine_stop2_bottom" class="tamb_stop" pos="-0.0155 0 0"/>
-          <body name="tambourine_jingle2a" pos=" 0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
-          <body name="tambourine_jingle2b" pos="-0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
+          <geom name="tambourine_stop2_top" class="tamb_stop" pos=" 0.010 0 0"/>
+          <geom name="tambourine_stop2_bottom" class="tamb_stop" pos="-0.010 0 0"/>
+          <body name="tambourine_jingle2a" pos=" 0.0015 0 0"><joint class="tamb_jingle" range="-0.0015 0.0035"/><geom class="tamb_jingle"/></body>
+          <body name="tambourine_jingle2b" pos="-0.0015 0 0"><joint class="tamb_jingle" range="-0.0035 0.0015"/><geom class="tamb_jingle"/></body>
         </body>
         <body name="tambourine_slot3" pos="0 0.0707 -0.0707">
-          <geom name="tambourine_stop3_top" class="tamb_stop" pos=" 0.0155 0 0"/>
-          <geom name="tambourine_stop3_bottom" class="tamb_stop" pos="-0.0155 0 0"/>
-          <body name="tambourine_jingle3a" pos=" 0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
-          <body name="tambourine_jingle3b" pos="-0.0015 0 0"><joint class="tamb_jingle"/><geom class="tamb_jingle"/></body>
+          <geom name="tambourine_stop3_top" class="tamb_stop" pos=" 0.010 0 0"/>
+          <geom name="tambourine_stop3_bottom" class="tamb_stop" pos="-0.010 0 0"/>
+          <body name="tambourine_jingle3a" pos=" 0.0015 0 0"><joint class="tamb_jingle" range="-0.0015 0.0035"/><geom class="tamb_jingle"/></body>
+          <body name="tambourine_jingle3b" pos="-0.0015 0 0"><joint class="tamb_jingle" range="-0.0035 0.0015"/><geom class="tamb_jingle"/></body>
         </body>
       </body>
     </body>

@@ -1,0 +1,220 @@
+//! The five tasks moving in simulation: stability over the action spaces, strikes where the
+//! cells were placed for them, sound sources that follow the motion, and reproducibility.
+
+use aurl_gym::{Episode, RobotBackend, TaskId, TaskSpec, trajectory};
+use aurl_sim::scene::is_sounding_body;
+use aurl_sim::{SimBackend, SimConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Episode {
+    backend
+        .reset(spec, seed)
+        .unwrap_or_else(|e| panic!("{} reset: {e}", spec.name));
+    let t = trajectory(spec, action).unwrap();
+    backend
+        .execute(&t)
+        .unwrap_or_else(|e| panic!("{} {action:?} seed {seed}: {e}", spec.name))
+}
+
+fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<aurl_gym::Impact> {
+    let c = episode
+        .contacts
+        .as_ref()
+        .expect("simulated episodes carry contact events");
+    c.impacts
+        .iter()
+        .filter(|i| {
+            is_sounding_body(spec.id, &c.bodies[i.body1 as usize])
+                || is_sounding_body(spec.id, &c.bodies[i.body2 as usize])
+        })
+        .copied()
+        .collect()
+}
+
+/// 50 random actions per task: each runs without a non-finite state or MuJoCo warning
+/// (`execute` fails on either), and the strike rate of each contact task is what the cells
+/// were placed for.
+#[test]
+fn fifty_random_actions_per_task_are_stable_and_strike() {
+    let mut backend = SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    });
+    for task in TaskId::ALL {
+        let spec = task.spec();
+        let mut rng = ChaCha8Rng::seed_from_u64(1000 + task as u64);
+        let mut struck = 0;
+        for k in 0..50 {
+            let action = spec.sample_action(&mut rng);
+            let episode = run(&mut backend, &spec, &action, k);
+            assert!(
+                episode.joints.samples.iter().all(|s| s
+                    .q
+                    .iter()
+                    .chain(&s.qd)
+                    .all(|v| v.is_finite()))
+            );
+            if !strikes(&spec, &episode).is_empty() {
+                struck += 1;
+            }
+        }
+        let needed = match task {
+            TaskId::Swatting => 48,           // >= 95 %
+            TaskId::StrikingHorizontal => 35, // most of the space (README gives the fractions)
+            TaskId::StrikingVertical => 40,
+            TaskId::Rattling => 45,
+            TaskId::Shaking => 40,
+        };
+        eprintln!("{task}: {struck}/50 random actions struck");
+        assert!(
+            struck >= needed,
+            "{task}: {struck}/50 episodes struck, expected at least {needed}"
+        );
+    }
+}
+
+/// Swatting: the blade lands on the board, and the strike moves monotonically across the board
+/// (along -y) as the base speed grows.
+#[test]
+fn swatting_strike_position_follows_the_base_speed() {
+    let spec = TaskId::Swatting.spec();
+    let mut backend = SimBackend::new(SimConfig::default());
+    let mut last_y = f64::INFINITY;
+    for base in [-0.5, -0.3, -0.1, 0.1, 0.3, 0.5] {
+        let episode = run(&mut backend, &spec, &[base, 1.4, 3.2], 7);
+        let s = strikes(&spec, &episode);
+        let first = s
+            .first()
+            .unwrap_or_else(|| panic!("base {base}: no strike"));
+        let c = episode.contacts.as_ref().unwrap();
+        let geoms = [
+            &c.geoms[first.geom1 as usize],
+            &c.geoms[first.geom2 as usize],
+        ];
+        assert!(
+            geoms.iter().any(|g| g.starts_with("swatter_blade")),
+            "the blade strikes first: {geoms:?}"
+        );
+        let y = first.position[1];
+        assert!(
+            y < last_y - 0.02,
+            "base {base}: strike y {y} is not beyond {last_y}"
+        );
+        last_y = y;
+    }
+}
+
+/// More oscillations of the rattle and the tambourine make more collisions of the beads and
+/// jingles with their shells (summed over a few seeds, as repeats vary).
+#[test]
+fn more_oscillations_make_more_collisions() {
+    let mut backend = SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    });
+    for (task, few, many) in [(TaskId::Rattling, 2.0, 5.0), (TaskId::Shaking, 3.0, 7.0)] {
+        let spec = task.spec();
+        let count = |backend: &mut SimBackend, n: f64| -> usize {
+            (0..3)
+                .map(|seed| strikes(&spec, &run(backend, &spec, &[0.8, 7.0, n], seed)).len())
+                .sum()
+        };
+        let (c_few, c_many) = (count(&mut backend, few), count(&mut backend, many));
+        assert!(
+            c_few > 0,
+            "{task}: the loose parts collide with their shell"
+        );
+        assert!(
+            c_many as f64 > 1.3 * c_few as f64,
+            "{task}: {c_many} collisions with n = {many} vs {c_few} with n = {few}"
+        );
+    }
+}
+
+/// The same seed gives the same episode to the bit; another seed gives a slightly different one,
+/// as real repeats differ: the strikes come at slightly different times and strengths.
+#[test]
+fn seeds_reproduce_and_repeats_differ_slightly() {
+    let mut backend = SimBackend::new(SimConfig::default());
+    for (task, action) in [
+        (TaskId::Swatting, vec![0.2, 1.4, 3.0]),
+        (
+            TaskId::StrikingVertical,
+            vec![0.1, 0.6, 0.6, -0.3, 1.5, 1.5, 3.7],
+        ),
+    ] {
+        let spec = task.spec();
+        let a = run(&mut backend, &spec, &action, 11);
+        let b = run(&mut backend, &spec, &action, 11);
+        assert_eq!(a, b, "{task}: same seed, same episode");
+        let c = run(&mut backend, &spec, &action, 12);
+        assert_ne!(a.contacts, c.contacts, "{task}: another seed differs");
+        let (ta, tc) = (strikes(&spec, &a)[0].onset, strikes(&spec, &c)[0].onset);
+        assert!(
+            (ta - tc).abs() < 0.1,
+            "{task}: repeats strike within 0.1 s of each other ({ta} vs {tc})"
+        );
+        let (ia, ic): (f64, f64) = (
+            strikes(&spec, &a).iter().map(|i| i.impulse).sum(),
+            strikes(&spec, &c).iter().map(|i| i.impulse).sum(),
+        );
+        assert!(
+            (ia - ic).abs() < 0.5 * ia.max(ic),
+            "{task}: repeats strike with similar impulse ({ia} vs {ic})"
+        );
+    }
+}
+
+/// The controller model follows the program: the elbow reaches each commanded speed, the arm
+/// tracks its reference closely, and the program ends at rest.
+#[test]
+fn the_arm_tracks_the_controller() {
+    let spec = TaskId::Rattling.spec();
+    let mut backend = SimBackend::new(SimConfig::default());
+    let episode = run(&mut backend, &spec, &[1.0, 8.0, 4.0], 3);
+    assert_eq!(episode.timing.row_ends.len(), 4);
+    assert!(episode.timing.program_end > episode.timing.program_start);
+    let mut peak = 0.0_f64;
+    for s in &episode.joints.samples {
+        peak = peak.max(s.qd[2].abs());
+        assert!(
+            (s.q[2] - s.q_target[2]).abs() < 0.01,
+            "elbow tracking error at {}: {}",
+            s.t,
+            s.q[2] - s.q_target[2]
+        );
+    }
+    assert!(
+        (peak - 1.0).abs() < 0.05,
+        "the elbow reaches 1 rad/s: {peak}"
+    );
+    let last = episode.joints.samples.last().unwrap();
+    assert!(last.qd.iter().all(|v| v.abs() < 0.01));
+    assert!(
+        (last.t - spec.clip_seconds).abs() < 0.02,
+        "the joint log covers the recording"
+    );
+}
+
+#[test]
+fn execute_needs_a_reset_for_the_same_task() {
+    let mut backend = SimBackend::new(SimConfig::default());
+    let swat = TaskId::Swatting.spec();
+    let t = trajectory(&swat, &[0.0, 1.4, 3.0]).unwrap();
+    assert!(
+        backend
+            .execute(&t)
+            .unwrap_err()
+            .to_string()
+            .contains("reset")
+    );
+    backend.reset(&TaskId::Rattling.spec(), 0).unwrap();
+    assert!(
+        backend
+            .execute(&t)
+            .unwrap_err()
+            .to_string()
+            .contains("rattling")
+    );
+}
