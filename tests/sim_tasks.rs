@@ -218,3 +218,34 @@ fn execute_needs_a_reset_for_the_same_task() {
             .contains("rattling")
     );
 }
+
+/// Gymnasium's shape over the simulator: reset, one step that terminates, a clear error for a
+/// step without a reset and for an action outside the space.
+#[test]
+fn the_gym_env_drives_the_simulator() {
+    use aurl_gym::{Env, EnvError, TaskEnv};
+    let mut env = TaskEnv::new(
+        TaskId::Swatting.spec(),
+        SimBackend::new(SimConfig::default()),
+        5,
+    );
+    assert!(matches!(
+        env.step(&[0.0, 1.4, 3.0]),
+        Err(EnvError::NeedsReset)
+    ));
+    let (obs, info) = env.reset(Some(9)).unwrap();
+    assert_eq!(info["seed"], 9);
+    assert_eq!(obs.joint_positions, TaskId::Swatting.spec().home);
+    let e = env.step(&[0.0, 2.0, 3.0]).unwrap_err();
+    assert!(e.to_string().contains("shoulder_vel"), "{e}");
+    let step = env.step(&[0.0, 1.4, 3.0]).unwrap();
+    assert!(step.terminated && !step.truncated);
+    assert!(step.info["impacts"].as_u64().unwrap() > 0);
+    assert_eq!(env.last_episode().unwrap().seed, 9);
+    assert!(
+        matches!(env.step(&[0.0, 1.4, 3.0]), Err(EnvError::NeedsReset)),
+        "one action per episode"
+    );
+    assert_eq!(env.action_space().dim(), 3);
+    assert_eq!(env.observation_space().channels, 2);
+}
