@@ -68,7 +68,7 @@ struct LoadedScene {
     arm_dof: [usize; 6],
     loose: LooseParts,
     recorder: ContactRecorder,
-    /// Seconds of physics per controller period.
+    /// Physics steps per controller period.
     steps_per_tick: usize,
 }
 
