@@ -18,16 +18,12 @@ fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> 
 }
 
 fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<aurl_gym::Impact> {
-    let c = episode
+    let contacts = episode
         .contacts
         .as_ref()
         .expect("simulated episodes carry contact events");
-    c.impacts
-        .iter()
-        .filter(|i| {
-            is_sounding_body(spec.id, &c.bodies[i.body1 as usize])
-                || is_sounding_body(spec.id, &c.bodies[i.body2 as usize])
-        })
+    contacts
+        .strikes(|name| is_sounding_body(spec.id, name))
         .copied()
         .collect()
 }
@@ -178,8 +174,10 @@ fn the_arm_tracks_the_controller() {
     let mut peak = 0.0_f64;
     for s in &episode.joints.samples {
         peak = peak.max(s.qd[2].abs());
+        // The joint log's target is the controller's at the tick; the servo lags it by about one
+        // physics step of motion, so at 1 rad/s and 8 rad/s^2 a few milliradians.
         assert!(
-            (s.q[2] - s.q_target[2]).abs() < 0.01,
+            (s.q[2] - s.q_target[2]).abs() < 0.005,
             "elbow tracking error at {}: {}",
             s.t,
             s.q[2] - s.q_target[2]

@@ -140,34 +140,6 @@ pub struct ContactEvents {
     pub sustained: Vec<SustainedContact>,
 }
 
-impl ContactEvents {
-    /// Impacts whose bodies include one whose name starts with `prefix`.
-    pub fn impacts_involving<'a>(
-        &'a self,
-        prefix: &'a str,
-    ) -> impl Iterator<Item = &'a Impact> + 'a {
-        self.impacts.iter().filter(move |i| {
-            self.bodies[i.body1 as usize].starts_with(prefix)
-                || self.bodies[i.body2 as usize].starts_with(prefix)
-        })
-    }
-
-    /// Impacts between a body named `a*` and one named `b*`, either way round.
-    pub fn impacts_between<'a>(
-        &'a self,
-        a: &'a str,
-        b: &'a str,
-    ) -> impl Iterator<Item = &'a Impact> + 'a {
-        self.impacts.iter().filter(move |i| {
-            let (n1, n2) = (
-                &self.bodies[i.body1 as usize],
-                &self.bodies[i.body2 as usize],
-            );
-            (n1.starts_with(a) && n2.starts_with(b)) || (n1.starts_with(b) && n2.starts_with(a))
-        })
-    }
-}
-
 /// When things happened, in seconds since the recording started.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Timing {
@@ -216,13 +188,20 @@ pub struct ContactSummary {
 }
 
 impl ContactEvents {
-    /// Summarises the events; `sounding(body_name)` says which bodies' impacts make the task's
-    /// sound (the board, the box top, the rattle's shell, the tambourine's jingles).
-    pub fn summary(&self, sounding: impl Fn(&str) -> bool) -> ContactSummary {
-        let is_strike = |i: &Impact| {
+    /// The impacts on a sounding body: `sounding(body_name)` says which bodies' impacts make the
+    /// task's sound (the board, the box top, the rattle's shell, the tambourine's jingles).
+    pub fn strikes<'a>(
+        &'a self,
+        sounding: impl Fn(&str) -> bool + 'a,
+    ) -> impl Iterator<Item = &'a Impact> + 'a {
+        self.impacts.iter().filter(move |i| {
             sounding(&self.bodies[i.body1 as usize]) || sounding(&self.bodies[i.body2 as usize])
-        };
-        let strikes: Vec<&Impact> = self.impacts.iter().filter(|i| is_strike(i)).collect();
+        })
+    }
+
+    /// Summarises the events, counting as strikes the impacts on `sounding` bodies.
+    pub fn summary(&self, sounding: impl Fn(&str) -> bool) -> ContactSummary {
+        let strikes: Vec<&Impact> = self.strikes(sounding).collect();
         let strike_impulse: f64 = strikes.iter().map(|i| i.impulse).sum();
         let strike_centroid = (strike_impulse > 0.0).then(|| {
             let mut c = [0.0; 3];

@@ -230,6 +230,20 @@ mod tests {
     }
 
     #[test]
+    fn normalise_maps_the_bounds_to_zero_and_one() {
+        let s = space();
+        assert_eq!(s.normalise(&[0.4, 5.0]), vec![0.0, 1.0]);
+        let mid = s.normalise(&[0.75, 3.5]);
+        assert!((mid[0] - 0.5).abs() < 1e-12 && (mid[1] - 0.5).abs() < 1e-12);
+        let flat = Space::new(&[("c", 2.0, 2.0, false)]).unwrap();
+        assert_eq!(
+            flat.normalise(&[2.0]),
+            vec![0.0],
+            "a zero-width dimension maps to 0"
+        );
+    }
+
+    #[test]
     fn invalid_spaces_are_rejected() {
         assert!(Space::new(&[("x", 1.0, 0.0, false)]).is_err());
         assert!(Space::new(&[("n", 0.5, 3.0, true)]).is_err());

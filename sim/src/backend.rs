@@ -16,6 +16,7 @@ use aurl_gym::{
     Timing, Tool, Trajectory, UR10_CB3,
 };
 use mujoco_rs::prelude::*;
+use nalgebra::{UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -106,6 +107,12 @@ impl SimBackend {
     /// The compiled model of the last reset's task.
     pub fn model(&self) -> Option<&MjModel> {
         self.scene.as_ref().map(|s| s.model.as_ref())
+    }
+
+    /// The MuJoCo data of the last reset's task: its state after `reset`, or after `execute`
+    /// (with MuJoCo's timers, where `mjcb_time` is set).
+    pub fn data(&self) -> Option<&MjData<Arc<MjModel>>> {
+        self.scene.as_ref().map(|s| &s.data)
     }
 
     fn load(&mut self, task: &TaskSpec) -> Result<&mut LoadedScene, SimError> {
@@ -238,44 +245,16 @@ impl LoadedScene {
         };
         self.data.forward();
         let m = self.data.xmat()[parent];
-        // Gravity direction in the parent's frame: R^T (0, 0, -1).
-        let g = [-m[6], -m[7], -m[8]];
-        let down = [0.0, 0.0, -1.0];
-        // The shortest rotation taking the rope's own -z to g, then a small random tilt.
-        let axis = [
-            down[1] * g[2] - down[2] * g[1],
-            down[2] * g[0] - down[0] * g[2],
-            down[0] * g[1] - down[1] * g[0],
-        ];
-        let sin = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
-        let cos = down[0] * g[0] + down[1] * g[1] + down[2] * g[2];
-        let angle = sin.atan2(cos);
-        let unit = if sin > 1e-12 {
-            axis.map(|a| a / sin)
-        } else {
-            [1.0, 0.0, 0.0]
-        };
-        let (h, c) = ((angle / 2.0).sin(), (angle / 2.0).cos());
-        let q_hang = [c, unit[0] * h, unit[1] * h, unit[2] * h];
-        let q_tilt = {
-            let (hx, hy) = (tilt[0] / 2.0, tilt[1] / 2.0);
-            quat_mul(
-                [hx.cos(), hx.sin(), 0.0, 0.0],
-                [hy.cos(), 0.0, hy.sin(), 0.0],
-            )
-        };
-        let q = quat_mul(q_hang, q_tilt);
+        // Gravity's direction in the parent's frame, R^T (0, 0, -1); the rope's own is -z.
+        let gravity = Vector3::new(-m[6], -m[7], -m[8]);
+        let hang =
+            UnitQuaternion::rotation_between(&-Vector3::z(), &gravity).unwrap_or_else(|| {
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+            });
+        let rope = hang * UnitQuaternion::from_euler_angles(tilt[0], tilt[1], 0.0);
+        let q = [rope.w, rope.i, rope.j, rope.k];
         self.data.qpos_mut()[adr..adr + 4].copy_from_slice(&q);
     }
-}
-
-fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    [
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ]
 }
 
 impl RobotBackend for SimBackend {

@@ -10,6 +10,7 @@
 use aurl_gym::{ContactEvents, ContactSample, Impact, SustainedContact};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
+use nalgebra::Vector3;
 use std::collections::HashMap;
 
 /// Slowest approach that counts as a strike, m/s. Gentler touches start sustained contacts.
@@ -81,33 +82,18 @@ pub struct ContactRecorder {
     step: u64,
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
 /// Velocity of the material point of `geom` at `point`, world frame.
-fn point_velocity<M: ModelType>(data: &MjData<M>, geom: usize, point: [f64; 3]) -> [f64; 3] {
+fn point_velocity<M: ModelType>(
+    data: &MjData<M>,
+    geom: usize,
+    point: &Vector3<f64>,
+) -> Vector3<f64> {
     let v = data.object_velocity(MjtObjBase::mjOBJ_GEOM, geom, false);
-    let (angular, linear) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
-    let arm = sub(point, data.geom_xpos()[geom]);
-    let spin = cross(angular, arm);
-    [
-        linear[0] + spin[0],
-        linear[1] + spin[1],
-        linear[2] + spin[2],
-    ]
+    let (angular, linear) = (
+        Vector3::new(v[0], v[1], v[2]),
+        Vector3::new(v[3], v[4], v[5]),
+    );
+    linear + angular.cross(&(point - Vector3::from(data.geom_xpos()[geom])))
 }
 
 impl ContactRecorder {
@@ -163,13 +149,10 @@ impl ContactRecorder {
             let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
             let force = data.contact_force(i)[0].max(0.0);
             let normal = [c.frame[0], c.frame[1], c.frame[2]];
-            let relative = sub(
-                point_velocity(data, g2, c.pos),
-                point_velocity(data, g1, c.pos),
-            );
-            let along = dot(relative, normal);
-            let tangential = sub(relative, normal.map(|n| n * along));
-            let slip = dot(tangential, tangential).sqrt();
+            let (n, p) = (Vector3::from(normal), Vector3::from(c.pos));
+            let relative = point_velocity(data, g2, &p) - point_velocity(data, g1, &p);
+            let along = relative.dot(&n);
+            let slip = (relative - n * along).norm();
             let depth = (-c.dist).max(0.0);
             let (body1, body2) = (self.geom_body[g1], self.geom_body[g2]);
             if self.static_body[body1 as usize] != self.static_body[body2 as usize] {
@@ -214,8 +197,9 @@ impl ContactRecorder {
         }
         let dt = self.events.timestep;
         let step = self.step;
-        let pairs: Vec<(PairKey, PairStep)> = self.pairs.iter().map(|(k, v)| (*k, *v)).collect();
-        for (key, p) in pairs {
+        // Taken out and put back so that its allocation is reused step after step.
+        let mut pairs = std::mem::take(&mut self.pairs);
+        for (key, p) in pairs.drain() {
             let continuing = self
                 .open
                 .get(&key)
@@ -289,14 +273,13 @@ impl ContactRecorder {
                     .push((t, p.force, p.slip(), p.position()));
             }
         }
-        let stale: Vec<PairKey> = self
+        self.pairs = pairs;
+        let stale: Vec<Run> = self
             .open
-            .iter()
-            .filter(|(_, r)| r.last_step + MAX_GAP_STEPS < step)
-            .map(|(k, _)| *k)
+            .extract_if(|_, r| r.last_step + MAX_GAP_STEPS < step)
+            .map(|(_, r)| r)
             .collect();
-        for key in stale {
-            let run = self.open.remove(&key).expect("listed");
+        for run in stale {
             self.close(run);
         }
     }

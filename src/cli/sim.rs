@@ -65,12 +65,7 @@ impl EpisodeReport {
         let contacts = episode.contacts.clone().unwrap_or_default();
         let sounding = |name: &str| is_sounding_body(spec.id, name);
         let strikes = contacts
-            .impacts
-            .iter()
-            .filter(|i| {
-                sounding(&contacts.bodies[i.body1 as usize])
-                    || sounding(&contacts.bodies[i.body2 as usize])
-            })
+            .strikes(sounding)
             .map(|i| Strike {
                 onset_s: i.onset,
                 impulse_ns: i.impulse,
