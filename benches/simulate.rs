@@ -1,4 +1,4 @@
-//! One simulated episode per task (reset with settling, then the 4 s recording with contact
+//! One simulated episode per task, at the middle of its action space (reset with settling, then the 4 s recording with contact
 //! extraction), on one core. Goal: at least 60 times faster than real time (under 67 ms).
 //!
 //! Run: `cargo bench --bench simulate`.
@@ -8,23 +8,12 @@ use aurl_sim::{SimBackend, SimConfig};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
-/// A mid-range action of each task.
-fn action(task: TaskId) -> Vec<f64> {
-    match task {
-        TaskId::Rattling => vec![0.75, 6.5, 4.0],
-        TaskId::Shaking => vec![0.75, 6.5, 5.0],
-        TaskId::Swatting => vec![0.0, 1.4, 3.25],
-        TaskId::StrikingHorizontal => vec![-0.35, 1.55, 1.5, 3.75, 7.0, 6.0, 8.0],
-        TaskId::StrikingVertical => vec![0.05, 0.65, 0.65, -0.35, 1.55, 1.5, 3.75],
-    }
-}
-
 fn episodes(c: &mut Criterion) {
     let mut group = c.benchmark_group("episode");
     group.sample_size(20);
     for task in TaskId::ALL {
         let spec = task.spec();
-        let t = trajectory(&spec, &action(task)).unwrap();
+        let t = trajectory(&spec, &spec.action_space.center()).unwrap();
         let mut backend = SimBackend::new(SimConfig {
             keep_contact_samples: false,
             ..SimConfig::default()

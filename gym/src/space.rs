@@ -154,6 +154,17 @@ impl Space {
         self.clip(&self.round(&self.clip(x)))
     }
 
+    /// The middle of the box, integer dimensions rounded half-up: a representative action.
+    pub fn center(&self) -> Vec<f64> {
+        let mid: Vec<f64> = self
+            .low
+            .iter()
+            .zip(&self.high)
+            .map(|(l, h)| 0.5 * (l + h))
+            .collect();
+        self.round(&mid)
+    }
+
     /// Per-dimension min-max normalisation to [0, 1] with this space's bounds.
     pub fn normalise(&self, x: &[f64]) -> Vec<f64> {
         x.iter()

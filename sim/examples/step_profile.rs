@@ -1,6 +1,6 @@
 //! Where a simulated episode's time goes, and how Python MuJoCo compares on the same work.
 //!
-//! For each task it runs one episode of the mid-range action of `benches/simulate.rs` and prints
+//! For each task it runs one episode at the middle of its action space and prints
 //! MuJoCo's own timers per physics step. Then it exports the compiled scene (MJB), the settled
 //! state and the servo reference of every physics step, and replays that episode twice: in Rust
 //! (MuJoCo steps plus this crate's contact recorder) and, where `python3 -c "import mujoco"`
@@ -24,16 +24,6 @@ static START: OnceLock<Instant> = OnceLock::new();
 
 extern "C" fn now() -> f64 {
     START.get_or_init(Instant::now).elapsed().as_secs_f64()
-}
-
-fn action(task: TaskId) -> Vec<f64> {
-    match task {
-        TaskId::Rattling => vec![0.75, 6.5, 4.0],
-        TaskId::Shaking => vec![0.75, 6.5, 5.0],
-        TaskId::Swatting => vec![0.0, 1.4, 3.25],
-        TaskId::StrikingHorizontal => vec![-0.35, 1.55, 1.5, 3.75, 7.0, 6.0, 8.0],
-        TaskId::StrikingVertical => vec![0.05, 0.65, 0.65, -0.35, 1.55, 1.5, 3.75],
-    }
 }
 
 /// The servo reference (position, speed per joint, interleaved as the actuators are) at every
@@ -134,7 +124,7 @@ fn main() {
     );
     for task in TaskId::ALL {
         let spec = task.spec();
-        let t = trajectory(&spec, &action(task)).expect("valid action");
+        let t = trajectory(&spec, &spec.action_space.center()).expect("valid action");
         // MuJoCo's timers cost time themselves: on for the profiled episode only, off for the
         // replays, as in Python. SAFETY: this program runs MuJoCo on this thread only.
         unsafe { mjcb_time = None };
