@@ -23,8 +23,11 @@ enum Command {
     Demo(cli::demo::DemoArgs),
     /// Lists the five tasks with their action spaces, microphones and clip lengths.
     Tasks(cli::tasks::TasksArgs),
-    /// Simulates one episode and reports the motion and its contact events.
+    /// Simulates one episode and reports the motion, its contact events and its sound.
     Sim(cli::sim::SimArgs),
+    /// Simulates one episode and writes what its microphones recorded to a WAV file (and a PNG
+    /// of each channel's waveform and spectrogram).
+    Listen(cli::listen::ListenArgs),
 }
 
 fn main() -> Result<()> {
@@ -39,5 +42,6 @@ fn main() -> Result<()> {
         Command::Demo(args) => cli::demo::run(args),
         Command::Tasks(args) => cli::tasks::run(args),
         Command::Sim(args) => cli::sim::run(args),
+        Command::Listen(args) => cli::listen::run(args),
     }
 }

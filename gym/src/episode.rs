@@ -25,6 +25,26 @@ impl Audio {
     pub fn duration(&self) -> f64 {
         self.len() as f64 / f64::from(self.sample_rate)
     }
+
+    /// Samples at or beyond 16-bit full scale, per channel: where the gain clipped the signal.
+    pub fn clipped_samples(&self) -> Vec<usize> {
+        self.channels
+            .iter()
+            .map(|c| {
+                c.iter()
+                    .filter(|x| x.abs() >= crate::wav::PCM16_FULL_SCALE)
+                    .count()
+            })
+            .collect()
+    }
+
+    /// Largest magnitude per channel, dB re full scale (-inf for silence).
+    pub fn peak_dbfs(&self) -> Vec<f64> {
+        self.channels
+            .iter()
+            .map(|c| 20.0 * f64::from(c.iter().fold(0.0f32, |m, x| m.max(x.abs()))).log10())
+            .collect()
+    }
 }
 
 /// One controller-rate sample of the arm.
@@ -87,6 +107,10 @@ pub struct Impact {
     /// Where it hit, world frame, m.
     pub position: [f64; 3],
     pub normal: [f64; 3],
+    /// Where it hit in `body1`'s and in `body2`'s frame, m: the point on each body that was
+    /// struck, which is what sets a struck structure's mode gains even while it moves.
+    pub local1: [f64; 3],
+    pub local2: [f64; 3],
 }
 
 /// A contact that lasted: resting, pressing, sliding or dragging.

@@ -6,6 +6,7 @@
 //!   motion primitives, shared by the simulator and the real robot.
 //! - [`RobotBackend`] and [`Episode`]: what a backend (simulated or real) does with a trajectory.
 //! - [`Env`]: gymnasium's reset/step shape over any backend.
+//! - [`wav`]: [`Audio`] to and from WAV files, atomically.
 //!
 //! This crate depends on nothing else of aurl; the arrows point into it.
 
@@ -16,9 +17,10 @@ pub mod primitive;
 pub mod robot;
 pub mod space;
 pub mod task;
+pub mod wav;
 
 pub use backend::RobotBackend;
-pub use env::{Env, EnvError, Info, Observation, Step, TaskEnv};
+pub use env::{Env, EnvError, Info, Observation, SAMPLE_RATE, Step, TaskEnv};
 pub use episode::{
     Audio, ContactEvents, ContactSample, ContactSummary, Episode, Impact, JointLog, JointSample,
     SustainedContact, Timing,
@@ -27,3 +29,4 @@ pub use primitive::{Movej, SpeedjRow, Trajectory, trajectory};
 pub use robot::{JOINT_NAMES, JointVector, RobotLimits, UR10_CB3};
 pub use space::{Space, SpaceError};
 pub use task::{TaskId, TaskSpec, Tool, UnknownTask};
+pub use wav::{WavError, WavFormat, read_wav, write_wav};

@@ -32,6 +32,13 @@ const EMBEDDED: &[(&str, &str)] = embedded![
     "cells/swatting.xml",
     "cells/striking-horizontal.xml",
     "cells/striking-vertical.xml",
+    "sound/materials.toml",
+    "sound/sensor.toml",
+    "sound/rattling.toml",
+    "sound/shaking.toml",
+    "sound/swatting.toml",
+    "sound/striking-horizontal.toml",
+    "sound/striking-vertical.toml",
 ];
 
 impl Assets {
@@ -66,5 +73,10 @@ impl Assets {
 
     pub fn cell_path(task: TaskId) -> String {
         format!("cells/{}.xml", task.name())
+    }
+
+    /// The task's sound parameters (with `sound/sensor.toml` and `sound/materials.toml`).
+    pub fn sound_path(task: TaskId) -> String {
+        format!("sound/{}.toml", task.name())
     }
 }

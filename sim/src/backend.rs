@@ -11,9 +11,11 @@ use crate::assets::Assets;
 use crate::contacts::ContactRecorder;
 use crate::controller::{Segment, UrController, program};
 use crate::scene::{self, Physics};
+use crate::sound::SoundModel;
+use crate::sound::params::SoundParams;
 use aurl_gym::{
-    Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, TaskId, TaskSpec,
-    Timing, Tool, Trajectory, UR10_CB3,
+    Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, SAMPLE_RATE, TaskId,
+    TaskSpec, Timing, Tool, Trajectory, UR10_CB3,
 };
 use mujoco_rs::prelude::*;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -35,6 +37,9 @@ pub struct SimConfig {
     /// Stop stepping once the program has ended and everything is at rest; the rest of the
     /// recording is then silent and the joint log holds the last pose.
     pub stop_when_still: bool,
+    /// Synthesize the microphones' audio (`assets/ur10_urdf/sound/`); without it episodes
+    /// carry contact events only.
+    pub sound: bool,
 }
 
 impl Default for SimConfig {
@@ -46,6 +51,7 @@ impl Default for SimConfig {
             settle_seconds: 0.5,
             keep_contact_samples: true,
             stop_when_still: true,
+            sound: true,
         }
     }
 }
@@ -69,6 +75,7 @@ struct LoadedScene {
     arm_dof: [usize; 6],
     loose: LooseParts,
     recorder: ContactRecorder,
+    sound: Option<SoundModel>,
     /// Physics steps per controller period.
     steps_per_tick: usize,
 }
@@ -107,6 +114,11 @@ impl SimBackend {
     /// The compiled model of the last reset's task.
     pub fn model(&self) -> Option<&MjModel> {
         self.scene.as_ref().map(|s| s.model.as_ref())
+    }
+
+    /// The sound model of the last reset's task (`None` with sound off).
+    pub fn sound(&self) -> Option<&SoundModel> {
+        self.scene.as_ref().and_then(|s| s.sound.as_ref())
     }
 
     /// The MuJoCo data of the last reset's task: its state after `reset`, or after `execute`
@@ -162,7 +174,7 @@ impl SimBackend {
             } else if body_name.starts_with("tambourine_jingle") {
                 loose.slides.push((adr, 0.0005));
             } else if name.starts_with("swatter_bend") {
-                loose.hinges.push((adr, 0.002));
+                loose.hinges.push((adr, 0.0005));
             } else if name == "rope_j0" {
                 loose.rope = Some((adr, model.body_parentid()[body] as usize));
             }
@@ -174,6 +186,12 @@ impl SimBackend {
         }
         let data = MjData::new(model.clone());
         let recorder = ContactRecorder::new(&model);
+        let sound = if config.sound {
+            let params = SoundParams::load(&config.assets, task.id)?;
+            Some(SoundModel::new(&model, params, f64::from(SAMPLE_RATE))?)
+        } else {
+            None
+        };
         Ok(LoadedScene {
             task: task.id,
             model,
@@ -182,6 +200,7 @@ impl SimBackend {
             arm_dof,
             loose,
             recorder,
+            sound,
             steps_per_tick,
         })
     }
@@ -429,7 +448,17 @@ impl RobotBackend for SimBackend {
                 t += period;
             }
         }
-        let mut contacts = scene.recorder.finish();
+        let contacts = scene.recorder.finish();
+        // Drawn whether or not sound is on, so that the physics of a seed never depends on it.
+        let sound_seed: u64 = rng.random();
+        let audio = match &scene.sound {
+            Some(sound) => {
+                let samples = (spec.clip_seconds * f64::from(SAMPLE_RATE)).round() as usize;
+                Some(sound.render(&contacts, &log, samples, sound_seed)?.audio)
+            }
+            None => None,
+        };
+        let mut contacts = contacts;
         if !keep_samples {
             contacts.samples = Vec::new();
         }
@@ -437,7 +466,7 @@ impl RobotBackend for SimBackend {
             task: trajectory.task,
             action: trajectory.action.clone(),
             seed,
-            audio: None,
+            audio,
             joints: log,
             contacts: Some(contacts),
             timing,

@@ -207,6 +207,13 @@ impl ContactRecorder {
             let new_impact = |p: &PairStep| {
                 (p.approach >= IMPACT_MIN_SPEED).then(|| {
                     let lead = (p.depth / p.approach).clamp(0.0, dt);
+                    let position = p.position();
+                    let local = |body: u16| {
+                        let (x, m) = (data.xpos()[body as usize], data.xmat()[body as usize]);
+                        let d = [0, 1, 2].map(|k| position[k] - x[k]);
+                        // xmat is row-major and maps body to world: local = R^T d.
+                        [0, 1, 2].map(|c| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2])
+                    };
                     let impact = Impact {
                         onset: t - lead,
                         body1: p.body1,
@@ -216,8 +223,10 @@ impl ContactRecorder {
                         impulse: 0.0,
                         approach_speed: p.approach,
                         peak_force: 0.0,
-                        position: p.position(),
+                        position,
                         normal: p.normal,
+                        local1: local(p.body1),
+                        local2: local(p.body2),
                     };
                     (impact, t - lead + IMPACT_WINDOW)
                 })

@@ -3,17 +3,19 @@
 //! The UR10 (URDF) carries the task's tool (MJCF) in the task's work cell; a model of the UR
 //! controller turns the motion primitives' `speedj` rows into joint references at 125 Hz;
 //! MuJoCo steps the scene; every contact is recorded and grouped into impacts and sustained
-//! contacts, the events the sound model turns into audio.
+//! contacts, and the sound model ([`sound`]) turns them into contact-microphone audio.
 
 pub mod assets;
 pub mod backend;
 pub mod contacts;
 pub mod controller;
 pub mod scene;
+pub mod sound;
 
 pub use assets::Assets;
 pub use backend::{SimBackend, SimConfig};
 pub use scene::Physics;
+pub use sound::SoundModel;
 
 use thiserror::Error;
 
@@ -29,6 +31,8 @@ pub enum SimError {
     NotReset { task: String },
     #[error("the trajectory is for task {trajectory}, the scene was reset for {scene}")]
     WrongTask { trajectory: String, scene: String },
+    #[error("sound model: {0}")]
+    Sound(String),
     #[error("MuJoCo: {0}")]
     Mujoco(String),
 }

@@ -26,7 +26,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         println!("== {} ({})", spec.name, spec.title);
         for k in 0..args.episodes {
             let action = spec.sample_action(&mut rng);
-            let report = simulate(&mut backend, &spec, &action, args.seed + k as u64)?;
+            let (_, report) = simulate(&mut backend, &spec, &action, args.seed + k as u64)?;
             let c = &report.contacts;
             let first = c
                 .first_strike

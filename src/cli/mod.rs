@@ -1,9 +1,54 @@
 pub mod demo;
+pub mod listen;
+pub mod plot;
 pub mod sim;
 pub mod tasks;
 
 use anyhow::{Context, Result, bail};
 use aurl_gym::{TaskId, TaskSpec};
+use aurl_sim::{Assets, SimConfig};
+use clap::Args;
+use rand::SeedableRng;
+use std::path::PathBuf;
+
+/// Which episode to simulate: shared by `aurl sim` and `aurl listen`.
+#[derive(Args)]
+pub struct EpisodeArgs {
+    /// Task name or alias (see `aurl tasks`).
+    #[arg(long)]
+    pub task: String,
+    /// The action vector, comma-separated, in the order `aurl tasks` lists.
+    #[arg(long, conflicts_with = "random", allow_hyphen_values = true)]
+    pub action: Option<String>,
+    /// Draw the action uniformly from the task's action space (seeded by --seed).
+    #[arg(long)]
+    pub random: bool,
+    /// Seed of the episode (initial state of loose parts, controller timing, sound).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
+    #[arg(long)]
+    pub assets: Option<PathBuf>,
+}
+
+impl EpisodeArgs {
+    /// The task, the action and the simulator's configuration.
+    pub fn resolve(&self) -> Result<(TaskSpec, Vec<f64>, SimConfig)> {
+        let spec = parse_task(&self.task)?;
+        let action = match (&self.action, self.random) {
+            (Some(text), _) => parse_action(&spec, text)?,
+            (None, true) => {
+                spec.sample_action(&mut rand_chacha::ChaCha8Rng::seed_from_u64(self.seed))
+            }
+            (None, false) => bail!("give --action a,b,... or --random"),
+        };
+        let mut config = SimConfig::default();
+        if let Some(dir) = &self.assets {
+            config.assets = Assets::Dir(dir.clone());
+        }
+        Ok((spec, action, config))
+    }
+}
 
 /// Parses a task name or alias, with the list of valid ones in the error.
 pub fn parse_task(name: &str) -> Result<TaskSpec> {

@@ -1,36 +1,53 @@
 //! `aurl sim`: one simulated episode, summarised.
 
-use super::{parse_action, parse_task};
-use anyhow::{Result, bail};
-use aurl_gym::{ContactSummary, Episode, RobotBackend, TaskSpec, trajectory};
+use super::EpisodeArgs;
+use anyhow::Result;
+use aurl_gym::{Audio, ContactSummary, Episode, RobotBackend, TaskSpec, trajectory};
+use aurl_sim::SimBackend;
 use aurl_sim::scene::is_sounding_body;
-use aurl_sim::{Assets, SimBackend, SimConfig};
 use clap::Args;
-use rand::SeedableRng;
 use serde::Serialize;
-use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Args)]
 pub struct SimArgs {
-    /// Task name or alias (see `aurl tasks`).
-    #[arg(long)]
-    task: String,
-    /// The action vector, comma-separated, in the order `aurl tasks` lists.
-    #[arg(long, conflicts_with = "random", allow_hyphen_values = true)]
-    action: Option<String>,
-    /// Draw the action uniformly from the task's action space (seeded by --seed).
-    #[arg(long)]
-    random: bool,
-    /// Seed of the episode (initial state of loose parts, controller timing).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Read the robot, tool and cell descriptions from this copy of assets/ur10_urdf.
-    #[arg(long)]
-    assets: Option<PathBuf>,
+    #[command(flatten)]
+    episode: EpisodeArgs,
     /// Print JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// Level of one microphone's recording.
+#[derive(Serialize)]
+pub struct ChannelReport {
+    pub microphone: String,
+    pub peak_dbfs: f64,
+    pub rms_dbfs: f64,
+    pub clipped_samples: usize,
+}
+
+impl ChannelReport {
+    pub fn of(audio: &Audio) -> Vec<Self> {
+        let clipped = audio.clipped_samples();
+        audio
+            .channels
+            .iter()
+            .zip(audio.peak_dbfs())
+            .zip(&audio.channel_names)
+            .zip(clipped)
+            .map(|(((c, peak), name), clipped)| {
+                let power =
+                    c.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>() / c.len().max(1) as f64;
+                ChannelReport {
+                    microphone: name.clone(),
+                    peak_dbfs: peak,
+                    rms_dbfs: 10.0 * power.log10(),
+                    clipped_samples: clipped,
+                }
+            })
+            .collect()
+    }
 }
 
 /// One impact on a sounding body.
@@ -57,6 +74,8 @@ pub struct EpisodeReport {
     pub contacts: ContactSummary,
     /// The strikes on the sounding bodies.
     pub strikes: Vec<Strike>,
+    /// The microphones' levels (empty without sound).
+    pub audio: Vec<ChannelReport>,
     pub wall_ms: f64,
 }
 
@@ -93,6 +112,11 @@ impl EpisodeReport {
             peak_joint_speed: peak,
             contacts: contacts.summary(sounding),
             strikes,
+            audio: episode
+                .audio
+                .as_ref()
+                .map(ChannelReport::of)
+                .unwrap_or_default(),
             wall_ms,
         }
     }
@@ -131,7 +155,13 @@ impl EpisodeReport {
         if self.strikes.len() > 8 {
             println!("    ... {} more", self.strikes.len() - 8);
         }
-        println!("  simulated in {:.1} ms", self.wall_ms);
+        for c in &self.audio {
+            println!(
+                "  {}: peak {:.1} dBFS, rms {:.1} dBFS, {} clipped samples",
+                c.microphone, c.peak_dbfs, c.rms_dbfs, c.clipped_samples
+            );
+        }
+        println!("  simulated and synthesized in {:.1} ms", self.wall_ms);
     }
 }
 
@@ -141,31 +171,19 @@ pub fn simulate(
     spec: &TaskSpec,
     action: &[f64],
     seed: u64,
-) -> Result<EpisodeReport> {
+) -> Result<(Episode, EpisodeReport)> {
     let trajectory = trajectory(spec, action)?;
     let start = Instant::now();
     backend.reset(spec, seed)?;
     let episode = backend.execute(&trajectory)?;
-    Ok(EpisodeReport::new(
-        spec,
-        &episode,
-        start.elapsed().as_secs_f64() * 1e3,
-    ))
+    let report = EpisodeReport::new(spec, &episode, start.elapsed().as_secs_f64() * 1e3);
+    Ok((episode, report))
 }
 
 pub fn run(args: SimArgs) -> Result<()> {
-    let spec = parse_task(&args.task)?;
-    let action = match (&args.action, args.random) {
-        (Some(text), _) => parse_action(&spec, text)?,
-        (None, true) => spec.sample_action(&mut rand_chacha::ChaCha8Rng::seed_from_u64(args.seed)),
-        (None, false) => bail!("give --action a,b,... or --random"),
-    };
-    let mut config = SimConfig::default();
-    if let Some(dir) = args.assets {
-        config.assets = Assets::Dir(dir);
-    }
+    let (spec, action, config) = args.episode.resolve()?;
     let mut backend = SimBackend::new(config);
-    let report = simulate(&mut backend, &spec, &action, args.seed)?;
+    let (_, report) = simulate(&mut backend, &spec, &action, args.episode.seed)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

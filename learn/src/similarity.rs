@@ -1,0 +1,242 @@
+//! The paper's audio-similarity metric, defined once: both clips resampled to 11 kHz and
+//! zero-padded to equal length; per microphone the amplitude envelope (the signed maximum over
+//! windows of the task's frame and hop); the DTW distance between the envelopes (the square root
+//! of the summed squared differences along the optimal warping path, no band); averaged over
+//! microphones (FACTS.md, "Metrics"). Lower is more similar. The normalised form divides the
+//! distance's offset from the mean distance between repeats of one action by their spread.
+
+use aurl_gym::{Audio, TaskSpec};
+use rubato::audioadapter_buffers::direct::SequentialSliceOfVecs;
+use rubato::{Fft, FixedSync, Resampler};
+use thiserror::Error;
+
+/// The rate both clips are compared at, Hz (FACTS.md).
+pub const METRIC_RATE: u32 = 11_000;
+
+#[derive(Debug, Error)]
+pub enum SimilarityError {
+    #[error("the clips have {0} and {1} channels; the metric compares microphone by microphone")]
+    Channels(usize, usize),
+    #[error("a clip has no channels")]
+    Empty,
+    #[error("resampling {from} Hz to {to} Hz: {reason}")]
+    Resample { from: u32, to: u32, reason: String },
+}
+
+/// Resamples each channel from `from` to `to` Hz with rubato's FFT resampler (band-limited,
+/// its anti-aliasing filter below the lower Nyquist frequency), delay-compensated: the output
+/// is aligned with the input and `ceil(len * to / from)` long.
+pub fn resample(
+    channels: &[Vec<f32>],
+    from: u32,
+    to: u32,
+) -> Result<Vec<Vec<f32>>, SimilarityError> {
+    let error = |reason: String| SimilarityError::Resample { from, to, reason };
+    if from == to {
+        return Ok(channels.to_vec());
+    }
+    let len = channels.iter().map(Vec::len).min().unwrap_or(0);
+    if channels.is_empty() || len == 0 {
+        return Ok(vec![Vec::new(); channels.len()]);
+    }
+    let gcd = gcd(from as usize, to as usize);
+    // Input chunks of a few milliseconds, a whole number of the ratio's periods.
+    let period = from as usize / gcd;
+    let chunk = period * (1024 / period).max(1);
+    let mut resampler = Fft::<f32>::new(
+        from as usize,
+        to as usize,
+        chunk,
+        channels.len(),
+        FixedSync::Input,
+    )
+    .map_err(|e| error(e.to_string()))?;
+    let trimmed: Vec<Vec<f32>> = channels.iter().map(|c| c[..len].to_vec()).collect();
+    let input = SequentialSliceOfVecs::new(&trimmed, channels.len(), len)
+        .map_err(|e| error(e.to_string()))?;
+    let out_len = resampler.process_all_needed_output_len(len);
+    let mut output = vec![vec![0.0f32; out_len]; channels.len()];
+    let mut output_adapter = SequentialSliceOfVecs::new_mut(&mut output, channels.len(), out_len)
+        .map_err(|e| error(e.to_string()))?;
+    let (_, produced) = resampler
+        .process_all_into_buffer(&input, &mut output_adapter, len, None)
+        .map_err(|e| error(e.to_string()))?;
+    for c in &mut output {
+        c.truncate(produced);
+    }
+    Ok(output)
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 { a } else { gcd(b, a % b) }
+}
+
+/// The signed maximum of `signal` over windows of `frame` samples every `hop`, from the first
+/// sample to the last (the last windows are shorter).
+pub fn envelope(signal: &[f32], frame: usize, hop: usize) -> Vec<f32> {
+    let (frame, hop) = (frame.max(1), hop.max(1));
+    (0..signal.len())
+        .step_by(hop)
+        .map(|start| {
+            signal[start..(start + frame).min(signal.len())]
+                .iter()
+                .fold(f32::NEG_INFINITY, |m, &v| m.max(v))
+        })
+        .collect()
+}
+
+/// Dynamic time warping distance: the square root of the smallest sum of squared differences
+/// along a warping path from (0, 0) to the end of both series (steps (1,0), (0,1), (1,1), no
+/// window), as dtaidistance's `distance` computes it. Written here because no well-kept Rust
+/// crate implements this variant; two rows of the cost matrix are kept.
+pub fn dtw(a: &[f32], b: &[f32]) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return if a.len() == b.len() {
+            0.0
+        } else {
+            f64::INFINITY
+        };
+    }
+    let mut previous = vec![f64::INFINITY; b.len() + 1];
+    let mut current = vec![f64::INFINITY; b.len() + 1];
+    previous[0] = 0.0;
+    for &x in a {
+        current[0] = f64::INFINITY;
+        for (j, &y) in b.iter().enumerate() {
+            let d = f64::from(x - y).powi(2);
+            current[j + 1] = d + previous[j].min(previous[j + 1]).min(current[j]);
+        }
+        std::mem::swap(&mut previous, &mut current);
+    }
+    previous[b.len()].sqrt()
+}
+
+/// The paper's raw audio distance between two recordings of a task.
+pub fn audio_distance(a: &Audio, b: &Audio, spec: &TaskSpec) -> Result<f64, SimilarityError> {
+    if a.channels.len() != b.channels.len() {
+        return Err(SimilarityError::Channels(
+            a.channels.len(),
+            b.channels.len(),
+        ));
+    }
+    if a.channels.is_empty() {
+        return Err(SimilarityError::Empty);
+    }
+    let mut ra = resample(&a.channels, a.sample_rate, METRIC_RATE)?;
+    let mut rb = resample(&b.channels, b.sample_rate, METRIC_RATE)?;
+    let len = ra[0].len().max(rb[0].len());
+    for c in ra.iter_mut().chain(rb.iter_mut()) {
+        c.resize(len, 0.0);
+    }
+    let total: f64 = ra
+        .iter()
+        .zip(&rb)
+        .map(|(x, y)| {
+            dtw(
+                &envelope(x, spec.envelope_frame, spec.envelope_hop),
+                &envelope(y, spec.envelope_frame, spec.envelope_hop),
+            )
+        })
+        .sum();
+    Ok(total / ra.len() as f64)
+}
+
+/// The paper's normalised distance, (x - mu) / sigma, with mu and sigma the mean and standard
+/// deviation of the raw distances between recordings of the same action.
+pub fn normalised(distance: f64, repeat_mean: f64, repeat_std: f64) -> f64 {
+    (distance - repeat_mean) / repeat_std
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dtw_matches_hand_computed_paths() {
+        // a = [0, 1, 2], b = [0, 2]: best path (0,0) (1,0)|(1,1) (2,1): 0 + 1 + 0 = 1.
+        assert!((dtw(&[0.0, 1.0, 2.0], &[0.0, 2.0]) - 1.0).abs() < 1e-12);
+        // Equal series, and a series against a time-stretched copy of itself: 0.
+        assert_eq!(dtw(&[1.0, 3.0, 2.0], &[1.0, 3.0, 2.0]), 0.0);
+        assert_eq!(dtw(&[1.0, 3.0, 2.0], &[1.0, 1.0, 3.0, 3.0, 2.0]), 0.0);
+        // [1, 2] vs [3]: both points meet 3: sqrt(4 + 1).
+        assert!((dtw(&[1.0, 2.0], &[3.0]) - 5f64.sqrt()).abs() < 1e-12);
+        // Symmetric; never more than the Euclidean distance of equal-length series.
+        let (x, y) = ([0.0, 2.0, 0.0, 1.0, 0.0], [0.0, 0.0, 2.0, 0.0, 1.0]);
+        assert_eq!(dtw(&x, &y), dtw(&y, &x));
+        let euclid = x
+            .iter()
+            .zip(&y)
+            .map(|(p, q)| f64::from(p - q).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(dtw(&x, &y) < euclid);
+    }
+
+    #[test]
+    fn envelope_takes_the_signed_maximum_of_each_window() {
+        let s = [0.1, -0.5, 0.3, -0.2, -0.4, -0.6, 0.0];
+        assert_eq!(envelope(&s, 2, 2), vec![0.1, 0.3, -0.4, 0.0]);
+        assert_eq!(envelope(&s, 4, 2), vec![0.3, 0.3, 0.0, 0.0]);
+    }
+
+    fn sine(f: f64, rate: u32, seconds: f64) -> Vec<f32> {
+        (0..(seconds * f64::from(rate)) as usize)
+            .map(|n| (std::f64::consts::TAU * f * n as f64 / f64::from(rate)).sin() as f32)
+            .collect()
+    }
+
+    fn rms(x: &[f32]) -> f64 {
+        (x.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+    }
+
+    #[test]
+    fn resampling_keeps_in_band_tones_and_removes_what_would_alias() {
+        let out = resample(&[sine(1000.0, 44100, 1.0)], 44100, 11000).unwrap();
+        assert_eq!(out[0].len(), 11000);
+        let middle = &out[0][1000..10000];
+        let gain_db = 20.0 * (rms(middle) * 2f64.sqrt()).log10();
+        assert!(gain_db.abs() < 0.1, "{gain_db} dB");
+        // Aligned with the input within a fraction of a sample (rubato's FFT resampler leaves
+        // about an eighth of an output sample).
+        let expected = sine(1000.0, 11000, 1.0);
+        let err = middle
+            .iter()
+            .zip(&expected[1000..10000])
+            .map(|(a, b)| f64::from(a - b).powi(2))
+            .sum::<f64>();
+        assert!((err / 9000.0).sqrt() < 0.08);
+        let out = resample(&[sine(7000.0, 44100, 1.0)], 44100, 11000).unwrap();
+        let gain_db = 20.0 * (rms(&out[0][1000..10000]) * 2f64.sqrt()).log10();
+        assert!(gain_db < -60.0, "{gain_db} dB");
+    }
+
+    #[test]
+    fn the_distance_is_zero_for_equal_clips_and_grows_with_difference() {
+        let spec = aurl_gym::TaskId::Swatting.spec();
+        let clip = |delay: usize, gain: f32| {
+            let mut c = vec![0.0f32; 44100];
+            for (k, v) in c[delay..delay + 2000].iter_mut().enumerate() {
+                *v = gain * (-(k as f32) / 300.0).exp() * ((k as f32) * 0.3).sin();
+            }
+            Audio {
+                sample_rate: 44100,
+                channel_names: vec!["a".into(), "b".into()],
+                channels: vec![c.clone(), c],
+            }
+        };
+        let a = clip(5000, 0.5);
+        assert!(audio_distance(&a, &a, &spec).unwrap() < 1e-6);
+        let near = audio_distance(&a, &clip(5000, 0.4), &spec).unwrap();
+        let far = audio_distance(&a, &clip(5000, 0.1), &spec).unwrap();
+        assert!(0.0 < near && near < far, "{near} {far}");
+        let one = Audio {
+            channels: vec![a.channels[0].clone()],
+            channel_names: vec!["a".into()],
+            ..a.clone()
+        };
+        assert!(matches!(
+            audio_distance(&a, &one, &spec),
+            Err(SimilarityError::Channels(2, 1))
+        ));
+    }
+}

@@ -1,0 +1,60 @@
+//! Levels of the synthesized sound over random actions, per task: the analog peak at the
+//! converter (dB re full scale, before clipping) and the `full_scale_velocity_m_s` that would
+//! leave 6 dB of headroom above the loudest episode. The tool for setting a task's gain (the
+//! `[sensor]` of its sound file), as one sets a preamp's gain on the robot.
+//!
+//!     cargo run --release -p aurl-sim --example levels -- [EPISODES_PER_TASK]
+
+use aurl_gym::{RobotBackend, SAMPLE_RATE, TaskId, trajectory};
+use aurl_sim::{SimBackend, SimConfig};
+use rand::SeedableRng;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let episodes: usize = std::env::args().nth(1).map_or(Ok(30), |a| a.parse())?;
+    let mut backend = SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    });
+    for task in TaskId::ALL {
+        let spec = task.spec();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(77);
+        let mut peaks = Vec::new();
+        for k in 0..episodes {
+            let action = spec.sample_action(&mut rng);
+            backend.reset(&spec, k as u64)?;
+            let episode = backend.execute(&trajectory(&spec, &action)?)?;
+            let sound = backend.sound().expect("sound is on");
+            let samples = (spec.clip_seconds * f64::from(SAMPLE_RATE)).round() as usize;
+            let rendering = sound.render(
+                episode.contacts.as_ref().expect("simulated"),
+                &episode.joints,
+                samples,
+                k as u64,
+            )?;
+            let mut peak = 0.0f32;
+            for v in &rendering.velocity {
+                let mut analog = v.clone();
+                sound.sensor_chain()?.apply(&mut analog);
+                peak = analog.iter().fold(peak, |m, x| m.max(x.abs()));
+            }
+            peaks.push(20.0 * f64::from(peak).max(1e-12).log10());
+        }
+        peaks.sort_by(f64::total_cmp);
+        let full_scale = backend
+            .sound()
+            .expect("sound is on")
+            .params()
+            .sensor
+            .full_scale_velocity_m_s;
+        let loudest = peaks[peaks.len() - 1];
+        println!(
+            "{:<20} peaks dBFS: min {:6.1}  median {:6.1}  max {:6.1}   full_scale_velocity_m_s {full_scale} -> {:.3} for 6 dB headroom",
+            spec.name,
+            peaks[0],
+            peaks[peaks.len() / 2],
+            loudest,
+            full_scale * 10f64.powf((loudest + 6.0) / 20.0)
+        );
+    }
+    Ok(())
+}

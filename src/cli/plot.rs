@@ -1,0 +1,125 @@
+//! PNG plots of audio: per channel, the waveform and a spectrogram (plotters, with an embedded
+//! font so that no system font library is needed).
+
+use anyhow::{Result, anyhow};
+use aurl_gym::Audio;
+use plotters::prelude::*;
+use plotters::style::colors::colormaps::ViridisRGB;
+use std::path::Path;
+use std::sync::Once;
+
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
+/// Spectrogram window and hop, samples.
+const WINDOW: usize = 1024;
+const HOP: usize = 256;
+/// The spectrogram's colour scale spans this many dB below its peak.
+const RANGE_DB: f32 = 90.0;
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is embedded and known good: failing here is a build defect.
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+            .unwrap_or_else(|_| panic!("the embedded font does not load"));
+    });
+}
+
+/// Power spectrogram in dB, frames x (WINDOW / 2 + 1) bins, Hann window.
+fn spectrogram(signal: &[f32]) -> Vec<Vec<f32>> {
+    let mut planner = realfft::RealFftPlanner::<f32>::new();
+    let fft = planner.plan_fft_forward(WINDOW);
+    let window: Vec<f32> = (0..WINDOW)
+        .map(|n| 0.5 - 0.5 * (std::f32::consts::TAU * n as f32 / WINDOW as f32).cos())
+        .collect();
+    let mut input = fft.make_input_vec();
+    let mut output = fft.make_output_vec();
+    let mut frames = Vec::new();
+    let mut start = 0;
+    while start + WINDOW <= signal.len() {
+        for ((i, s), w) in input.iter_mut().zip(&signal[start..]).zip(&window) {
+            *i = s * w;
+        }
+        fft.process(&mut input, &mut output)
+            .expect("buffers come from the planner");
+        frames.push(
+            output
+                .iter()
+                .map(|c| 10.0 * (c.norm_sqr() + 1e-20).log10())
+                .collect(),
+        );
+        start += HOP;
+    }
+    frames
+}
+
+/// Writes `path`: one row per channel, its waveform above its spectrogram.
+pub fn plot_audio(path: &Path, audio: &Audio, title: &str) -> Result<()> {
+    register_font();
+    let channels = audio.channels.len();
+    let (width, row) = (1400u32, 560u32);
+    let root = BitMapBackend::new(path, (width, row * channels as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
+    let rows = root.split_evenly((channels, 1));
+    let fs = f64::from(audio.sample_rate);
+    let seconds = audio.len() as f64 / fs;
+    for ((area, signal), name) in rows.iter().zip(&audio.channels).zip(&audio.channel_names) {
+        let (wave_area, spec_area) = area.split_vertically(row as f64 * 0.4);
+        let mut wave = ChartBuilder::on(&wave_area)
+            .caption(format!("{name}: waveform"), ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..seconds, -1.0f64..1.0)?;
+        wave.configure_mesh()
+            .x_desc("s")
+            .y_desc("full scale")
+            .light_line_style(WHITE)
+            .draw()?;
+        // At most two points per pixel column: the column's minimum and maximum.
+        let columns = (width as usize).min(signal.len().max(1));
+        let per = signal.len().div_ceil(columns).max(1);
+        let envelope = signal.chunks(per).enumerate().flat_map(|(k, c)| {
+            let t = (k * per) as f64 / fs;
+            let (lo, hi) = c
+                .iter()
+                .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            [(t, f64::from(lo)), (t, f64::from(hi))]
+        });
+        wave.draw_series(LineSeries::new(envelope, BLUE.stroke_width(1)))?;
+
+        let frames = spectrogram(signal);
+        let bins = WINDOW / 2 + 1;
+        let nyquist = fs / 2.0;
+        let mut spec = ChartBuilder::on(&spec_area)
+            .caption(format!("{name}: spectrogram (dB)"), ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..seconds, 0.0..nyquist / 1000.0)?;
+        spec.configure_mesh()
+            .x_desc("s")
+            .y_desc("kHz")
+            .disable_mesh()
+            .draw()?;
+        let top = frames.iter().flatten().fold(f32::MIN, |m, &v| m.max(v));
+        let frame_s = HOP as f64 / fs;
+        let bin_khz = nyquist / 1000.0 / (bins - 1) as f64;
+        // Two bins a cell keeps the rectangle count near the plot's pixel count.
+        let cells = frames.iter().enumerate().flat_map(|(k, frame)| {
+            frame.chunks(2).enumerate().map(move |(b, pair)| {
+                let value = pair.iter().fold(f32::MIN, |m, &v| m.max(v));
+                let level = ((value - top + RANGE_DB) / RANGE_DB).clamp(0.0, 1.0);
+                let (t0, f0) = (k as f64 * frame_s, (2 * b) as f64 * bin_khz);
+                Rectangle::new(
+                    [(t0, f0), (t0 + frame_s, f0 + 2.0 * bin_khz)],
+                    ViridisRGB.get_color(level).filled(),
+                )
+            })
+        });
+        spec.draw_series(cells)?;
+    }
+    root.present()
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,194 @@
+//! The sound of the five simulated tasks: what the microphones record encodes the motion,
+//! repeats of one action differ like real repeats do, and the configured gains do not clip.
+
+use aurl_gym::{Audio, Episode, RobotBackend, TaskId, TaskSpec, trajectory};
+use aurl_learn::similarity::{audio_distance, normalised};
+use aurl_sim::scene::is_sounding_body;
+use aurl_sim::{SimBackend, SimConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Episode {
+    backend.reset(spec, seed).unwrap();
+    backend
+        .execute(&trajectory(spec, action).unwrap())
+        .unwrap_or_else(|e| panic!("{} {action:?} seed {seed}: {e}", spec.name))
+}
+
+fn audio(episode: &Episode) -> &Audio {
+    episode
+        .audio
+        .as_ref()
+        .expect("the simulator synthesizes sound")
+}
+
+fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+/// Every body whose impacts count as a task's strikes rings one of its sound structures, and
+/// the recording has one channel per microphone of the task, clip-long.
+#[test]
+fn every_task_records_its_microphones_and_its_strikes_ring() {
+    let mut backend = SimBackend::new(SimConfig::default());
+    for task in TaskId::ALL {
+        let spec = task.spec();
+        let episode = run(&mut backend, &spec, &spec.action_space.center(), 1);
+        let sound = backend.sound().unwrap();
+        let contacts = episode.contacts.as_ref().unwrap();
+        for body in contacts.bodies.iter().filter(|b| is_sounding_body(task, b)) {
+            assert!(
+                sound.is_structure_body(body),
+                "{}: {body} makes no sound",
+                spec.name
+            );
+        }
+        let audio = audio(&episode);
+        assert_eq!(audio.channel_names, spec.microphones, "{}", spec.name);
+        assert_eq!(audio.len(), (spec.clip_seconds * 44100.0).round() as usize);
+        assert!(audio.channels.iter().flatten().all(|v| v.is_finite()));
+    }
+}
+
+/// Five random actions, three repeats each: repeats differ (the physics and the sensor vary),
+/// and the paper's envelope-DTW distance between repeats is well below that between actions:
+/// on average at most 0.75 of it, and between-action distances at least 1.5 standard
+/// deviations of the repeats' above their mean (the paper's normalised DTW). Seen here: ratios
+/// 0.20 (striking vertically) to 0.65 (rattling), normalised 2.0 to 5.5; the paper's real
+/// random pairs sit at 3.4 to 8.3, so the simulated rattle and swatter vary more between
+/// repeats than the real ones did (see BENCHMARKS.md).
+#[test]
+fn repeats_differ_far_less_than_different_actions() {
+    let mut backend = SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    });
+    let mut failures = Vec::new();
+    for task in TaskId::ALL {
+        let spec = task.spec();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let clips: Vec<Vec<Audio>> = (0..5)
+            .map(|_| {
+                let action = spec.sample_action(&mut rng);
+                (0..3)
+                    .map(|r| audio(&run(&mut backend, &spec, &action, 100 + r)).clone())
+                    .collect()
+            })
+            .collect();
+        let mut repeats = Vec::new();
+        let mut between = Vec::new();
+        for (i, a) in clips.iter().enumerate() {
+            for r in 0..3 {
+                for s in r + 1..3 {
+                    assert_ne!(a[r], a[s], "{}: repeats are identical", spec.name);
+                    repeats.push(audio_distance(&a[r], &a[s], &spec).unwrap());
+                }
+            }
+            for b in &clips[i + 1..] {
+                for r in 0..3 {
+                    between.push(audio_distance(&a[r], &b[r], &spec).unwrap());
+                }
+            }
+        }
+        let (rep, btw) = (mean(&repeats), mean(&between));
+        let spread =
+            (repeats.iter().map(|d| (d - rep).powi(2)).sum::<f64>() / repeats.len() as f64).sqrt();
+        let normalised = mean(
+            &between
+                .iter()
+                .map(|d| normalised(*d, rep, spread))
+                .collect::<Vec<_>>(),
+        );
+        println!(
+            "{}: repeats {rep:.4} +- {spread:.4}, between actions {btw:.4} (ratio {:.2}, normalised {normalised:.2})",
+            spec.name,
+            rep / btw
+        );
+        assert!(rep > 0.0, "{}", spec.name);
+        if rep >= 0.75 * btw || normalised < 1.5 {
+            failures.push(format!(
+                "{}: repeats {rep} +- {spread} vs between actions {btw}",
+                spec.name
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Random actions on every task: the default gains never clip, and the strikes are well above
+/// the noise floor.
+#[test]
+fn default_gains_do_not_clip() {
+    let mut backend = SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    });
+    for task in TaskId::ALL {
+        let spec = task.spec();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut peaks = Vec::new();
+        for k in 0..12 {
+            let action = spec.sample_action(&mut rng);
+            let episode = run(&mut backend, &spec, &action, k);
+            let audio = audio(&episode);
+            assert!(
+                audio.clipped_samples().iter().all(|&n| n == 0),
+                "{} {action:?}: clipped {:?}",
+                spec.name,
+                audio.clipped_samples()
+            );
+            peaks.push(audio.peak_dbfs().into_iter().fold(f64::MIN, f64::max));
+        }
+        peaks.sort_by(f64::total_cmp);
+        println!("{}: peak levels {:.1?} dBFS", spec.name, peaks);
+        // The loudest episodes use the converter's range: within 30 dB of full scale.
+        assert!(peaks[peaks.len() - 1] > -30.0, "{}: {peaks:?}", spec.name);
+    }
+}
+
+/// The first strike's arrival at each microphone: the first sample of the strike window above a
+/// fifth of the window's peak.
+fn arrival(channel: &[f32], onset: f64) -> usize {
+    let start = (onset * 44100.0) as usize;
+    let window = &channel[start..start + 2205];
+    let peak = window.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    start + window.iter().position(|v| v.abs() > 0.2 * peak).unwrap()
+}
+
+/// Swatting with base speeds from -0.5 to 0.5 rad/s moves the strike along the board from one
+/// microphone towards the other: the time difference of arrival between them moves with it.
+#[test]
+fn the_swat_position_moves_the_time_difference_monotonically() {
+    let spec = TaskId::Swatting.spec();
+    let mut backend = SimBackend::new(SimConfig::default());
+    let mut last = (f64::NAN, i64::MAX);
+    for k in 0..6 {
+        let base = -0.5 + 0.2 * f64::from(k);
+        let episode = run(&mut backend, &spec, &[base, 1.3, 3.5], 3);
+        let contacts = episode.contacts.as_ref().unwrap();
+        let first = contacts
+            .strikes(|b| is_sounding_body(spec.id, b))
+            .next()
+            .expect("every swat strikes");
+        let audio = audio(&episode);
+        let (left, right) = (
+            arrival(&audio.channels[0], first.onset),
+            arrival(&audio.channels[1], first.onset),
+        );
+        let tdoa = left as i64 - right as i64;
+        println!(
+            "base {base:+.1}: strike y {:+.3} m, left - right {tdoa} samples",
+            first.position[1]
+        );
+        assert!(
+            first.position[1] < last.0 || last.0.is_nan(),
+            "the strike moves along -y"
+        );
+        assert!(
+            tdoa >= last.1 || last.1 == i64::MAX,
+            "base {base}: {tdoa} after {}",
+            last.1
+        );
+        last = (first.position[1], tdoa);
+    }
+}
