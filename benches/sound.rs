@@ -99,12 +99,53 @@ fn scaling(c: &mut Criterion) {
         }
         let cut = SoundModel::new(model, params, f64::from(SAMPLE_RATE)).unwrap();
         let modes = cut.mode_counts()[0].1;
-        group.bench_function(format!("16 strikes, {modes} modes"), |b| {
+        group.bench_function(format!("16 strikes, modes to {max} Hz ({modes})"), |b| {
             b.iter(|| black_box(cut.render(&events, &episode.joints, samples, 9).unwrap()))
         });
     }
     group.finish();
 }
 
-criterion_group!(benches, synthesize, scaling);
+/// Friction noise: the ball dragged over the box top for `seconds` at 0.3 m/s, pressing 0.4 N,
+/// along the top's centre line (a nodal line of half its modes) and, for 2 s, off its edge.
+fn friction(c: &mut Criterion) {
+    use aurl_gym::{ContactEvents, SustainedContact};
+    let task = TaskId::StrikingHorizontal;
+    let (backend, episode) = episode(task);
+    let contacts = episode.contacts.as_ref().unwrap();
+    let body = |name: &str| contacts.bodies.iter().position(|b| b == name).unwrap() as u16;
+    let samples = (task.spec().clip_seconds * f64::from(SAMPLE_RATE)).round() as usize;
+    let sound = backend.sound().unwrap();
+    let mut group = c.benchmark_group("friction");
+    group.sample_size(10);
+    for seconds in [0.5, 1.0, 2.0] {
+        let steps = (seconds / contacts.timestep) as usize;
+        let track = (0..steps)
+            .map(|k| {
+                let t = 0.5 + k as f64 * contacts.timestep;
+                (t, 0.4, 0.3, [-1.05 + 0.3 * (t - 0.5), -0.1, -0.024])
+            })
+            .collect();
+        let events = ContactEvents {
+            impacts: Vec::new(),
+            samples: Vec::new(),
+            sustained: vec![SustainedContact {
+                body1: body("box_top"),
+                body2: body("ball"),
+                geom1: 0,
+                geom2: 0,
+                start: 0.5,
+                end: 0.5 + seconds,
+                track,
+            }],
+            ..contacts.clone()
+        };
+        group.bench_function(format!("{seconds} s of dragging"), |b| {
+            b.iter(|| black_box(sound.render(&events, &episode.joints, samples, 9).unwrap()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, synthesize, scaling, friction);
 criterion_main!(benches);

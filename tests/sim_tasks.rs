@@ -1,21 +1,14 @@
 //! The five tasks moving in simulation: stability over the action spaces, strikes where the
 //! cells were placed for them, sound sources that follow the motion, and reproducibility.
 
+mod common;
+
 use aurl_gym::{Episode, RobotBackend, TaskId, TaskSpec, trajectory};
 use aurl_sim::scene::is_sounding_body;
 use aurl_sim::{SimBackend, SimConfig};
+use common::run;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-
-fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Episode {
-    backend
-        .reset(spec, seed)
-        .unwrap_or_else(|e| panic!("{} reset: {e}", spec.name));
-    let t = trajectory(spec, action).unwrap();
-    backend
-        .execute(&t)
-        .unwrap_or_else(|e| panic!("{} {action:?} seed {seed}: {e}", spec.name))
-}
 
 fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<aurl_gym::Impact> {
     let contacts = episode

@@ -1,19 +1,15 @@
 //! The sound of the five simulated tasks: what the microphones record encodes the motion,
 //! repeats of one action differ like real repeats do, and the configured gains do not clip.
 
-use aurl_gym::{Audio, Episode, RobotBackend, TaskId, TaskSpec, trajectory};
+mod common;
+
+use aurl_gym::{Audio, Episode, TaskId};
 use aurl_learn::similarity::{audio_distance, normalised};
 use aurl_sim::scene::is_sounding_body;
 use aurl_sim::{SimBackend, SimConfig};
+use common::run;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-
-fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Episode {
-    backend.reset(spec, seed).unwrap();
-    backend
-        .execute(&trajectory(spec, action).unwrap())
-        .unwrap_or_else(|e| panic!("{} {action:?} seed {seed}: {e}", spec.name))
-}
 
 fn audio(episode: &Episode) -> &Audio {
     episode

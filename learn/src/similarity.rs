@@ -103,7 +103,7 @@ pub fn dtw(a: &[f32], b: &[f32]) -> f64 {
     for &x in a {
         current[0] = f64::INFINITY;
         for (j, &y) in b.iter().enumerate() {
-            let d = f64::from(x - y).powi(2);
+            let d = (f64::from(x) - f64::from(y)).powi(2);
             current[j + 1] = d + previous[j].min(previous[j + 1]).min(current[j]);
         }
         std::mem::swap(&mut previous, &mut current);

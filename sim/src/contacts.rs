@@ -28,6 +28,14 @@ pub const MAX_GAP_STEPS: u64 = 2;
 
 type PairKey = (u16, u16);
 
+/// A world point in the frame of a body at pose (position, MuJoCo's row-major rotation matrix,
+/// which maps body to world): R^T (p - x).
+pub fn to_body_frame(pose: &([f64; 3], [f64; 9]), world: [f64; 3]) -> [f64; 3] {
+    let (x, m) = pose;
+    let d = [0, 1, 2].map(|k| world[k] - x[k]);
+    [0, 1, 2].map(|c| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2])
+}
+
 /// A geom pair's contact points in one step, summed.
 #[derive(Clone, Copy, Debug)]
 struct PairStep {
@@ -209,10 +217,8 @@ impl ContactRecorder {
                     let lead = (p.depth / p.approach).clamp(0.0, dt);
                     let position = p.position();
                     let local = |body: u16| {
-                        let (x, m) = (data.xpos()[body as usize], data.xmat()[body as usize]);
-                        let d = [0, 1, 2].map(|k| position[k] - x[k]);
-                        // xmat is row-major and maps body to world: local = R^T d.
-                        [0, 1, 2].map(|c| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2])
+                        let pose = (data.xpos()[body as usize], data.xmat()[body as usize]);
+                        to_body_frame(&pose, position)
                     };
                     let impact = Impact {
                         onset: t - lead,
@@ -377,6 +383,13 @@ mod tests {
         assert_eq!(events.bodies[impact.body1 as usize], "world");
         assert_eq!(events.bodies[impact.body2 as usize], "ball");
         assert!(impact.normal[2] > 0.99);
+        // Struck at the bottom of the ball, in the ball's frame (which has not turned).
+        let [x, y, z] = impact.local2;
+        assert!(
+            x.abs() < 1e-3 && y.abs() < 1e-3 && (z + 0.02).abs() < 2e-3,
+            "{:?}",
+            impact.local2
+        );
         let rest = events
             .sustained
             .last()

@@ -1,5 +1,6 @@
 //! `aurl demo`: the whole pipeline on its embedded defaults. While the pipeline is being built it
-//! simulates every task on a few random actions and reports what happened.
+//! simulates every task on a few random actions and reports what happened and how loud the
+//! microphones recorded it.
 
 use super::sim::simulate;
 use anyhow::Result;
@@ -34,8 +35,14 @@ pub fn run(args: DemoArgs) -> Result<()> {
             let at = c.strike_centroid.map_or(String::new(), |p| {
                 format!(" around ({:.2}, {:.2}, {:.2}) m", p[0], p[1], p[2])
             });
+            let levels = report
+                .audio
+                .iter()
+                .map(|a| format!("{:.0}", a.peak_dbfs))
+                .collect::<Vec<_>>()
+                .join("/");
             println!(
-                "  {:<44} {:>4} strikes, {:.4} N s, first {first}{at}  [{:.0} ms]",
+                "  {:<44} {:>4} strikes, {:.4} N s, first {first}{at}, peak {levels} dBFS  [{:.0} ms]",
                 format!("{:.3?}", report.action),
                 c.strikes,
                 c.strike_impulse,

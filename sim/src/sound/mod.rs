@@ -28,6 +28,7 @@ pub mod sensor;
 
 use crate::SimError;
 use crate::assets::Assets;
+use crate::contacts::to_body_frame;
 use aurl_gym::{Audio, ContactEvents, JointLog, TaskId};
 use excitation::{SurfaceProfile, half_sine_impulses, hertz_duration, reduced};
 use modal::{Drive, ModalBank, Mode, bending_group_speed, plate_kappa, plate_modes};
@@ -50,6 +51,9 @@ const FRICTION_CHUNK: f64 = 0.05;
 /// A synthesized part below this level is silence, dB re full scale: 14 dB under the 16-bit
 /// converter's smallest step.
 const SILENCE_DBFS: f64 = -110.0;
+/// The drives of each (plate structure, listener) bank: start sample, impulses, gains.
+type PlateDrives = BTreeMap<(usize, usize), Vec<(usize, Vec<f32>, Vec<f32>)>>;
+
 /// The listener key of the microphones that hear a plate through another structure.
 const SHARED: usize = usize::MAX;
 /// Samples between updates of the arm's speed in the gear-sound synthesis.
@@ -125,9 +129,17 @@ impl Structure {
                 orders
                     .iter()
                     .map(|&(m, n)| {
-                        scale
+                        let shape = scale
                             * (f64::from(m) * PI * uv[0] / size[0]).sin()
-                            * (f64::from(n) * PI * uv[1] / size[1]).sin()
+                            * (f64::from(n) * PI * uv[1] / size[1]).sin();
+                        // On a nodal line sin(k pi) leaves rounding residue (1e-16); two of them
+                        // multiply into gains whose products with small forces are subnormal
+                        // floats, which made the resonators several times slower. Exactly zero.
+                        if shape.abs() < 1e-9 * scale {
+                            0.0
+                        } else {
+                            shape
+                        }
                     })
                     .collect()
             }
@@ -219,12 +231,6 @@ fn axis_index(name: &str) -> Result<usize, SimError> {
             "plate axis {other:?}: expected \"x\", \"y\" or \"z\""
         ))),
     }
-}
-
-fn to_local(pose: &([f64; 3], [f64; 9]), world: [f64; 3]) -> [f64; 3] {
-    let (x, m) = pose;
-    let d = [0, 1, 2].map(|k| world[k] - x[k]);
-    [0, 1, 2].map(|c| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2])
 }
 
 fn positive(name: &str, value: f64) -> Result<f64, SimError> {
@@ -436,7 +442,7 @@ impl SoundModel {
                 .ok_or_else(|| sound_error(format!("{what}: the scene has no such site")))?;
             let structure = structure_index(&m.structure, &what)?;
             let s = &structures[structure];
-            let local = to_local(&body_pose[s.body], data.site_xpos()[site]);
+            let local = to_body_frame(&body_pose[s.body], data.site_xpos()[site]);
             let plate_point = s.plate_point(local, EDGE_INSET);
             let shapes = plate_point
                 .map(|(uv, _)| s.plate_shapes(uv))
@@ -628,8 +634,7 @@ impl SoundModel {
         let mut out = vec![vec![0.0f32; samples]; self.mics.len()];
         // Drives of each (plate structure, listener) bank: start, impulses, gains. The
         // microphones that hear a plate through another structure all hear the same.
-        let mut plate_drives: BTreeMap<(usize, usize), Vec<(usize, Vec<f32>, Vec<f32>)>> =
-            BTreeMap::new();
+        let mut plate_drives: PlateDrives = BTreeMap::new();
         let hits = self.hits(events, rng);
         for hit in &hits {
             let s = &self.structures[hit.structure];
@@ -842,7 +847,7 @@ impl SoundModel {
         samples: usize,
         rng: &mut ChaCha8Rng,
         out: &mut [Vec<f32>],
-        plate_drives: &mut BTreeMap<(usize, usize), Vec<(usize, Vec<f32>, Vec<f32>)>>,
+        plate_drives: &mut PlateDrives,
     ) {
         let Some(params) = &self.params.task.friction else {
             return;
@@ -903,7 +908,7 @@ impl SoundModel {
                 }
                 let place = place.map(|p| p / weight);
                 let slip = slip_sum / weight;
-                let Some((uv, _)) = s.plate_point(to_local(pose, place), 0.0) else {
+                let Some((uv, _)) = s.plate_point(to_body_frame(pose, place), 0.0) else {
                     continue;
                 };
                 let strike_shapes = s.plate_shapes(uv);
@@ -970,9 +975,10 @@ impl SoundModel {
             let end = (block + ROBOT_BLOCK).min(samples);
             let t = (block + end) as f64 / 2.0 / fs;
             let mut broadband2 = 0.0;
-            for j in 0..6 {
+            for (j, (joint_phasors, &w)) in
+                phasors.iter_mut().zip(&p.joint_transmission).enumerate()
+            {
                 let speed = speed_at(t, j);
-                let w = p.joint_transmission[j];
                 if speed <= 1e-4 || w <= 0.0 {
                     continue;
                 }
@@ -985,19 +991,19 @@ impl SoundModel {
                         continue;
                     }
                     let (c, s) = ((2.0 * PI * f / fs).cos(), (2.0 * PI * f / fs).sin());
-                    let (mut re, mut im) = phasors[j][h];
+                    let (mut re, mut im) = joint_phasors[h];
                     for o in &mut sound[block..end] {
                         (re, im) = (re * c - im * s, re * s + im * c);
                         *o += amplitude * im as f32;
                     }
                     let norm = (re * re + im * im).sqrt();
-                    phasors[j][h] = (re / norm, im / norm);
+                    joint_phasors[h] = (re / norm, im / norm);
                 }
             }
             let sigma = broadband2.sqrt() as f32;
             if sigma >= floor {
                 for o in &mut sound[block..end] {
-                    *o += sigma * noise.next();
+                    *o += sigma * noise.sample();
                 }
             }
             block = end;

@@ -48,7 +48,13 @@ impl SensorChain {
                 sensor.resonance_hz, sensor.resonance_q
             )
         })?;
-        if !(sensor.full_scale_velocity_m_s > 0.0) {
+        if !(2..=16).contains(&sensor.bits) {
+            return Err(format!(
+                "bits {}: the converter model handles 2 to 16 bits (the dataset stores 16-bit PCM)",
+                sensor.bits
+            ));
+        }
+        if sensor.full_scale_velocity_m_s.is_nan() || sensor.full_scale_velocity_m_s <= 0.0 {
             return Err(format!(
                 "full_scale_velocity_m_s must be positive, not {}",
                 sensor.full_scale_velocity_m_s
@@ -128,7 +134,7 @@ impl SensorNoise {
         Self(Pcg64Mcg::seed_from_u64(rng.next_u64()))
     }
 
-    pub fn next(&mut self) -> f32 {
+    pub fn sample(&mut self) -> f32 {
         let w = self.0.next_u64();
         let sum = (w & 0xffff) + ((w >> 16) & 0xffff) + ((w >> 32) & 0xffff) + (w >> 48);
         // Four uniforms on [0, 1): mean 2, variance 4/12.
@@ -151,7 +157,7 @@ pub fn digitize_channels(
     let len = signals.iter().map(Vec::len).min().unwrap_or(0);
     for n in 0..len {
         for ((signal, noise), count) in signals.iter_mut().zip(&mut noises).zip(&mut clipped) {
-            let (q, clip) = quantizer.convert(signal[n], noise.next());
+            let (q, clip) = quantizer.convert(signal[n], noise.sample());
             signal[n] = q;
             *count += usize::from(clip);
         }
@@ -163,27 +169,28 @@ pub fn digitize_channels(
 struct Quantizer {
     sigma: f32,
     levels: f32,
+    step: f32,
 }
+
+/// Adding and subtracting 1.5 * 2^23 rounds an f32 of magnitude below 2^22 to the nearest
+/// integer (ties to even) in plain float arithmetic: no libm call, no branch.
+const ROUNDER: f32 = 12_582_912.0;
 
 impl Quantizer {
     fn new(sensor: &Sensor) -> Self {
+        let levels = 2f32.powi(sensor.bits as i32 - 1);
         Self {
             sigma: 10f64.powf(sensor.noise_floor_dbfs / 20.0) as f32,
-            levels: 2f32.powi(sensor.bits as i32 - 1),
+            levels,
+            step: 1.0 / levels,
         }
     }
 
     /// The converted sample and whether it clipped.
     fn convert(&self, x: f32, noise: f32) -> (f32, bool) {
-        let levels = self.levels;
-        let y = ((x + self.sigma * noise) * levels).clamp(-levels - 1.0, levels);
-        // Round half up by truncating a positive number (cheaper than a call to roundf).
-        let q =
-            ((y + levels + 0.5) as i32 - levels as i32).clamp(-(levels as i32), levels as i32 - 1);
-        (
-            q as f32 / levels,
-            q == -(levels as i32) || q == levels as i32 - 1,
-        )
+        let y = ((x + self.sigma * noise) * self.levels).clamp(-self.levels, self.levels - 1.0);
+        let q = (y + ROUNDER) - ROUNDER;
+        (q * self.step, q <= -self.levels || q >= self.levels - 1.0)
     }
 }
 
@@ -194,7 +201,7 @@ pub fn digitize(signal: &mut [f32], sensor: &Sensor, rng: &mut impl Rng) -> usiz
     let quantizer = Quantizer::new(sensor);
     let mut clipped = 0;
     for x in signal {
-        let (q, clip) = quantizer.convert(*x, noise_source.next());
+        let (q, clip) = quantizer.convert(*x, noise_source.sample());
         *x = q;
         clipped += usize::from(clip);
     }
