@@ -35,10 +35,11 @@ impl std::str::FromStr for WavFormat {
 pub enum WavError {
     #[error("{path}: {reason}")]
     Invalid { path: PathBuf, reason: String },
-    #[error("{path}: {source}")]
+    /// (The I/O error is part of the message, not a `source`, so that it is said once.)
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }
 
@@ -104,9 +105,9 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
     tmp_name.push(file_name);
     tmp_name.push(".partial");
     let tmp = path.with_file_name(tmp_name);
-    let io = |source: std::io::Error| WavError::Io {
+    let io = |error: std::io::Error| WavError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let hound_err = |e: hound::Error| match e {
         hound::Error::IoError(e) => io(e),
@@ -140,9 +141,9 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
 /// channels are named `ch0`, `ch1`, ... (a WAV file does not name them).
 pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
     let mut reader = hound::WavReader::open(path).map_err(|e| match e {
-        hound::Error::IoError(source) => WavError::Io {
+        hound::Error::IoError(error) => WavError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         },
         other => invalid(path, format!("not a readable WAV file: {other}")),
     })?;

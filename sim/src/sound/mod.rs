@@ -630,6 +630,7 @@ impl SoundModel {
                 "the contact events come from another scene than the sound model's",
             ));
         }
+        check_finite(events)?;
         let fs = self.sample_rate;
         let mut out = vec![vec![0.0f32; samples]; self.mics.len()];
         // Drives of each (plate structure, listener) bank: start, impulses, gains. The
@@ -1056,6 +1057,36 @@ impl SoundModel {
     pub fn sensor_chain(&self) -> Result<sensor::SensorChain, SimError> {
         sensor::SensorChain::new(&self.params.sensor, self.sample_rate).map_err(sound_error)
     }
+}
+
+/// Refuses events holding a NaN or an infinity, naming the event and the field: they would
+/// otherwise turn the whole recording into NaN.
+fn check_finite(events: &ContactEvents) -> Result<(), SimError> {
+    for (i, impact) in events.impacts.iter().enumerate() {
+        let fields = [
+            ("onset", impact.onset),
+            ("impulse", impact.impulse),
+            ("approach_speed", impact.approach_speed),
+        ];
+        let local = impact.local1.iter().chain(&impact.local2);
+        if let Some((name, value)) = fields
+            .into_iter()
+            .chain(local.map(|&v| ("local position", v)))
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(sound_error(format!("impact {i}: {name} is {value}")));
+        }
+    }
+    for (i, contact) in events.sustained.iter().enumerate() {
+        if let Some((t, ..)) = contact.track.iter().find(|(t, f, s, p)| {
+            !(t.is_finite() && f.is_finite() && s.is_finite() && p.iter().all(|v| v.is_finite()))
+        }) {
+            return Err(sound_error(format!(
+                "sustained contact {i}: a non-finite entry in its track at t = {t}"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A fixed seed from a name: what is part of the scene (a surface's grain, a jingle's tuning)

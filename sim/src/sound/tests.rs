@@ -348,12 +348,12 @@ fn the_same_seed_gives_the_same_audio_and_another_seed_other_noise() {
 
 /// The ball dragged along y over the board at `slip` m/s, pressing with `force` N.
 fn drag(force: f64, slip: f64) -> SustainedContact {
+    // The plate's frame is the world's in this scene.
     let track = (0..250)
         .map(|k| {
             let t = 0.1 + 0.002 * k as f64;
-            (t, force, slip, [-0.8 + 0.0, -0.1 + slip * (t - 0.1), 0.006])
+            (t, force, slip, [0.0, -0.1 + slip * (t - 0.1), 0.006])
         })
-        .map(|(t, f, s, p)| (t, f, s, [p[0] + 0.8, p[1], p[2]]))
         .collect();
     SustainedContact {
         body1: 1,
@@ -408,4 +408,34 @@ fn parameter_errors_name_what_is_wrong() {
     );
     let err = bad.unwrap_err().to_string();
     assert!(err.contains("thickness"), "{err}");
+}
+
+#[test]
+fn non_finite_events_are_refused_by_name() {
+    let model = model();
+    let mut bad = strike(0.1, 0.0, 0.1, 0.05, 2.0);
+    bad.impulse = f64::NAN;
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let err = model
+        .mic_velocity(
+            &events(vec![strike(0.1, 0.0, 0.0, 0.05, 2.0), bad], vec![]),
+            &JointLog::default(),
+            SAMPLES,
+            &mut rng,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("impact 1") && err.contains("impulse"), "{err}");
+    let mut slide = drag(0.5, 0.2);
+    slide.track[3].1 = f64::INFINITY;
+    let err = model
+        .mic_velocity(
+            &events(vec![], vec![slide]),
+            &JointLog::default(),
+            SAMPLES,
+            &mut rng,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("sustained contact 0"), "{err}");
 }
