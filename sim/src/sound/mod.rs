@@ -504,21 +504,9 @@ impl SoundModel {
         &self.params
     }
 
-    pub fn sample_rate(&self) -> f64 {
-        self.sample_rate
-    }
-
     /// The microphones' site names, in channel order.
     pub fn channel_names(&self) -> Vec<String> {
         self.mics.iter().map(|m| m.site.clone()).collect()
-    }
-
-    /// Mode frequencies of a structure, Hz (for inspection and tests).
-    pub fn mode_frequencies(&self, structure: &str) -> Option<Vec<f64>> {
-        self.structures
-            .iter()
-            .find(|s| s.name == structure)
-            .map(|s| s.modes.iter().map(|m| m.frequency_hz).collect())
     }
 
     /// Each structure's name and number of modes.
