@@ -28,6 +28,10 @@ enum Command {
     /// Simulates one episode and writes what its microphones recorded to a WAV file (and a PNG
     /// of each channel's waveform and spectrogram).
     Listen(cli::listen::ListenArgs),
+    /// Collects a dataset in simulation: unique actions x repeats, resumable, in parallel.
+    Collect(cli::collect::CollectArgs),
+    /// Works on dataset directories (verify, split).
+    Dataset(cli::dataset::DatasetArgs),
 }
 
 fn main() -> Result<()> {
@@ -43,5 +47,7 @@ fn main() -> Result<()> {
         Command::Tasks(args) => cli::tasks::run(args),
         Command::Sim(args) => cli::sim::run(args),
         Command::Listen(args) => cli::listen::run(args),
+        Command::Collect(args) => cli::collect::run(args),
+        Command::Dataset(args) => cli::dataset::run(args),
     }
 }

@@ -1,6 +1,6 @@
 //! The one interface between learning code and a robot, simulated or real.
 
-use crate::episode::Episode;
+use crate::episode::{ContactSummary, Episode};
 use crate::primitive::Trajectory;
 use crate::task::TaskSpec;
 
@@ -20,4 +20,17 @@ pub trait RobotBackend {
 
     /// Runs the trajectory from the pose of the last reset and records the episode.
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Episode, Self::Error>;
+
+    /// What a dataset records about how its episodes were made (settings, model versions,
+    /// parameter hashes); JSON so that every backend says it its own way.
+    fn describe(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+
+    /// The episode's contacts, summarised with the backend's own idea of which bodies sound;
+    /// `None` where it records no contacts (a real robot).
+    fn summarize(&self, episode: &Episode) -> Option<ContactSummary> {
+        let _ = episode;
+        None
+    }
 }

@@ -196,7 +196,7 @@ pub struct Episode {
 
 /// A compact account of an episode's contacts: what `aurl sim` prints and what a dataset's
 /// manifest keeps per episode.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct ContactSummary {
     pub impacts: usize,
     pub sustained: usize,

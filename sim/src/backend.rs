@@ -283,6 +283,37 @@ impl RobotBackend for SimBackend {
         "mujoco"
     }
 
+    /// The MuJoCo version, physics settings, timing jitter and a hash of the sound model's
+    /// parameters of the loaded task (`null` before the first reset).
+    fn describe(&self) -> serde_json::Value {
+        let sound = self.sound().map(|s| {
+            let text = serde_json::to_string(s.params()).unwrap_or_default();
+            serde_json::json!({
+                "params_fnv1a64": format!("{:016x}", crate::sound::name_seed(&text)),
+                "params": s.params(),
+            })
+        });
+        serde_json::json!({
+            "mujoco": mujoco_rs::mujoco_version(),
+            "timestep_s": self.config.physics.timestep,
+            "start_latency_s": self.config.start_latency,
+            "settle_s": self.config.settle_seconds,
+            "assets": match &self.config.assets {
+                Assets::Embedded => "embedded".to_string(),
+                Assets::Dir(d) => d.display().to_string(),
+            },
+            "sound": sound,
+        })
+    }
+
+    fn summarize(&self, episode: &Episode) -> Option<aurl_gym::ContactSummary> {
+        let task = episode.task;
+        episode
+            .contacts
+            .as_ref()
+            .map(|c| c.summary(|name| scene::is_sounding_body(task, name)))
+    }
+
     /// Places the arm at the task's home pose (the reset moves themselves are not simulated:
     /// they only bring the arm home), gives the loose parts a random initial state, and lets
     /// the scene settle with the servos holding home.

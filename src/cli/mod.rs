@@ -1,3 +1,5 @@
+pub mod collect;
+pub mod dataset;
 pub mod demo;
 pub mod listen;
 pub mod plot;

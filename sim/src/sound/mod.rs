@@ -1079,7 +1079,7 @@ fn check_finite(events: &ContactEvents) -> Result<(), SimError> {
 
 /// A fixed seed from a name: what is part of the scene (a surface's grain, a jingle's tuning)
 /// stays the same from episode to episode.
-fn name_seed(name: &str) -> u64 {
+pub(crate) fn name_seed(name: &str) -> u64 {
     // FNV-1a: stable across Rust versions and platforms, unlike std's hasher.
     name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)

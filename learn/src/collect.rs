@@ -1,0 +1,338 @@
+//! The collector: draws unique actions, executes each several times with a reset between, and
+//! writes every episode into a dataset directory ([`crate::dataset`]), resumably. It knows only
+//! `aurl_gym`'s traits: the same code drives the simulator (several backends in parallel, one
+//! per worker) and a real robot (one).
+
+use crate::dataset::{
+    DatasetError, FORMAT, FORMAT_VERSION, Layout, Metadata, Record, Shard, episode_ids, io_error,
+    manifest_text, read_metadata, read_record, sha256_file, write_atomic,
+};
+use aurl_gym::{RobotBackend, TaskSpec, WavFormat, trajectory, write_wav};
+use rand::SeedableRng;
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum CollectError {
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    #[error(
+        "{dir} holds a different collection ({fields}); use another directory or the same command"
+    )]
+    Mismatch { dir: String, fields: String },
+    #[error("episode {episode} (action {action_id}, repeat {repeat}): {reason}")]
+    Episode {
+        episode: usize,
+        action_id: usize,
+        repeat: usize,
+        reason: String,
+    },
+    #[error("backend: {0}")]
+    Backend(String),
+    #[error("{0}")]
+    Config(String),
+}
+
+/// What to collect.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub spec: TaskSpec,
+    pub actions: usize,
+    pub repeats: usize,
+    pub seed: u64,
+    pub shard: Shard,
+    /// Parallel workers (each with its own backend); 1 for a real robot.
+    pub jobs: usize,
+    /// The command line, for the metadata.
+    pub command: String,
+}
+
+/// `n` distinct actions drawn uniformly from the task's action space (integer dimensions
+/// inclusive), reproducibly from `seed`.
+pub fn draw_actions(spec: &TaskSpec, n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut seen = BTreeSet::new();
+    let mut actions = Vec::with_capacity(n);
+    while actions.len() < n {
+        let action = spec.sample_action(&mut rng);
+        let key: Vec<u64> = action.iter().map(|v| v.to_bits()).collect();
+        if seen.insert(key) {
+            actions.push(action);
+        }
+    }
+    actions
+}
+
+/// The seed of episode `episode` of a collection seeded with `seed`: independent of which
+/// worker runs it and when (SplitMix64 of the pair).
+pub fn episode_seed(seed: u64, episode: usize) -> u64 {
+    let mut z = seed ^ (episode as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// What a collection run did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary {
+    /// Episodes the directory should hold when complete.
+    pub total: usize,
+    /// Already there when the run started (a resume).
+    pub resumed: usize,
+    /// Written by this run.
+    pub collected: usize,
+    /// Episodes whose program ended in a fault (a protective stop).
+    pub faults: usize,
+}
+
+fn remove_partials(dir: &Path) -> Result<(), DatasetError> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for entry in entries {
+        let entry = entry.map_err(io_error(dir))?;
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with('.') && name.ends_with(".partial") {
+            std::fs::remove_file(entry.path()).map_err(io_error(&entry.path()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Collects `plan` into `dir` with backends from `make_backend` (called once per worker),
+/// resuming what an earlier run of the same plan left there. `progress(done, total)` is called
+/// after every episode. The manifest is written once every episode is present.
+pub fn collect<B, F>(
+    dir: &Path,
+    plan: &Plan,
+    make_backend: F,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Summary, CollectError>
+where
+    B: RobotBackend + Send,
+    F: Fn() -> Result<B, B::Error>,
+{
+    if plan.actions == 0 || plan.repeats == 0 || plan.jobs == 0 {
+        return Err(CollectError::Config(
+            "--actions, --repeats and --jobs must be at least 1".into(),
+        ));
+    }
+    let layout = Layout::new(dir);
+    std::fs::create_dir_all(layout.episodes()).map_err(io_error(&layout.episodes()))?;
+    let backend_error = |e: B::Error| CollectError::Backend(e.to_string());
+    let mut backends = Vec::with_capacity(plan.jobs);
+    for _ in 0..plan.jobs {
+        backends.push(make_backend().map_err(backend_error)?);
+    }
+    // A first reset loads the task, so that the backend can describe its settings.
+    backends[0]
+        .reset(&plan.spec, plan.seed)
+        .map_err(backend_error)?;
+    let metadata = Metadata {
+        format: FORMAT.into(),
+        version: FORMAT_VERSION,
+        task: plan.spec.name.into(),
+        action_names: plan.spec.action_space.names.clone(),
+        backend: backends[0].name().into(),
+        backend_settings: backends[0].describe(),
+        sample_rate: aurl_gym::SAMPLE_RATE,
+        microphones: plan
+            .spec
+            .microphones
+            .iter()
+            .map(|m| m.to_string())
+            .collect(),
+        clip_samples: (plan.spec.clip_seconds * f64::from(aurl_gym::SAMPLE_RATE)).round() as usize,
+        actions: plan.actions,
+        repeats: plan.repeats,
+        seed: plan.seed,
+        shard: plan.shard,
+        software: format!("aurl {}", env!("CARGO_PKG_VERSION")),
+        command: plan.command.clone(),
+    };
+    if layout.metadata().exists() {
+        let existing = read_metadata(&layout)?;
+        let mut fields = existing.differences(&metadata);
+        if existing.shard != metadata.shard {
+            fields.push("shard");
+        }
+        if !fields.is_empty() {
+            return Err(CollectError::Mismatch {
+                dir: dir.display().to_string(),
+                fields: fields.join(", "),
+            });
+        }
+    } else {
+        let text = serde_json::to_string_pretty(&metadata).expect("metadata serialises");
+        write_atomic(&layout.metadata(), text.as_bytes())?;
+    }
+    remove_partials(&layout.root)?;
+    remove_partials(&layout.episodes())?;
+
+    let actions = draw_actions(&plan.spec, plan.actions, plan.seed);
+    let ids: Vec<usize> = episode_ids(&metadata).collect();
+    let todo: Vec<usize> = ids
+        .iter()
+        .copied()
+        .filter(|&e| !layout.record(e).exists())
+        .collect();
+    let total = ids.len();
+    let resumed = total - todo.len();
+    progress(resumed, total);
+
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(resumed);
+    let faults = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let first_error: Mutex<Option<CollectError>> = Mutex::new(None);
+    std::thread::scope(|scope| {
+        for mut backend in backends {
+            let (todo, actions, layout, metadata) = (&todo, &actions, &layout, &metadata);
+            let (next, done, faults, stop, first_error) =
+                (&next, &done, &faults, &stop, &first_error);
+            scope.spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&episode) = todo.get(k) else {
+                        break;
+                    };
+                    match run_episode(&mut backend, plan, metadata, layout, actions, episode) {
+                        Ok(record) => {
+                            if record.fault.is_some() {
+                                faults.fetch_add(1, Ordering::Relaxed);
+                            }
+                            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+                        }
+                        Err(e) => {
+                            stop.store(true, Ordering::Relaxed);
+                            first_error
+                                .lock()
+                                .expect("no worker panics holding it")
+                                .get_or_insert(e);
+                        }
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = first_error.into_inner().expect("workers are done") {
+        return Err(e);
+    }
+    let mut records = Vec::with_capacity(total);
+    for &e in &ids {
+        records.push(read_record(&layout.record(e))?);
+    }
+    write_atomic(&layout.manifest(), manifest_text(&records).as_bytes())?;
+    Ok(Summary {
+        total,
+        resumed,
+        collected: todo.len(),
+        faults: records.iter().filter(|r| r.fault.is_some()).count(),
+    })
+}
+
+fn run_episode<B: RobotBackend>(
+    backend: &mut B,
+    plan: &Plan,
+    metadata: &Metadata,
+    layout: &Layout,
+    actions: &[Vec<f64>],
+    episode: usize,
+) -> Result<Record, CollectError> {
+    let (action_id, repeat) = (episode / plan.repeats, episode % plan.repeats);
+    let fail = |reason: String| CollectError::Episode {
+        episode,
+        action_id,
+        repeat,
+        reason,
+    };
+    let action = &actions[action_id];
+    let seed = episode_seed(plan.seed, episode);
+    let trajectory = trajectory(&plan.spec, action).map_err(|e| fail(e.to_string()))?;
+    backend
+        .reset(&plan.spec, seed)
+        .map_err(|e| fail(format!("reset: {e}")))?;
+    let result = backend
+        .execute(&trajectory)
+        .map_err(|e| fail(format!("execute: {e}")))?;
+    let mut audio = result
+        .audio
+        .clone()
+        .ok_or_else(|| fail("the backend recorded no audio".into()))?;
+    if audio.channels.len() != metadata.microphones.len() {
+        return Err(fail(format!(
+            "{} channels recorded for {} microphones",
+            audio.channels.len(),
+            metadata.microphones.len()
+        )));
+    }
+    // Every clip has the collection's length: a longer recording is cut, a shorter padded.
+    for c in &mut audio.channels {
+        c.resize(metadata.clip_samples, 0.0);
+    }
+    let audio_name = Layout::audio_name(episode);
+    let wav = layout.root.join(&audio_name);
+    write_wav(&wav, &audio, WavFormat::Pcm16).map_err(|e| fail(e.to_string()))?;
+    let record = Record {
+        episode,
+        action_id,
+        repeat,
+        action: action.clone(),
+        seed,
+        audio: audio_name,
+        sha256: sha256_file(&wav)?,
+        duration_s: audio.duration(),
+        program_start_s: result.timing.program_start,
+        program_end_s: result.timing.program_end,
+        fault: result.timing.fault.clone(),
+        peak_dbfs: audio
+            .peak_dbfs()
+            .into_iter()
+            .map(|p| if p.is_finite() { p } else { -200.0 })
+            .collect(),
+        contacts: backend.summarize(&result),
+    };
+    let text = serde_json::to_string(&record).expect("records serialise");
+    write_atomic(&layout.record(episode), text.as_bytes())?;
+    Ok(record)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn actions_are_unique_reproducible_and_in_the_space() {
+        let spec = aurl_gym::TaskId::StrikingHorizontal.spec();
+        let a = draw_actions(&spec, 200, 3);
+        assert_eq!(a, draw_actions(&spec, 200, 3));
+        assert_ne!(a, draw_actions(&spec, 200, 4));
+        let distinct: BTreeSet<Vec<u64>> = a
+            .iter()
+            .map(|x| x.iter().map(|v| v.to_bits()).collect())
+            .collect();
+        assert_eq!(distinct.len(), 200);
+        assert!(a.iter().all(|x| spec.check_action(x).is_ok()));
+    }
+
+    #[test]
+    fn episode_seeds_differ_and_depend_only_on_the_pair() {
+        let seeds: BTreeSet<u64> = (0..10_000).map(|e| episode_seed(42, e)).collect();
+        assert_eq!(seeds.len(), 10_000);
+        assert_eq!(episode_seed(42, 17), episode_seed(42, 17));
+        assert_ne!(episode_seed(42, 17), episode_seed(43, 17));
+    }
+
+    #[test]
+    fn shards_split_actions_and_parse() {
+        let s: Shard = "1/3".parse().unwrap();
+        assert!(s.holds(1) && s.holds(4) && !s.holds(2));
+        assert!("3/3".parse::<Shard>().is_err());
+        assert!("a/3".parse::<Shard>().unwrap_err().contains("\"a\""));
+    }
+}

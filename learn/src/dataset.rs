@@ -1,0 +1,520 @@
+//! The dataset on disk: plain files that Python reads with standard packages.
+//!
+//! ```text
+//! DIR/dataset.json            metadata (task, backend and its settings, sample rate,
+//!                             microphones, seeds, counts, software version, command)
+//! DIR/episodes/000123.wav     one WAV per episode: 16-bit PCM, 44.1 kHz, channels = microphones
+//! DIR/episodes/000123.json    that episode's manifest row, written after its WAV
+//! DIR/manifest.jsonl          every row, in episode order (written once all are present)
+//! ```
+//!
+//! An episode is part of the dataset once its row file exists: the WAV is written first, each
+//! file to a temporary name and renamed into place, so a kill at any moment leaves complete
+//! episodes and at most stray temporaries (`.*.partial`), which a resume deletes. Nothing in
+//! the files depends on when or in which order episodes ran, so a resumed collection ends with
+//! the same bytes as an uninterrupted one.
+
+use aurl_gym::{ContactSummary, TaskSpec};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The format's name and version in `dataset.json`.
+pub const FORMAT: &str = "aurl-dataset";
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Debug, Error)]
+pub enum DatasetError {
+    #[error("{path}: {error}")]
+    Io {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("{path}: {reason}")]
+    Invalid { path: PathBuf, reason: String },
+}
+
+pub(crate) fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |error| DatasetError::Io {
+        path: path.to_path_buf(),
+        error,
+    }
+}
+
+fn invalid(path: &Path, reason: impl Into<String>) -> DatasetError {
+    DatasetError::Invalid {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+/// Which part of a collection a directory holds: the unique actions whose id is `index`
+/// modulo `count` (all repeats of an action stay together).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    pub fn holds(&self, action_id: usize) -> bool {
+        action_id % self.count == self.index
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    /// `K/M`, with K counted from 0.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (k, m) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard {s:?}: expected K/M, e.g. 0/4"))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("shard {s:?}: {v:?} is not a whole number"))
+        };
+        let (index, count) = (parse(k)?, parse(m)?);
+        if count == 0 || index >= count {
+            return Err(format!("shard {s:?}: K must be in 0..M and M at least 1"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// `dataset.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Metadata {
+    pub format: String,
+    pub version: u32,
+    /// The task's name (`aurl tasks`).
+    pub task: String,
+    pub action_names: Vec<String>,
+    /// The backend's name and what it says about its settings (for the simulator: MuJoCo's
+    /// version, physics, timing jitter and the sound model's parameters with their hash).
+    pub backend: String,
+    pub backend_settings: serde_json::Value,
+    pub sample_rate: u32,
+    /// Channel order of every WAV.
+    pub microphones: Vec<String>,
+    pub clip_samples: usize,
+    /// Unique actions and repeats of the whole collection, and the seed that draws the actions
+    /// and every episode's seed.
+    pub actions: usize,
+    pub repeats: usize,
+    pub seed: u64,
+    pub shard: Shard,
+    /// The software that wrote it, and the command line.
+    pub software: String,
+    pub command: String,
+}
+
+impl Metadata {
+    /// The fields that must agree for a directory to be resumed or merged: all but the command.
+    pub fn differences(&self, other: &Metadata) -> Vec<&'static str> {
+        let mut d = Vec::new();
+        let checks: [(&'static str, bool); 12] = [
+            (
+                "format",
+                self.format == other.format && self.version == other.version,
+            ),
+            ("task", self.task == other.task),
+            ("action_names", self.action_names == other.action_names),
+            ("backend", self.backend == other.backend),
+            (
+                "backend_settings",
+                self.backend_settings == other.backend_settings,
+            ),
+            ("sample_rate", self.sample_rate == other.sample_rate),
+            ("microphones", self.microphones == other.microphones),
+            ("clip_samples", self.clip_samples == other.clip_samples),
+            ("actions", self.actions == other.actions),
+            ("repeats", self.repeats == other.repeats),
+            ("seed", self.seed == other.seed),
+            ("software", self.software == other.software),
+        ];
+        for (name, same) in checks {
+            if !same {
+                d.push(name);
+            }
+        }
+        d
+    }
+}
+
+/// One episode's row of the manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// action_id * repeats + repeat: unique in the collection, stable across shards.
+    pub episode: usize,
+    pub action_id: usize,
+    pub repeat: usize,
+    pub action: Vec<f64>,
+    pub seed: u64,
+    /// The WAV, relative to the dataset directory.
+    pub audio: String,
+    /// SHA-256 of the WAV file, hex.
+    pub sha256: String,
+    pub duration_s: f64,
+    /// The program's start and end in the recording, s, and why it stopped early, if it did.
+    pub program_start_s: f64,
+    pub program_end_s: f64,
+    pub fault: Option<String>,
+    /// Peak level per microphone, dB re full scale.
+    pub peak_dbfs: Vec<f64>,
+    pub contacts: Option<ContactSummary>,
+}
+
+/// Paths inside a dataset directory.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub root: PathBuf,
+}
+
+impl Layout {
+    pub fn new(root: impl Into<PathBuf>) -> Self {
+        Self { root: root.into() }
+    }
+
+    pub fn metadata(&self) -> PathBuf {
+        self.root.join("dataset.json")
+    }
+
+    pub fn manifest(&self) -> PathBuf {
+        self.root.join("manifest.jsonl")
+    }
+
+    pub fn episodes(&self) -> PathBuf {
+        self.root.join("episodes")
+    }
+
+    pub fn audio_name(episode: usize) -> String {
+        format!("episodes/{episode:06}.wav")
+    }
+
+    pub fn record(&self, episode: usize) -> PathBuf {
+        self.root.join(format!("episodes/{episode:06}.json"))
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory, synced, then
+/// renamed: readers see the old file or the whole new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| invalid(path, "not a file path"))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(".partial");
+    let tmp = path.with_file_name(tmp_name);
+    let result = (|| {
+        let mut file = std::fs::File::create(&tmp).map_err(io_error(path))?;
+        file.write_all(bytes).map_err(io_error(path))?;
+        file.sync_all().map_err(io_error(path))?;
+        std::fs::rename(&tmp, path).map_err(io_error(path))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// SHA-256 of a file, hex.
+pub fn sha256_file(path: &Path) -> Result<String, DatasetError> {
+    let bytes = std::fs::read(path).map_err(io_error(path))?;
+    Ok(format!("{:x}", Sha256::digest(&bytes)))
+}
+
+pub fn read_metadata(layout: &Layout) -> Result<Metadata, DatasetError> {
+    let path = layout.metadata();
+    let text = std::fs::read_to_string(&path).map_err(io_error(&path))?;
+    let metadata: Metadata = serde_json::from_str(&text)
+        .map_err(|e| invalid(&path, format!("not a dataset description: {e}")))?;
+    if metadata.format != FORMAT || metadata.version != FORMAT_VERSION {
+        return Err(invalid(
+            &path,
+            format!(
+                "format {} version {}, this software reads {FORMAT} version {FORMAT_VERSION}",
+                metadata.format, metadata.version
+            ),
+        ));
+    }
+    Ok(metadata)
+}
+
+pub fn read_record(path: &Path) -> Result<Record, DatasetError> {
+    let text = std::fs::read_to_string(path).map_err(io_error(path))?;
+    serde_json::from_str(&text).map_err(|e| invalid(path, format!("not a manifest row: {e}")))
+}
+
+/// The manifest's text: one JSON object per line, in episode order.
+pub fn manifest_text(records: &[Record]) -> String {
+    let mut text = String::new();
+    for r in records {
+        text.push_str(&serde_json::to_string(r).expect("records serialise"));
+        text.push('\n');
+    }
+    text
+}
+
+/// The episode ids a (shard of a) collection holds, in order.
+pub fn episode_ids(metadata: &Metadata) -> impl Iterator<Item = usize> + '_ {
+    let (shard, repeats) = (metadata.shard, metadata.repeats);
+    (0..metadata.actions)
+        .filter(move |a| shard.holds(*a))
+        .flat_map(move |a| (0..repeats).map(move |r| a * repeats + r))
+}
+
+/// Checks that `spec` is the task `metadata` names.
+pub fn check_task(metadata: &Metadata, spec: &TaskSpec, path: &Path) -> Result<(), DatasetError> {
+    if metadata.task != spec.name {
+        return Err(invalid(
+            path,
+            format!("holds task {}, not {}", metadata.task, spec.name),
+        ));
+    }
+    Ok(())
+}
+
+/// What `verify` found.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Report {
+    /// Episodes the metadata says the directory holds.
+    pub expected: usize,
+    /// Episodes whose row, WAV and checksum are all right.
+    pub good: usize,
+    /// Each problem, naming its file.
+    pub problems: Vec<String>,
+}
+
+impl Report {
+    pub fn is_ok(&self) -> bool {
+        self.problems.is_empty()
+    }
+}
+
+/// Checks a dataset directory: the metadata; every expected episode's row (ids consistent with
+/// its place) and WAV (present, readable, the metadata's rate, channels and length, the row's
+/// checksum); the manifest (present, one row per episode in order, equal to the row files);
+/// files that belong to no episode. Returns every problem, not just the first; only a missing
+/// or unreadable metadata file is an error.
+pub fn verify(dir: &Path) -> Result<Report, DatasetError> {
+    let layout = Layout::new(dir);
+    let metadata = read_metadata(&layout)?;
+    let ids: Vec<usize> = episode_ids(&metadata).collect();
+    let mut report = Report {
+        expected: ids.len(),
+        ..Default::default()
+    };
+    let mut records = Vec::new();
+    for &episode in &ids {
+        let path = layout.record(episode);
+        if !path.exists() {
+            report
+                .problems
+                .push(format!("{}: missing (episode {episode})", path.display()));
+            continue;
+        }
+        let record = match read_record(&path) {
+            Ok(r) => r,
+            Err(e) => {
+                report.problems.push(e.to_string());
+                continue;
+            }
+        };
+        let before = report.problems.len();
+        let (action_id, repeat) = (episode / metadata.repeats, episode % metadata.repeats);
+        if record.episode != episode
+            || record.action_id != action_id
+            || record.repeat != repeat
+            || record.audio != Layout::audio_name(episode)
+        {
+            report.problems.push(format!(
+                "{}: says episode {} (action {}, repeat {}, audio {}); its place is episode {episode} (action {action_id}, repeat {repeat})",
+                path.display(),
+                record.episode,
+                record.action_id,
+                record.repeat,
+                record.audio
+            ));
+        }
+        if record.action.len() != metadata.action_names.len() {
+            report.problems.push(format!(
+                "{}: an action of {} values, the task has {}",
+                path.display(),
+                record.action.len(),
+                metadata.action_names.len()
+            ));
+        }
+        let wav = layout.root.join(Layout::audio_name(episode));
+        if !wav.exists() {
+            report.problems.push(format!(
+                "{}: missing, but {} lists it",
+                wav.display(),
+                path.display()
+            ));
+        } else {
+            match aurl_gym::read_wav(&wav) {
+                Err(e) => report.problems.push(e.to_string()),
+                Ok(audio) => {
+                    if audio.sample_rate != metadata.sample_rate
+                        || audio.channels.len() != metadata.microphones.len()
+                        || audio.len() != metadata.clip_samples
+                    {
+                        report.problems.push(format!(
+                            "{}: {} Hz, {} channels, {} samples; the dataset is {} Hz, {} channels, {} samples",
+                            wav.display(),
+                            audio.sample_rate,
+                            audio.channels.len(),
+                            audio.len(),
+                            metadata.sample_rate,
+                            metadata.microphones.len(),
+                            metadata.clip_samples
+                        ));
+                    }
+                    match sha256_file(&wav) {
+                        Ok(sum) if sum != record.sha256 => report.problems.push(format!(
+                            "{}: checksum {sum} differs from its row's {}",
+                            wav.display(),
+                            record.sha256
+                        )),
+                        Ok(_) => {}
+                        Err(e) => report.problems.push(e.to_string()),
+                    }
+                }
+            }
+        }
+        if report.problems.len() == before {
+            report.good += 1;
+        }
+        records.push(record);
+    }
+    let manifest = layout.manifest();
+    match std::fs::read_to_string(&manifest) {
+        Err(e) => report.problems.push(format!(
+            "{}: {e} (the collection is not complete, or the manifest was lost)",
+            manifest.display()
+        )),
+        Ok(text) => {
+            let rows: Vec<&str> = text.lines().collect();
+            if rows.len() != ids.len() {
+                report.problems.push(format!(
+                    "{}: {} rows, the dataset has {} episodes",
+                    manifest.display(),
+                    rows.len(),
+                    ids.len()
+                ));
+            }
+            for (line, row) in rows.iter().enumerate() {
+                match serde_json::from_str::<Record>(row) {
+                    Err(e) => report.problems.push(format!(
+                        "{} line {}: not a manifest row: {e}",
+                        manifest.display(),
+                        line + 1
+                    )),
+                    Ok(r) => {
+                        let wav = layout.root.join(&r.audio);
+                        if !wav.exists() {
+                            report.problems.push(format!(
+                                "{} line {}: episode {} has no audio ({} is missing)",
+                                manifest.display(),
+                                line + 1,
+                                r.episode,
+                                wav.display()
+                            ));
+                        }
+                        if records.iter().all(|own| own != &r) {
+                            report.problems.push(format!(
+                                "{} line {}: episode {} differs from its row file",
+                                manifest.display(),
+                                line + 1,
+                                r.episode
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Files that belong to no episode of this dataset.
+    let expected: BTreeSet<String> = ids
+        .iter()
+        .flat_map(|&e| [format!("{e:06}.wav"), format!("{e:06}.json")])
+        .collect();
+    if let Ok(entries) = std::fs::read_dir(layout.episodes()) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            if !expected.contains(&name) {
+                report.problems.push(format!(
+                    "{}: belongs to no episode of this dataset",
+                    entry.path().display()
+                ));
+            }
+        }
+    }
+    Ok(report)
+}
+
+/// `split.json`: the split by unique action (all repeats of an action on one side).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Split {
+    pub seed: u64,
+    pub test_actions: Vec<usize>,
+    pub train_actions: Vec<usize>,
+    pub test_episodes: Vec<usize>,
+    pub train_episodes: Vec<usize>,
+}
+
+impl Layout {
+    pub fn split(&self) -> PathBuf {
+        self.root.join("split.json")
+    }
+}
+
+/// Splits the dataset's unique actions into `test_actions` for testing and the rest for
+/// training, shuffled reproducibly from `seed` (FACTS.md: 200 of 1000, seed 42), and saves the
+/// split beside the data as `split.json`.
+pub fn split(dir: &Path, test_actions: usize, seed: u64) -> Result<Split, DatasetError> {
+    use rand::SeedableRng;
+    use rand::seq::SliceRandom;
+    let layout = Layout::new(dir);
+    let metadata = read_metadata(&layout)?;
+    let mut actions: Vec<usize> = (0..metadata.actions)
+        .filter(|a| metadata.shard.holds(*a))
+        .collect();
+    if test_actions == 0 || test_actions >= actions.len() {
+        return Err(invalid(
+            &layout.metadata(),
+            format!(
+                "{} unique actions cannot give {test_actions} test actions and some to train on",
+                actions.len()
+            ),
+        ));
+    }
+    actions.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+    let mut test = actions[..test_actions].to_vec();
+    let mut train = actions[test_actions..].to_vec();
+    test.sort_unstable();
+    train.sort_unstable();
+    let episodes = |ids: &[usize]| {
+        ids.iter()
+            .flat_map(|a| (0..metadata.repeats).map(move |r| a * metadata.repeats + r))
+            .collect::<Vec<_>>()
+    };
+    let split = Split {
+        seed,
+        test_episodes: episodes(&test),
+        train_episodes: episodes(&train),
+        test_actions: test,
+        train_actions: train,
+    };
+    let text = serde_json::to_string_pretty(&split).expect("splits serialise");
+    write_atomic(&layout.split(), text.as_bytes())?;
+    Ok(split)
+}

@@ -1,0 +1,266 @@
+//! The collector and the dataset on disk, through the `aurl` command: a collection killed
+//! mid-way (SIGKILL) and resumed ends with the same bytes as an uninterrupted one, and
+//! `aurl dataset verify` finds each kind of damage and names the file.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const AURL: &str = env!("CARGO_BIN_EXE_aurl");
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aurl-collect-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn collect_command(out: &Path) -> Command {
+    let mut c = Command::new(AURL);
+    c.args([
+        "collect",
+        "--task",
+        "swatting",
+        "--actions",
+        "8",
+        "--repeats",
+        "3",
+    ])
+    .args(["--seed", "5", "--jobs", "2", "--out"])
+    .arg(out)
+    .env("RUST_LOG", "error");
+    c
+}
+
+/// Every file under `dir`, by relative path, with its bytes.
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut files = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(dir).unwrap().display().to_string();
+                files.insert(rel, std::fs::read(&path).unwrap());
+            }
+        }
+    }
+    files
+}
+
+fn rows(dir: &Path) -> usize {
+    std::fs::read_dir(dir.join("episodes")).map_or(0, |d| {
+        d.flatten()
+            .filter(|e| {
+                let n = e.file_name().to_string_lossy().to_string();
+                n.ends_with(".json") && !n.starts_with('.')
+            })
+            .count()
+    })
+}
+
+#[test]
+fn a_killed_collection_resumes_to_the_same_bytes() {
+    let dir = scratch("kill");
+    let reference = scratch("kill-reference");
+    // The uninterrupted run, made in the same directory so that even the recorded command is
+    // the same, then moved aside.
+    assert!(collect_command(&dir).status().unwrap().success());
+    std::fs::rename(&dir, &reference).unwrap();
+    let expected = tree(&reference);
+    assert_eq!(
+        expected.keys().filter(|k| k.ends_with(".wav")).count(),
+        24,
+        "{:?}",
+        expected.keys()
+    );
+
+    let mut child = collect_command(&dir).spawn().unwrap();
+    let start = Instant::now();
+    while rows(&dir) < 6 {
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let partial = rows(&dir);
+    assert!(
+        partial < 24,
+        "killed after {partial} episodes: too late to test a resume"
+    );
+    assert!(!dir.join("manifest.jsonl").exists());
+
+    assert!(collect_command(&dir).status().unwrap().success());
+    let resumed = tree(&dir);
+    assert_eq!(
+        resumed.keys().collect::<Vec<_>>(),
+        expected.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &expected {
+        assert!(resumed[name] == *bytes, "{name} differs after the resume");
+    }
+    let verify = Command::new(AURL)
+        .args(["dataset", "verify"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        verify.status.success(),
+        "{}",
+        String::from_utf8_lossy(&verify.stdout)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&reference);
+}
+
+#[test]
+fn verify_names_each_kind_of_damage_and_resume_refuses_another_plan() {
+    let dir = scratch("damage");
+    assert!(collect_command(&dir).status().unwrap().success());
+    let verify = |dir: &Path| {
+        let out = Command::new(AURL)
+            .args(["dataset", "verify"])
+            .arg(dir)
+            .output()
+            .unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).to_string(),
+        )
+    };
+    assert!(verify(&dir).0);
+    let ep = |n: usize, ext: &str| dir.join(format!("episodes/{n:06}.{ext}"));
+    // A truncated WAV, a WAV with one flipped byte, a missing WAV, a missing row, a stray file.
+    let bytes = std::fs::read(ep(1, "wav")).unwrap();
+    std::fs::write(ep(1, "wav"), &bytes[..bytes.len() / 2]).unwrap();
+    let mut flipped = std::fs::read(ep(2, "wav")).unwrap();
+    let k = flipped.len() - 100;
+    flipped[k] ^= 0x40;
+    std::fs::write(ep(2, "wav"), flipped).unwrap();
+    std::fs::remove_file(ep(3, "wav")).unwrap();
+    std::fs::remove_file(ep(4, "json")).unwrap();
+    std::fs::write(dir.join("episodes/notes.txt"), "stray").unwrap();
+    let (ok, report) = verify(&dir);
+    assert!(!ok);
+    for needle in [
+        "000001.wav", // truncated
+        "000002.wav: checksum",
+        "000003.wav: missing",
+        "000004.json: missing",
+        "episode 3 has no audio", // the manifest row without audio
+        "notes.txt: belongs to no episode",
+    ] {
+        assert!(report.contains(needle), "{needle:?} not in:\n{report}");
+    }
+    // Rerunning with another plan in the same directory is refused, naming what differs.
+    let out = Command::new(AURL)
+        .args([
+            "collect",
+            "--task",
+            "swatting",
+            "--actions",
+            "9",
+            "--repeats",
+            "3",
+        ])
+        .args(["--seed", "6", "--jobs", "1", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("actions") && err.contains("seed"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The dataset loads in Python with numpy and soundfile (`scripts/load_dataset.py`), where a
+/// Python with both is found (`AURL_PYTHON`, else `python3`); skipped, saying so, otherwise.
+#[test]
+fn a_dataset_loads_in_python() {
+    let python = std::env::var("AURL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let probe = Command::new(&python)
+        .args(["-c", "import numpy, soundfile"])
+        .output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        eprintln!(
+            "skipped: {python} lacks numpy or soundfile (pip install numpy soundfile, or set AURL_PYTHON)"
+        );
+        return;
+    }
+    let dir = scratch("python");
+    assert!(collect_command(&dir).status().unwrap().success());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/load_dataset.py");
+    let out = Command::new(&python)
+        .arg(script)
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["episodes"], 24);
+    assert_eq!(summary["unique_actions"], 8);
+    assert_eq!(summary["clips_shape"], serde_json::json!([24, 2, 176400]));
+    assert_eq!(summary["actions_shape"], serde_json::json!([24, 3]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The split keeps every repeat of an action on one side, holds out the asked number of
+/// actions, and is the same from the same seed.
+#[test]
+fn split_keeps_repeats_together_and_is_reproducible() {
+    let dir = scratch("split");
+    assert!(collect_command(&dir).status().unwrap().success());
+    let split = |seed: &str| {
+        let out = Command::new(AURL)
+            .args(["dataset", "split"])
+            .arg(&dir)
+            .args(["--test-actions", "3", "--seed", seed])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = std::fs::read_to_string(dir.join("split.json")).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()
+    };
+    let ids = |v: &serde_json::Value| -> Vec<u64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_u64().unwrap())
+            .collect()
+    };
+    let a = split("42");
+    let (test, train) = (ids(&a["test_actions"]), ids(&a["train_actions"]));
+    assert_eq!(test.len(), 3);
+    assert_eq!(train.len(), 5);
+    assert!(test.iter().all(|t| !train.contains(t)));
+    for e in ids(&a["test_episodes"]) {
+        assert!(
+            test.contains(&(e / 3)),
+            "episode {e} is not of a test action"
+        );
+    }
+    assert_eq!(
+        ids(&a["test_episodes"]).len() + ids(&a["train_episodes"]).len(),
+        24
+    );
+    assert_eq!(split("42"), a);
+    assert_ne!(split("7")["test_actions"], a["test_actions"]);
+    // The split file beside the data does not upset verify.
+    let out = Command::new(AURL)
+        .args(["dataset", "verify"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
