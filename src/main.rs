@@ -30,7 +30,7 @@ enum Command {
     Listen(cli::listen::ListenArgs),
     /// Collects a dataset in simulation: unique actions x repeats, resumable, in parallel.
     Collect(cli::collect::CollectArgs),
-    /// Works on dataset directories (verify, split).
+    /// Works on dataset directories (verify, split, merge).
     Dataset(cli::dataset::DatasetArgs),
 }
 

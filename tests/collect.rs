@@ -264,3 +264,48 @@ fn split_keeps_repeats_together_and_is_reproducible() {
     assert!(out.status.success());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Two shards collected apart and merged hold the same episodes, byte for byte, and the same
+/// manifest as the collection made whole; a missing or repeated shard is refused.
+#[test]
+fn merged_shards_equal_the_whole_collection() {
+    let whole = scratch("whole");
+    assert!(collect_command(&whole).status().unwrap().success());
+    let shard = |k: &str| {
+        let dir = scratch(&format!("shard{}", &k[..1]));
+        let status = collect_command(&dir).args(["--shard", k]).status().unwrap();
+        assert!(status.success());
+        dir
+    };
+    let (a, b) = (shard("0/2"), shard("1/2"));
+    let merged = scratch("merged");
+    let merge = |shards: &[&PathBuf], out: &Path| {
+        Command::new(AURL)
+            .args(["dataset", "merge"])
+            .args(shards)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let out = merge(&[&a, &b], &merged);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, m) = (tree(&whole), tree(&merged));
+    assert_eq!(w.keys().collect::<Vec<_>>(), m.keys().collect::<Vec<_>>());
+    for (name, bytes) in &w {
+        if name != "dataset.json" {
+            assert!(m[name] == *bytes, "{name} differs");
+        }
+    }
+    let missing = merge(&[&a], &scratch("merged-missing"));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("shard 1/2 is missing"));
+    let twice = merge(&[&a, &a], &scratch("merged-twice"));
+    assert!(String::from_utf8_lossy(&twice.stderr).contains("again"));
+    for d in [whole, a, b, merged] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

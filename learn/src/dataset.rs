@@ -518,3 +518,95 @@ pub fn split(dir: &Path, test_actions: usize, seed: u64) -> Result<Split, Datase
     write_atomic(&layout.split(), text.as_bytes())?;
     Ok(split)
 }
+
+/// Joins the shards `sources` of one collection (the same plan, shards K/M for every K) into
+/// `dir`: each is verified first, their episodes are copied, and `dir` gets the whole
+/// collection's metadata (with `command`) and manifest. Refuses shards of different plans,
+/// missing or repeated shards, a damaged shard and a non-empty `dir`.
+pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, DatasetError> {
+    let first = sources
+        .first()
+        .ok_or_else(|| invalid(dir, "no shards to merge"))?;
+    let base = read_metadata(&Layout::new(first))?;
+    let count = base.shard.count;
+    let mut seen = vec![None; count];
+    for source in sources {
+        let layout = Layout::new(source);
+        let metadata = read_metadata(&layout)?;
+        let differences = metadata.differences(&base);
+        if !differences.is_empty() || metadata.shard.count != count {
+            return Err(invalid(
+                &layout.metadata(),
+                format!(
+                    "another collection than {}: {}",
+                    first.display(),
+                    if differences.is_empty() {
+                        "shard count".to_string()
+                    } else {
+                        differences.join(", ")
+                    }
+                ),
+            ));
+        }
+        if let Some(other) = seen[metadata.shard.index].replace(source.clone()) {
+            return Err(invalid(
+                source,
+                format!(
+                    "shard {}/{count} again (also {})",
+                    metadata.shard.index,
+                    other.display()
+                ),
+            ));
+        }
+        let report = verify(source)?;
+        if !report.is_ok() {
+            return Err(invalid(
+                source,
+                format!(
+                    "{} problems, the first: {} (run aurl dataset verify)",
+                    report.problems.len(),
+                    report.problems[0]
+                ),
+            ));
+        }
+    }
+    if let Some(k) = seen.iter().position(Option::is_none) {
+        return Err(invalid(dir, format!("shard {k}/{count} is missing")));
+    }
+    let out = Layout::new(dir);
+    if out.root.exists()
+        && std::fs::read_dir(&out.root)
+            .map_err(io_error(&out.root))?
+            .next()
+            .is_some()
+    {
+        return Err(invalid(dir, "is not empty; merge into a new directory"));
+    }
+    std::fs::create_dir_all(out.episodes()).map_err(io_error(&out.episodes()))?;
+    let metadata = Metadata {
+        shard: Shard::WHOLE,
+        command: command.to_string(),
+        ..base
+    };
+    let mut records = Vec::new();
+    for source in seen.into_iter().flatten() {
+        let layout = Layout::new(&source);
+        let shard_meta = read_metadata(&layout)?;
+        for episode in episode_ids(&shard_meta) {
+            for name in [
+                Layout::audio_name(episode),
+                format!("episodes/{episode:06}.json"),
+            ] {
+                let bytes =
+                    std::fs::read(source.join(&name)).map_err(io_error(&source.join(&name)))?;
+                write_atomic(&out.root.join(&name), &bytes)?;
+            }
+            records.push(read_record(&layout.record(episode))?);
+        }
+    }
+    records.sort_by_key(|r| r.episode);
+    let text = serde_json::to_string_pretty(&metadata).expect("metadata serialises");
+    write_atomic(&out.metadata(), text.as_bytes())?;
+    write_atomic(&out.manifest(), manifest_text(&records).as_bytes())?;
+    verify(dir)
+}

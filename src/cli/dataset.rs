@@ -1,7 +1,7 @@
 //! `aurl dataset ...`: work on dataset directories.
 
 use anyhow::{Result, bail};
-use aurl_learn::dataset::{split, verify};
+use aurl_learn::dataset::{merge, split, verify};
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
 
@@ -30,6 +30,16 @@ enum DatasetCommand {
         test_actions: usize,
         #[arg(long, default_value_t = 42)]
         seed: u64,
+    },
+    /// Joins the shards of one collection (`aurl collect --shard K/M` for every K, e.g. from
+    /// several machines) into a new directory, verifying each first.
+    Merge {
+        /// The shard directories.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// The merged dataset (a new or empty directory).
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -71,6 +81,21 @@ pub fn run(args: DatasetArgs) -> Result<()> {
                 s.train_episodes.len(),
                 dir.join("split.json").display()
             );
+            Ok(())
+        }
+        DatasetCommand::Merge { shards, out } => {
+            let command = std::env::args().collect::<Vec<_>>().join(" ");
+            let report = merge(&shards, &out, &command)?;
+            println!(
+                "{}: merged {} shards, {} of {} episodes good",
+                out.display(),
+                shards.len(),
+                report.good,
+                report.expected
+            );
+            if !report.is_ok() {
+                bail!("the merged dataset has problems: {:?}", report.problems);
+            }
             Ok(())
         }
     }
