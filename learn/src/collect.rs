@@ -85,7 +85,7 @@ pub struct Summary {
     pub resumed: usize,
     /// Written by this run.
     pub collected: usize,
-    /// Episodes whose program ended in a fault (a protective stop).
+    /// Episodes of the directory whose program ended in a fault (a protective stop).
     pub faults: usize,
 }
 
@@ -187,14 +187,12 @@ where
 
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(resumed);
-    let faults = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
     let first_error: Mutex<Option<CollectError>> = Mutex::new(None);
     std::thread::scope(|scope| {
         for mut backend in backends {
             let (todo, actions, layout, metadata) = (&todo, &actions, &layout, &metadata);
-            let (next, done, faults, stop, first_error) =
-                (&next, &done, &faults, &stop, &first_error);
+            let (next, done, stop, first_error) = (&next, &done, &stop, &first_error);
             scope.spawn(move || {
                 while !stop.load(Ordering::Relaxed) {
                     let k = next.fetch_add(1, Ordering::Relaxed);
@@ -202,12 +200,7 @@ where
                         break;
                     };
                     match run_episode(&mut backend, plan, metadata, layout, actions, episode) {
-                        Ok(record) => {
-                            if record.fault.is_some() {
-                                faults.fetch_add(1, Ordering::Relaxed);
-                            }
-                            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-                        }
+                        Ok(()) => progress(done.fetch_add(1, Ordering::Relaxed) + 1, total),
                         Err(e) => {
                             stop.store(true, Ordering::Relaxed);
                             first_error
@@ -243,7 +236,7 @@ fn run_episode<B: RobotBackend>(
     layout: &Layout,
     actions: &[Vec<f64>],
     episode: usize,
-) -> Result<Record, CollectError> {
+) -> Result<(), CollectError> {
     let (action_id, repeat) = (episode / plan.repeats, episode % plan.repeats);
     let fail = |reason: String| CollectError::Episode {
         episode,
@@ -299,7 +292,7 @@ fn run_episode<B: RobotBackend>(
     };
     let text = serde_json::to_string(&record).expect("records serialise");
     write_atomic(&layout.record(episode), text.as_bytes())?;
-    Ok(record)
+    Ok(())
 }
 
 #[cfg(test)]

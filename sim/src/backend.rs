@@ -283,19 +283,41 @@ impl RobotBackend for SimBackend {
         "mujoco"
     }
 
-    /// The MuJoCo version, physics settings, timing jitter and a hash of the sound model's
-    /// parameters of the loaded task (`null` before the first reset).
+    /// The MuJoCo version, a hash of the loaded task's scene files, the physics settings, the
+    /// timing jitter and the sound model's parameters with their hash (the task-specific parts
+    /// are `null` before the first reset).
     fn describe(&self) -> serde_json::Value {
         let sound = self.sound().map(|s| {
             let text = serde_json::to_string(s.params()).unwrap_or_default();
             serde_json::json!({
-                "params_fnv1a64": format!("{:016x}", crate::sound::name_seed(&text)),
+                "params_fnv1a64": format!("{:016x}", crate::sound::fnv1a64(&text)),
                 "params": s.params(),
             })
         });
+        // The scene's descriptions, hashed: a dataset made with other robot, tool or cell files
+        // is another dataset.
+        let scene = self.scene.as_ref().map(|loaded| {
+            let task = loaded.task;
+            let paths = [
+                Assets::robot_path().to_string(),
+                Assets::tool_path(task.spec().tool),
+                Assets::cell_path(task),
+            ];
+            let text: String = paths
+                .iter()
+                .map(|p| self.config.assets.read(p).unwrap_or_default())
+                .collect();
+            format!("{:016x}", crate::sound::fnv1a64(&text))
+        });
         serde_json::json!({
             "mujoco": mujoco_rs::mujoco_version(),
-            "timestep_s": self.config.physics.timestep,
+            "scene_fnv1a64": scene,
+            "physics": {
+                "timestep_s": self.config.physics.timestep,
+                "servo_kp": self.config.physics.servo_kp,
+                "servo_kv": self.config.physics.servo_kv,
+                "armature": self.config.physics.armature,
+            },
             "start_latency_s": self.config.start_latency,
             "settle_s": self.config.settle_seconds,
             "assets": match &self.config.assets {

@@ -369,7 +369,7 @@ impl SoundModel {
                     let part_factor = bodies
                         .iter()
                         .map(|&b| {
-                            let mut rng = ChaCha8Rng::seed_from_u64(name_seed(&body_names[b]));
+                            let mut rng = ChaCha8Rng::seed_from_u64(fnv1a64(&body_names[b]));
                             let d = if *detune > 0.0 {
                                 rng.random_range(-*detune..*detune)
                             } else {
@@ -476,7 +476,7 @@ impl SoundModel {
                         "friction: structure {name:?} must be a plate of the work cell"
                     )));
                 }
-                let mut rng = ChaCha8Rng::seed_from_u64(name_seed(name));
+                let mut rng = ChaCha8Rng::seed_from_u64(fnv1a64(name));
                 profiles.insert(
                     index,
                     SurfaceProfile::new(f.roughness_slope, f.correlation_length_m, &mut rng),
@@ -1077,9 +1077,10 @@ fn check_finite(events: &ContactEvents) -> Result<(), SimError> {
     Ok(())
 }
 
-/// A fixed seed from a name: what is part of the scene (a surface's grain, a jingle's tuning)
-/// stays the same from episode to episode.
-pub(crate) fn name_seed(name: &str) -> u64 {
+/// FNV-1a of a text: the fixed seed of what is part of the scene (a surface's grain, a jingle's
+/// tuning stay the same from episode to episode, drawn from their names), and the hash that
+/// datasets record of parameters and scene files.
+pub(crate) fn fnv1a64(name: &str) -> u64 {
     // FNV-1a: stable across Rust versions and platforms, unlike std's hasher.
     name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
