@@ -50,6 +50,16 @@ fn invalid(path: &Path, reason: impl Into<String>) -> WavError {
     }
 }
 
+/// Where a file is written before it is renamed to `path`: `.NAME.partial` beside it. Every
+/// write-then-rename of the project uses this name, so that whoever resumes knows what an
+/// interrupted write left behind.
+pub fn partial_path(path: &Path) -> Option<PathBuf> {
+    let mut name = std::ffi::OsString::from(".");
+    name.push(path.file_name()?);
+    name.push(".partial");
+    Some(path.with_file_name(name))
+}
+
 /// The largest magnitude a 16-bit sample reaches, as a fraction of full scale: samples at or
 /// beyond it are clipped.
 pub const PCM16_FULL_SCALE: f32 = 32767.0 / 32768.0;
@@ -98,13 +108,7 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
             WavFormat::F32 => hound::SampleFormat::Float,
         },
     };
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| invalid(path, "not a file path"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(file_name);
-    tmp_name.push(".partial");
-    let tmp = path.with_file_name(tmp_name);
+    let tmp = partial_path(path).ok_or_else(|| invalid(path, "not a file path"))?;
     let io = |error: std::io::Error| WavError::Io {
         path: path.to_path_buf(),
         error,

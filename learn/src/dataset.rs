@@ -206,13 +206,7 @@ impl Layout {
 /// Writes `bytes` to `path` through a temporary file in the same directory, synced, then
 /// renamed: readers see the old file or the whole new one, never a part.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| invalid(path, "not a file path"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(".partial");
-    let tmp = path.with_file_name(tmp_name);
+    let tmp = aurl_gym::wav::partial_path(path).ok_or_else(|| invalid(path, "not a file path"))?;
     let result = (|| {
         let mut file = std::fs::File::create(&tmp).map_err(io_error(path))?;
         file.write_all(bytes).map_err(io_error(path))?;
