@@ -144,7 +144,7 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
 /// Reads a WAV file (16-bit PCM or 32-bit float) into [`Audio`] with samples in [-1, 1]; the
 /// channels are named `ch0`, `ch1`, ... (a WAV file does not name them).
 pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
-    let mut reader = hound::WavReader::open(path).map_err(|e| match e {
+    let reader = hound::WavReader::open(path).map_err(|e| match e {
         hound::Error::IoError(error) => WavError::Io {
             path: path.to_path_buf(),
             error,
@@ -157,12 +157,9 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
         return Err(invalid(path, "the header declares 0 channels"));
     }
     let declared = reader.duration() as usize;
-    let samples: Result<Vec<f32>, hound::Error> = match (spec.sample_format, spec.bits_per_sample) {
-        (hound::SampleFormat::Int, 16) => reader
-            .samples::<i16>()
-            .map(|s| s.map(|v| f32::from(v) / 32768.0))
-            .collect(),
-        (hound::SampleFormat::Float, 32) => reader.samples::<f32>().collect(),
+    let bytes_per_sample = match (spec.sample_format, spec.bits_per_sample) {
+        (hound::SampleFormat::Int, 16) => 2,
+        (hound::SampleFormat::Float, 32) => 4,
         (format, bits) => {
             return Err(invalid(
                 path,
@@ -172,21 +169,41 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
             ));
         }
     };
-    let samples = samples.map_err(|e| {
-        invalid(
-            path,
-            format!("truncated or corrupt sample data (header declares {declared} frames): {e}"),
-        )
-    })?;
-    if samples.len() != declared * channels {
+    // hound has parsed the header and stopped at the data; decoding the data chunk in one
+    // read is some ten times faster than its per-sample iterator.
+    let size = declared * channels * bytes_per_sample;
+    let file_size = std::fs::metadata(path)
+        .map_err(|error| WavError::Io {
+            path: path.to_path_buf(),
+            error,
+        })?
+        .len();
+    if size as u64 > file_size {
         return Err(invalid(
             path,
             format!(
-                "holds {} samples, the header declares {declared} frames x {channels} channels",
-                samples.len()
+                "truncated: the header declares {declared} frames x {channels} channels ({size} bytes of samples), the file has {file_size} bytes"
             ),
         ));
     }
+    let mut data = vec![0u8; size];
+    std::io::Read::read_exact(&mut reader.into_inner(), &mut data).map_err(|e| {
+        invalid(
+            path,
+            format!(
+                "truncated sample data (the header declares {declared} frames x {channels} channels): {e}"
+            ),
+        )
+    })?;
+    let samples: Vec<f32> = if bytes_per_sample == 2 {
+        data.chunks_exact(2)
+            .map(|b| f32::from(i16::from_le_bytes([b[0], b[1]])) / 32768.0)
+            .collect()
+    } else {
+        data.chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect()
+    };
     if let Some(i) = samples.iter().position(|x| !x.is_finite()) {
         return Err(invalid(path, format!("sample {i} is not finite")));
     }

@@ -389,6 +389,8 @@ pub fn verify(dir: &Path) -> Result<Report, DatasetError> {
         }
         records.push(record);
     }
+    let by_episode: std::collections::BTreeMap<usize, &Record> =
+        records.iter().map(|r| (r.episode, r)).collect();
     let manifest = layout.manifest();
     match std::fs::read_to_string(&manifest) {
         Err(e) => report.problems.push(format!(
@@ -423,7 +425,7 @@ pub fn verify(dir: &Path) -> Result<Report, DatasetError> {
                                 wav.display()
                             ));
                         }
-                        if records.iter().all(|own| own != &r) {
+                        if by_episode.get(&r.episode) != Some(&&r) {
                             report.problems.push(format!(
                                 "{} line {}: episode {} differs from its row file",
                                 manifest.display(),
