@@ -32,6 +32,16 @@ fn collect_command(out: &Path) -> Command {
     c
 }
 
+/// Runs `aurl dataset COMMAND DIR EXTRA...`.
+fn dataset(command: &str, dir: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(AURL)
+        .args(["dataset", command])
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 /// Every file under `dir`, by relative path, with its bytes.
 fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut files = BTreeMap::new();
@@ -101,11 +111,7 @@ fn a_killed_collection_resumes_to_the_same_bytes() {
     for (name, bytes) in &expected {
         assert!(resumed[name] == *bytes, "{name} differs after the resume");
     }
-    let verify = Command::new(AURL)
-        .args(["dataset", "verify"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let verify = dataset("verify", &dir, &[]);
     assert!(
         verify.status.success(),
         "{}",
@@ -120,11 +126,7 @@ fn verify_names_each_kind_of_damage_and_resume_refuses_another_plan() {
     let dir = scratch("damage");
     assert!(collect_command(&dir).status().unwrap().success());
     let verify = |dir: &Path| {
-        let out = Command::new(AURL)
-            .args(["dataset", "verify"])
-            .arg(dir)
-            .output()
-            .unwrap();
+        let out = dataset("verify", dir, &[]);
         (
             out.status.success(),
             String::from_utf8_lossy(&out.stdout).to_string(),
@@ -217,12 +219,7 @@ fn split_keeps_repeats_together_and_is_reproducible() {
     let dir = scratch("split");
     assert!(collect_command(&dir).status().unwrap().success());
     let split = |seed: &str| {
-        let out = Command::new(AURL)
-            .args(["dataset", "split"])
-            .arg(&dir)
-            .args(["--test-actions", "3", "--seed", seed])
-            .output()
-            .unwrap();
+        let out = dataset("split", &dir, &["--test-actions", "3", "--seed", seed]);
         assert!(
             out.status.success(),
             "{}",
@@ -256,12 +253,7 @@ fn split_keeps_repeats_together_and_is_reproducible() {
     assert_eq!(split("42"), a);
     assert_ne!(split("7")["test_actions"], a["test_actions"]);
     // The split file beside the data does not upset verify.
-    let out = Command::new(AURL)
-        .args(["dataset", "verify"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    assert!(dataset("verify", &dir, &[]).status.success());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

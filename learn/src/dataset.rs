@@ -14,7 +14,7 @@
 //! the files depends on when or in which order episodes ran, so a resumed collection ends with
 //! the same bytes as an uninterrupted one.
 
-use aurl_gym::{ContactSummary, TaskSpec};
+use aurl_gym::ContactSummary;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeSet;
@@ -116,7 +116,8 @@ pub struct Metadata {
 }
 
 impl Metadata {
-    /// The fields that must agree for a directory to be resumed or merged: all but the command.
+    /// The fields that must agree for a directory to be resumed or merged: all but the shard
+    /// (which resume and merge check their own ways) and the command.
     pub fn differences(&self, other: &Metadata) -> Vec<&'static str> {
         let mut d = Vec::new();
         let checks: [(&'static str, bool); 12] = [
@@ -166,7 +167,8 @@ pub struct Record {
     pub program_start_s: f64,
     pub program_end_s: f64,
     pub fault: Option<String>,
-    /// Peak level per microphone, dB re full scale.
+    /// Peak level per microphone, dB re full scale (-200 for digital silence: JSON has no
+    /// infinity).
     pub peak_dbfs: Vec<f64>,
     pub contacts: Option<ContactSummary>,
 }
@@ -196,6 +198,10 @@ impl Layout {
 
     pub fn audio_name(episode: usize) -> String {
         format!("episodes/{episode:06}.wav")
+    }
+
+    pub fn split(&self) -> PathBuf {
+        self.root.join("split.json")
     }
 
     pub fn record(&self, episode: usize) -> PathBuf {
@@ -263,17 +269,6 @@ pub fn episode_ids(metadata: &Metadata) -> impl Iterator<Item = usize> + '_ {
     (0..metadata.actions)
         .filter(move |a| shard.holds(*a))
         .flat_map(move |a| (0..repeats).map(move |r| a * repeats + r))
-}
-
-/// Checks that `spec` is the task `metadata` names.
-pub fn check_task(metadata: &Metadata, spec: &TaskSpec, path: &Path) -> Result<(), DatasetError> {
-    if metadata.task != spec.name {
-        return Err(invalid(
-            path,
-            format!("holds task {}, not {}", metadata.task, spec.name),
-        ));
-    }
-    Ok(())
 }
 
 /// What `verify` found.
@@ -465,12 +460,6 @@ pub struct Split {
     pub train_actions: Vec<usize>,
     pub test_episodes: Vec<usize>,
     pub train_episodes: Vec<usize>,
-}
-
-impl Layout {
-    pub fn split(&self) -> PathBuf {
-        self.root.join("split.json")
-    }
 }
 
 /// Splits the dataset's unique actions into `test_actions` for testing and the rest for

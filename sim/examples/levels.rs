@@ -6,43 +6,55 @@
 //!     cargo run --release -p aurl-sim --example levels -- [EPISODES_PER_TASK]
 
 use aurl_gym::{RobotBackend, SAMPLE_RATE, TaskId, trajectory};
-use aurl_sim::{SimBackend, SimConfig};
+use aurl_sim::sound::params::SoundParams;
+use aurl_sim::{SimBackend, SimConfig, SoundModel};
 use rand::SeedableRng;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let episodes: usize = std::env::args().nth(1).map_or(Ok(30), |a| a.parse())?;
+    // The physics alone: the example synthesizes each episode's sound itself, stopping before
+    // the converter, to see the level a gain would have to take.
     let mut backend = SimBackend::new(SimConfig {
         keep_contact_samples: false,
+        sound: false,
         ..SimConfig::default()
     });
     for task in TaskId::ALL {
         let spec = task.spec();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(77);
         let mut peaks = Vec::new();
+        let mut sound: Option<SoundModel> = None;
         for k in 0..episodes {
             let action = spec.sample_action(&mut rng);
             backend.reset(&spec, k as u64)?;
             let episode = backend.execute(&trajectory(&spec, &action)?)?;
-            let sound = backend.sound().expect("sound is on");
+            let sound = match &sound {
+                Some(s) => s,
+                None => sound.insert(SoundModel::new(
+                    backend.model().expect("reset loads the scene"),
+                    SoundParams::load(&backend.config().assets, task)?,
+                    f64::from(SAMPLE_RATE),
+                )?),
+            };
             let samples = (spec.clip_seconds * f64::from(SAMPLE_RATE)).round() as usize;
-            let rendering = sound.render(
+            // The surface velocity through the sensor's linear part: the analog level at the
+            // converter, before the noise floor, quantisation and clipping.
+            let mut velocity = sound.mic_velocity(
                 episode.contacts.as_ref().expect("simulated"),
                 &episode.joints,
                 samples,
-                k as u64,
+                &mut rand_chacha::ChaCha8Rng::seed_from_u64(k as u64),
             )?;
             let mut peak = 0.0f32;
-            for v in &rendering.velocity {
-                let mut analog = v.clone();
-                sound.sensor_chain()?.apply(&mut analog);
+            for analog in &mut velocity {
+                sound.sensor_chain()?.apply(analog);
                 peak = analog.iter().fold(peak, |m, x| m.max(x.abs()));
             }
             peaks.push(20.0 * f64::from(peak).max(1e-12).log10());
         }
         peaks.sort_by(f64::total_cmp);
-        let full_scale = backend
-            .sound()
-            .expect("sound is on")
+        let full_scale = sound
+            .expect("at least one episode")
             .params()
             .sensor
             .full_scale_velocity_m_s;

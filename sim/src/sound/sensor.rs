@@ -73,12 +73,7 @@ impl SensorChain {
     /// Surface velocity (m/s) to the converter's input (full-scale units), in place: linear,
     /// before noise, quantisation and clipping.
     pub fn apply(&mut self, signal: &mut [f32]) {
-        for block in signal.chunks_mut(BLOCK) {
-            for x in block {
-                *x = self.step(*x);
-            }
-            self.flush();
-        }
+        apply_channels(std::slice::from_mut(self), &mut [signal]);
     }
 
     fn step(&mut self, x: f32) -> f32 {
@@ -107,13 +102,18 @@ const BLOCK: usize = 64;
 
 /// Runs `chains[c]` over `signals[c]` in place, the channels interleaved sample by sample: their
 /// filter recursions are independent, so the processor overlaps them.
-pub fn apply_channels(chains: &mut [SensorChain], signals: &mut [Vec<f32>]) {
-    let len = signals.iter().map(Vec::len).min().unwrap_or(0);
+pub fn apply_channels<S: AsMut<[f32]>>(chains: &mut [SensorChain], signals: &mut [S]) {
+    let len = signals
+        .iter_mut()
+        .map(|s| s.as_mut().len())
+        .min()
+        .unwrap_or(0);
     let mut start = 0;
     while start < len {
         let end = (start + BLOCK).min(len);
         for n in start..end {
             for (chain, signal) in chains.iter_mut().zip(signals.iter_mut()) {
+                let signal = signal.as_mut();
                 signal[n] = chain.step(signal[n]);
             }
         }
@@ -144,8 +144,9 @@ impl SensorNoise {
     }
 }
 
-/// [`digitize`] for every channel, each with its own noise, the channels interleaved sample by
-/// sample so that their noise generators' recursions overlap.
+/// Adds the noise floor, quantises to the converter's bits and clips at full scale, every
+/// channel in place, each with its own noise, the channels interleaved sample by sample so that
+/// their noise generators' recursions overlap; returns how many samples of each clipped.
 pub fn digitize_channels(
     signals: &mut [Vec<f32>],
     sensor: &Sensor,
@@ -192,20 +193,6 @@ impl Quantizer {
         let q = (y + ROUNDER) - ROUNDER;
         (q * self.step, q <= -self.levels || q >= self.levels - 1.0)
     }
-}
-
-/// Adds the noise floor, quantises to the converter's bits and clips at full scale, in place;
-/// returns how many samples clipped.
-pub fn digitize(signal: &mut [f32], sensor: &Sensor, rng: &mut impl Rng) -> usize {
-    let mut noise_source = SensorNoise::new(rng);
-    let quantizer = Quantizer::new(sensor);
-    let mut clipped = 0;
-    for x in signal {
-        let (q, clip) = quantizer.convert(*x, noise_source.sample());
-        *x = q;
-        clipped += usize::from(clip);
-    }
-    clipped
 }
 
 #[cfg(test)]
@@ -257,14 +244,15 @@ mod tests {
     fn digitizing_adds_the_noise_floor_quantises_and_clips() {
         use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let mut silence = vec![0.0f32; 44100];
-        assert_eq!(digitize(&mut silence, &sensor(), &mut rng), 0);
+        let mut channels = vec![vec![0.0f32; 44100]];
+        assert_eq!(digitize_channels(&mut channels, &sensor(), &mut rng), [0]);
+        let silence = &channels[0];
         let rms = (silence.iter().map(|v| v * v).sum::<f32>() / 44100.0).sqrt();
         assert!((20.0 * rms.log10() + 80.0).abs() < 1.0, "{rms}");
         assert!(silence.iter().all(|v| (v * 32768.0).fract() == 0.0));
-        let mut loud = vec![0.5f32, 1.2, -3.0, 0.999];
-        assert_eq!(digitize(&mut loud, &sensor(), &mut rng), 2);
-        assert_eq!(loud[1], 32767.0 / 32768.0);
-        assert_eq!(loud[2], -1.0);
+        let mut loud = vec![vec![0.5f32, 1.2, -3.0, 0.999]];
+        assert_eq!(digitize_channels(&mut loud, &sensor(), &mut rng), [2]);
+        assert_eq!(loud[0][1], 32767.0 / 32768.0);
+        assert_eq!(loud[0][2], -1.0);
     }
 }
