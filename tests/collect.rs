@@ -2,6 +2,8 @@
 //! mid-way (SIGKILL) and resumed ends with the same bytes as an uninterrupted one, and
 //! `aurl dataset verify` finds each kind of damage and names the file.
 
+mod python;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -181,30 +183,12 @@ fn verify_names_each_kind_of_damage_and_resume_refuses_another_plan() {
 /// Python with both is found (`AURL_PYTHON`, else `python3`); skipped, saying so, otherwise.
 #[test]
 fn a_dataset_loads_in_python() {
-    let python = std::env::var("AURL_PYTHON").unwrap_or_else(|_| "python3".into());
-    let probe = Command::new(&python)
-        .args(["-c", "import numpy, soundfile"])
-        .output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        eprintln!(
-            "skipped: {python} lacks numpy or soundfile (pip install numpy soundfile, or set AURL_PYTHON)"
-        );
+    let Some(python) = python::python_with_numpy_and_soundfile() else {
         return;
-    }
+    };
     let dir = scratch("python");
     assert!(collect_command(&dir).status().unwrap().success());
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/load_dataset.py");
-    let out = Command::new(&python)
-        .arg(script)
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary = python::load_dataset(&python, &dir);
     assert_eq!(summary["episodes"], 24);
     assert_eq!(summary["unique_actions"], 8);
     assert_eq!(summary["clips_shape"], serde_json::json!([24, 2, 176400]));

@@ -141,9 +141,31 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
     result
 }
 
-/// Reads a WAV file (16-bit PCM or 32-bit float) into [`Audio`] with samples in [-1, 1]; the
-/// channels are named `ch0`, `ch1`, ... (a WAV file does not name them).
-pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
+/// What a WAV file's header says, checked against the file's size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WavInfo {
+    pub sample_rate: u32,
+    pub channels: usize,
+    /// Samples per channel.
+    pub frames: usize,
+    pub format: WavFormat,
+}
+
+impl WavInfo {
+    fn bytes_per_sample(&self) -> usize {
+        match self.format {
+            WavFormat::Pcm16 => 2,
+            WavFormat::F32 => 4,
+        }
+    }
+}
+
+/// Opens a WAV file and checks its header (16-bit PCM or 32-bit float, at least one channel,
+/// sample data as long as declared) without reading the samples; returns the header and the
+/// reader positioned at the data.
+fn open_wav(
+    path: &Path,
+) -> Result<(WavInfo, hound::WavReader<std::io::BufReader<std::fs::File>>), WavError> {
     let reader = hound::WavReader::open(path).map_err(|e| match e {
         hound::Error::IoError(error) => WavError::Io {
             path: path.to_path_buf(),
@@ -156,10 +178,9 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
     if channels == 0 {
         return Err(invalid(path, "the header declares 0 channels"));
     }
-    let declared = reader.duration() as usize;
-    let bytes_per_sample = match (spec.sample_format, spec.bits_per_sample) {
-        (hound::SampleFormat::Int, 16) => 2,
-        (hound::SampleFormat::Float, 32) => 4,
+    let format = match (spec.sample_format, spec.bits_per_sample) {
+        (hound::SampleFormat::Int, 16) => WavFormat::Pcm16,
+        (hound::SampleFormat::Float, 32) => WavFormat::F32,
         (format, bits) => {
             return Err(invalid(
                 path,
@@ -169,9 +190,13 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
             ));
         }
     };
-    // hound has parsed the header and stopped at the data; decoding the data chunk in one
-    // read is some ten times faster than its per-sample iterator.
-    let size = declared * channels * bytes_per_sample;
+    let info = WavInfo {
+        sample_rate: spec.sample_rate,
+        channels,
+        frames: reader.duration() as usize,
+        format,
+    };
+    let size = info.frames * channels * info.bytes_per_sample();
     let file_size = std::fs::metadata(path)
         .map_err(|error| WavError::Io {
             path: path.to_path_buf(),
@@ -182,11 +207,27 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
         return Err(invalid(
             path,
             format!(
-                "truncated: the header declares {declared} frames x {channels} channels ({size} bytes of samples), the file has {file_size} bytes"
+                "truncated: the header declares {} frames x {channels} channels ({size} bytes of samples), the file has {file_size} bytes",
+                info.frames
             ),
         ));
     }
-    let mut data = vec![0u8; size];
+    Ok((info, reader))
+}
+
+/// A WAV file's header, checked as [`read_wav`] checks it, without reading the samples.
+pub fn probe_wav(path: &Path) -> Result<WavInfo, WavError> {
+    open_wav(path).map(|(info, _)| info)
+}
+
+/// Reads a WAV file (16-bit PCM or 32-bit float) into [`Audio`] with samples in [-1, 1]; the
+/// channels are named `ch0`, `ch1`, ... (a WAV file does not name them).
+pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
+    let (info, reader) = open_wav(path)?;
+    let (channels, declared) = (info.channels, info.frames);
+    // hound has parsed the header and stopped at the data; decoding the data chunk in one
+    // read is some ten times faster than its per-sample iterator.
+    let mut data = vec![0u8; declared * channels * info.bytes_per_sample()];
     std::io::Read::read_exact(&mut reader.into_inner(), &mut data).map_err(|e| {
         invalid(
             path,
@@ -195,14 +236,15 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
             ),
         )
     })?;
-    let samples: Vec<f32> = if bytes_per_sample == 2 {
-        data.chunks_exact(2)
+    let samples: Vec<f32> = match info.format {
+        WavFormat::Pcm16 => data
+            .chunks_exact(2)
             .map(|b| f32::from(i16::from_le_bytes([b[0], b[1]])) / 32768.0)
-            .collect()
-    } else {
-        data.chunks_exact(4)
+            .collect(),
+        WavFormat::F32 => data
+            .chunks_exact(4)
             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect()
+            .collect(),
     };
     if let Some(i) = samples.iter().position(|x| !x.is_finite()) {
         return Err(invalid(path, format!("sample {i} is not finite")));
@@ -214,7 +256,7 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
         }
     }
     Ok(Audio {
-        sample_rate: spec.sample_rate,
+        sample_rate: info.sample_rate,
         channel_names: (0..channels).map(|c| format!("ch{c}")).collect(),
         channels: out,
     })

@@ -4,25 +4,21 @@
 //! per worker) and a real robot (one).
 
 use crate::dataset::{
-    DatasetError, FORMAT, FORMAT_VERSION, Layout, Metadata, Record, Shard, episode_ids, io_error,
-    manifest_text, read_metadata, read_record, sha256_file, write_atomic,
+    DatasetError, FORMAT, FORMAT_VERSION, Layout, Metadata, Record, Shard, episode_ids,
+    open_for_writing, write_episode, write_manifest,
 };
-use aurl_gym::{RobotBackend, TaskSpec, WavFormat, trajectory, write_wav};
+use crate::workers::for_each_parallel;
+use aurl_gym::{RobotBackend, TaskSpec, trajectory};
 use rand::SeedableRng;
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum CollectError {
     #[error(transparent)]
     Dataset(#[from] DatasetError),
-    #[error(
-        "{dir} holds a different collection ({fields}); use another directory or the same command"
-    )]
-    Mismatch { dir: String, fields: String },
     #[error("episode {episode} (action {action_id}, repeat {repeat}): {reason}")]
     Episode {
         episode: usize,
@@ -89,21 +85,6 @@ pub struct Summary {
     pub faults: usize,
 }
 
-fn remove_partials(dir: &Path) -> Result<(), DatasetError> {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return Ok(());
-    };
-    for entry in entries {
-        let entry = entry.map_err(io_error(dir))?;
-        let name = entry.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with('.') && name.ends_with(".partial") {
-            std::fs::remove_file(entry.path()).map_err(io_error(&entry.path()))?;
-        }
-    }
-    Ok(())
-}
-
 /// Collects `plan` into `dir` with backends from `make_backend` (called once per worker),
 /// resuming what an earlier run of the same plan left there. `progress(done, total)` is called
 /// after every episode. The manifest is written once every episode is present.
@@ -123,7 +104,6 @@ where
         ));
     }
     let layout = Layout::new(dir);
-    std::fs::create_dir_all(layout.episodes()).map_err(io_error(&layout.episodes()))?;
     let backend_error = |e: B::Error| CollectError::Backend(e.to_string());
     let mut backends = Vec::with_capacity(plan.jobs);
     for _ in 0..plan.jobs {
@@ -150,77 +130,24 @@ where
         clip_samples: (plan.spec.clip_seconds * f64::from(aurl_gym::SAMPLE_RATE)).round() as usize,
         actions: plan.actions,
         repeats: plan.repeats,
-        seed: plan.seed,
+        seed: Some(plan.seed),
         shard: plan.shard,
         software: format!("aurl {}", env!("CARGO_PKG_VERSION")),
         command: plan.command.clone(),
     };
-    if layout.metadata().exists() {
-        let existing = read_metadata(&layout)?;
-        let mut fields = existing.differences(&metadata);
-        if existing.shard != metadata.shard {
-            fields.push("shard");
-        }
-        if !fields.is_empty() {
-            return Err(CollectError::Mismatch {
-                dir: dir.display().to_string(),
-                fields: fields.join(", "),
-            });
-        }
-    } else {
-        let text = serde_json::to_string_pretty(&metadata).expect("metadata serialises");
-        write_atomic(&layout.metadata(), text.as_bytes())?;
-    }
-    remove_partials(&layout.root)?;
-    remove_partials(&layout.episodes())?;
-
+    let todo = open_for_writing(&layout, &metadata)?;
     let actions = draw_actions(&plan.spec, plan.actions, plan.seed);
-    let ids: Vec<usize> = episode_ids(&metadata).collect();
-    let todo: Vec<usize> = ids
-        .iter()
-        .copied()
-        .filter(|&e| !layout.record(e).exists())
-        .collect();
-    let total = ids.len();
+    let total = episode_ids(&metadata).count();
     let resumed = total - todo.len();
     progress(resumed, total);
-
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(resumed);
-    let stop = AtomicBool::new(false);
-    let first_error: Mutex<Option<CollectError>> = Mutex::new(None);
-    std::thread::scope(|scope| {
-        for mut backend in backends {
-            let (todo, actions, layout, metadata) = (&todo, &actions, &layout, &metadata);
-            let (next, done, stop, first_error) = (&next, &done, &stop, &first_error);
-            scope.spawn(move || {
-                while !stop.load(Ordering::Relaxed) {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&episode) = todo.get(k) else {
-                        break;
-                    };
-                    match run_episode(&mut backend, plan, metadata, layout, actions, episode) {
-                        Ok(()) => progress(done.fetch_add(1, Ordering::Relaxed) + 1, total),
-                        Err(e) => {
-                            stop.store(true, Ordering::Relaxed);
-                            first_error
-                                .lock()
-                                .expect("no worker panics holding it")
-                                .get_or_insert(e);
-                        }
-                    }
-                }
-            });
-        }
-    });
-    if let Some(e) = first_error.into_inner().expect("workers are done") {
-        return Err(e);
-    }
-    let mut records = Vec::with_capacity(total);
-    for &e in &ids {
-        records.push(read_record(&layout.record(e))?);
-    }
-    write_atomic(&layout.manifest(), manifest_text(&records).as_bytes())?;
+    for_each_parallel(
+        backends,
+        &todo,
+        |backend, &episode| run_episode(backend, plan, &metadata, &layout, &actions, episode),
+        &|| progress(done.fetch_add(1, Ordering::Relaxed) + 1, total),
+    )?;
+    let records = write_manifest(&layout, &metadata)?;
     Ok(Summary {
         total,
         resumed,
@@ -268,30 +195,23 @@ fn run_episode<B: RobotBackend>(
     for c in &mut audio.channels {
         c.resize(metadata.clip_samples, 0.0);
     }
-    let audio_name = Layout::audio_name(episode);
-    let wav = layout.root.join(&audio_name);
-    write_wav(&wav, &audio, WavFormat::Pcm16).map_err(|e| fail(e.to_string()))?;
-    let record = Record {
+    let mut record = Record {
         episode,
         action_id,
         repeat,
         action: action.clone(),
-        seed,
-        audio: audio_name,
-        sha256: sha256_file(&wav)?,
-        duration_s: audio.duration(),
-        program_start_s: result.timing.program_start,
-        program_end_s: result.timing.program_end,
+        seed: Some(seed),
+        audio: String::new(),
+        sha256: String::new(),
+        duration_s: 0.0,
+        program_start_s: Some(result.timing.program_start),
+        program_end_s: Some(result.timing.program_end),
         fault: result.timing.fault.clone(),
-        peak_dbfs: audio
-            .peak_dbfs()
-            .into_iter()
-            .map(|p| if p.is_finite() { p } else { -200.0 })
-            .collect(),
+        peak_dbfs: Vec::new(),
         contacts: backend.summarize(&result),
+        source: None,
     };
-    let text = serde_json::to_string(&record).expect("records serialise");
-    write_atomic(&layout.record(episode), text.as_bytes())?;
+    write_episode(layout, &mut record, &audio)?;
     Ok(())
 }
 

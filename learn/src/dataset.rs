@@ -35,6 +35,12 @@ pub enum DatasetError {
     },
     #[error("{path}: {reason}")]
     Invalid { path: PathBuf, reason: String },
+    #[error(
+        "{dir} holds a different dataset ({fields}); use another directory or the same command"
+    )]
+    Mismatch { dir: String, fields: String },
+    #[error(transparent)]
+    Wav(#[from] aurl_gym::WavError),
 }
 
 pub(crate) fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
@@ -105,10 +111,10 @@ pub struct Metadata {
     pub microphones: Vec<String>,
     pub clip_samples: usize,
     /// Unique actions and repeats of the whole collection, and the seed that draws the actions
-    /// and every episode's seed.
+    /// and every episode's seed (null for imported recordings, which no seed made).
     pub actions: usize,
     pub repeats: usize,
-    pub seed: u64,
+    pub seed: Option<u64>,
     pub shard: Shard,
     /// The software that wrote it, and the command line.
     pub software: String,
@@ -157,20 +163,36 @@ pub struct Record {
     pub action_id: usize,
     pub repeat: usize,
     pub action: Vec<f64>,
-    pub seed: u64,
+    /// The episode's seed (null for an imported recording).
+    pub seed: Option<u64>,
     /// The WAV, relative to the dataset directory.
     pub audio: String,
     /// SHA-256 of the WAV file, hex.
     pub sha256: String,
     pub duration_s: f64,
-    /// The program's start and end in the recording, s, and why it stopped early, if it did.
-    pub program_start_s: f64,
-    pub program_end_s: f64,
+    /// The program's start and end in the recording, s (null where the recording does not
+    /// say), and why it stopped early, if it did.
+    pub program_start_s: Option<f64>,
+    pub program_end_s: Option<f64>,
     pub fault: Option<String>,
     /// Peak level per microphone, dB re full scale (-200 for digital silence: JSON has no
     /// infinity).
     pub peak_dbfs: Vec<f64>,
     pub contacts: Option<ContactSummary>,
+    /// Where an imported episode came from; absent for collected ones.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<Source>,
+}
+
+/// The recording an imported episode was made from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Source {
+    /// The sample's folder, relative to the imported directory.
+    pub folder: String,
+    /// Samples per channel and channels of the original recording (the episode keeps the
+    /// first `microphones` channels, padded with zeros or cut to `clip_samples`).
+    pub samples: usize,
+    pub channels: usize,
 }
 
 /// Paths inside a dataset directory.
@@ -269,6 +291,81 @@ pub fn episode_ids(metadata: &Metadata) -> impl Iterator<Item = usize> + '_ {
     (0..metadata.actions)
         .filter(move |a| shard.holds(*a))
         .flat_map(move |a| (0..repeats).map(move |r| a * repeats + r))
+}
+
+/// Readies `layout` for writing the dataset `metadata` describes, or for resuming it: writes
+/// the metadata if there is none, else refuses a directory whose metadata differs (naming the
+/// fields, the shard included); deletes the temporaries an interrupted write left; returns the
+/// episodes that still lack their row file, in order.
+pub fn open_for_writing(layout: &Layout, metadata: &Metadata) -> Result<Vec<usize>, DatasetError> {
+    std::fs::create_dir_all(layout.episodes()).map_err(io_error(&layout.episodes()))?;
+    if layout.metadata().exists() {
+        let existing = read_metadata(layout)?;
+        let mut fields = existing.differences(metadata);
+        if existing.shard != metadata.shard {
+            fields.push("shard");
+        }
+        if !fields.is_empty() {
+            return Err(DatasetError::Mismatch {
+                dir: layout.root.display().to_string(),
+                fields: fields.join(", "),
+            });
+        }
+    } else {
+        let text = serde_json::to_string_pretty(metadata).expect("metadata serialises");
+        write_atomic(&layout.metadata(), text.as_bytes())?;
+    }
+    remove_partials(&layout.root)?;
+    remove_partials(&layout.episodes())?;
+    Ok(episode_ids(metadata)
+        .filter(|&e| !layout.record(e).exists())
+        .collect())
+}
+
+fn remove_partials(dir: &Path) -> Result<(), DatasetError> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for entry in entries {
+        let entry = entry.map_err(io_error(dir))?;
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with('.') && name.ends_with(".partial") {
+            std::fs::remove_file(entry.path()).map_err(io_error(&entry.path()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Once every episode of `metadata` has its row file: writes the manifest from them and
+/// returns the rows.
+pub fn write_manifest(layout: &Layout, metadata: &Metadata) -> Result<Vec<Record>, DatasetError> {
+    let records = episode_ids(metadata)
+        .map(|e| read_record(&layout.record(e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    write_atomic(&layout.manifest(), manifest_text(&records).as_bytes())?;
+    Ok(records)
+}
+
+/// Writes an episode: its WAV, then its row (with the WAV's checksum) naming it, each
+/// atomically, so that the row's presence means the episode is complete.
+pub fn write_episode(
+    layout: &Layout,
+    record: &mut Record,
+    audio: &aurl_gym::Audio,
+) -> Result<(), DatasetError> {
+    record.audio = Layout::audio_name(record.episode);
+    let wav = layout.root.join(&record.audio);
+    aurl_gym::write_wav(&wav, audio, aurl_gym::WavFormat::Pcm16)?;
+    record.sha256 = sha256_file(&wav)?;
+    record.duration_s = audio.duration();
+    record.peak_dbfs = audio
+        .peak_dbfs()
+        .into_iter()
+        .map(|p| if p.is_finite() { p } else { -200.0 })
+        .collect();
+    let text = serde_json::to_string(record).expect("records serialise");
+    write_atomic(&layout.record(record.episode), text.as_bytes())
 }
 
 /// What `verify` found.

@@ -4,9 +4,15 @@
 //!
 //! - [`collect`]: draws unique actions and records their repeats into a dataset, resumably.
 //! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.
+//! - [`import`]: the public AuRL dataset (a folder per sample with `audio-clip.wav` and
+//!   `params.pt`) into a dataset, so that real recordings go through the same pipeline.
+//! - [`torchfile`]: reads the tensor `torch.save` wrote, without Python.
 //! - [`similarity`]: the paper's envelope-DTW audio distance, used to compare repeats, to
 //!   evaluate rollouts (Table 2) and as a reward.
 
 pub mod collect;
 pub mod dataset;
+pub mod import;
 pub mod similarity;
+pub mod torchfile;
+mod workers;

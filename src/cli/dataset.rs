@@ -1,8 +1,11 @@
 //! `aurl dataset ...`: work on dataset directories.
 
+use super::parse_task;
 use anyhow::{Result, bail};
 use aurl_learn::dataset::{merge, split, verify};
+use aurl_learn::import::{ImportOptions, import_aurl};
 use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -40,6 +43,33 @@ enum DatasetCommand {
         /// The merged dataset (a new or empty directory).
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Imports the public AuRL dataset of one task (a folder per sample with audio-clip.wav
+    /// and params.pt) into a dataset directory, so that the real recordings go through the
+    /// same features, training and evaluation. Rerunning the same command resumes it.
+    ImportAurl {
+        /// The task's AuRL directory (the folder holding the sample folders).
+        src: PathBuf,
+        /// The dataset directory to write.
+        dir: PathBuf,
+        /// The task the recordings are of (the layout does not say).
+        #[arg(long)]
+        task: String,
+        /// Repeats per unique action [default: the most common count in the source]. Actions
+        /// recorded more often keep their first ones; actions recorded less often are left
+        /// out; both are listed in dataset.json.
+        #[arg(long)]
+        repeats: Option<usize>,
+        /// Samples per clip at 44.1 kHz: shorter recordings are zero-padded, longer ones cut
+        /// [default: the longest recording's].
+        #[arg(long)]
+        clip_samples: Option<usize>,
+        /// Leave out damaged samples (listed in dataset.json) instead of refusing the import.
+        #[arg(long)]
+        skip_damaged: bool,
+        /// Parallel file copies.
+        #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+        jobs: usize,
     },
 }
 
@@ -96,6 +126,58 @@ pub fn run(args: DatasetArgs) -> Result<()> {
             if !report.is_ok() {
                 bail!("the merged dataset has problems: {:?}", report.problems);
             }
+            Ok(())
+        }
+        DatasetCommand::ImportAurl {
+            src,
+            dir,
+            task,
+            repeats,
+            clip_samples,
+            skip_damaged,
+            jobs,
+        } => {
+            let options = ImportOptions {
+                spec: parse_task(&task)?,
+                repeats,
+                clip_samples,
+                skip_damaged,
+                jobs,
+                command: std::env::args().collect::<Vec<_>>().join(" "),
+            };
+            let bar = ProgressBar::new(0).with_style(
+                ProgressStyle::with_template(
+                    "import [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
+                )
+                .expect("the template is valid")
+                .progress_chars("=> "),
+            );
+            let s = import_aurl(&src, &dir, &options, &|done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            println!(
+                "{}: {} sample folders -> {} unique actions x {} repeats = {} episodes in {} ({} already there, {} imported)",
+                src.display(),
+                s.folders,
+                s.actions,
+                s.repeats,
+                s.episodes,
+                dir.display(),
+                s.resumed,
+                s.imported
+            );
+            println!(
+                "left out: {} damaged, {} repeats beyond {}, {} samples of actions recorded fewer times; {} clips zero-padded, {} cut (all listed in {})",
+                s.damaged.len(),
+                s.surplus.len(),
+                s.repeats,
+                s.incomplete.len(),
+                s.padded,
+                s.cut,
+                dir.join("dataset.json").display()
+            );
             Ok(())
         }
     }
