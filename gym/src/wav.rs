@@ -64,9 +64,17 @@ pub fn partial_path(path: &Path) -> Option<PathBuf> {
 /// beyond it are clipped.
 pub const PCM16_FULL_SCALE: f32 = 32767.0 / 32768.0;
 
+/// Rounds an f32 of magnitude below 2^22 to the nearest integer (ties to even) in plain float
+/// arithmetic, by adding and subtracting 1.5 * 2^23: no libm call and no branch, which matters
+/// at millions of samples a second (`round` is a libm call on baseline x86-64).
+pub fn round_to_integer(x: f32) -> f32 {
+    const ROUNDER: f32 = 12_582_912.0;
+    (x + ROUNDER) - ROUNDER
+}
+
 /// Rounds a sample in [-1, 1] to the nearest of the 65 536 levels of 16-bit PCM, saturating.
 pub fn quantize_pcm16(x: f32) -> i16 {
-    (x * 32768.0).round().clamp(-32768.0, 32767.0) as i16
+    round_to_integer((x * 32768.0).clamp(-32768.0, 32767.0)) as i16
 }
 
 /// Writes `audio` to `path` (write, then rename).
@@ -119,13 +127,24 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
     };
     let result = (|| {
         let mut writer = hound::WavWriter::create(&tmp, spec).map_err(hound_err)?;
-        for n in 0..len {
-            for channel in &audio.channels {
-                match format {
-                    WavFormat::Pcm16 => writer.write_sample(quantize_pcm16(channel[n])),
-                    WavFormat::F32 => writer.write_sample(channel[n]),
+        match format {
+            WavFormat::Pcm16 => {
+                // hound's 16-bit writer buffers the block and writes it at once: some five
+                // times faster than a checked write per sample.
+                let mut block = writer.get_i16_writer((len * audio.channels.len()) as u32);
+                for n in 0..len {
+                    for channel in &audio.channels {
+                        block.write_sample(quantize_pcm16(channel[n]));
+                    }
                 }
-                .map_err(hound_err)?;
+                block.flush().map_err(hound_err)?;
+            }
+            WavFormat::F32 => {
+                for n in 0..len {
+                    for channel in &audio.channels {
+                        writer.write_sample(channel[n]).map_err(hound_err)?;
+                    }
+                }
             }
         }
         writer.finalize().map_err(hound_err)?;
@@ -236,24 +255,29 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
             ),
         )
     })?;
-    let samples: Vec<f32> = match info.format {
-        WavFormat::Pcm16 => data
-            .chunks_exact(2)
-            .map(|b| f32::from(i16::from_le_bytes([b[0], b[1]])) / 32768.0)
-            .collect(),
-        WavFormat::F32 => data
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect(),
-    };
-    if let Some(i) = samples.iter().position(|x| !x.is_finite()) {
-        return Err(invalid(path, format!("sample {i} is not finite")));
-    }
+    // Decoded straight into the channels, frame by frame.
     let mut out = vec![Vec::with_capacity(declared); channels];
-    for frame in samples.chunks_exact(channels) {
-        for (c, &x) in out.iter_mut().zip(frame) {
-            c.push(x);
+    let width = info.bytes_per_sample();
+    for frame in data.chunks_exact(width * channels) {
+        for (c, b) in out.iter_mut().zip(frame.chunks_exact(width)) {
+            c.push(match info.format {
+                WavFormat::Pcm16 => f32::from(i16::from_le_bytes([b[0], b[1]])) / 32768.0,
+                WavFormat::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            });
         }
+    }
+    // (16-bit samples are always finite.)
+    if let Some((c, i)) = (info.format == WavFormat::F32)
+        .then_some(&out)
+        .into_iter()
+        .flatten()
+        .enumerate()
+        .find_map(|(c, x)| x.iter().position(|v| !v.is_finite()).map(|i| (c, i)))
+    {
+        return Err(invalid(
+            path,
+            format!("sample {i} of channel {c} is not finite"),
+        ));
     }
     Ok(Audio {
         sample_rate: info.sample_rate,

@@ -173,10 +173,6 @@ struct Quantizer {
     step: f32,
 }
 
-/// Adding and subtracting 1.5 * 2^23 rounds an f32 of magnitude below 2^22 to the nearest
-/// integer (ties to even) in plain float arithmetic: no libm call, no branch.
-const ROUNDER: f32 = 12_582_912.0;
-
 impl Quantizer {
     fn new(sensor: &Sensor) -> Self {
         let levels = 2f32.powi(sensor.bits as i32 - 1);
@@ -190,7 +186,7 @@ impl Quantizer {
     /// The converted sample and whether it clipped.
     fn convert(&self, x: f32, noise: f32) -> (f32, bool) {
         let y = ((x + self.sigma * noise) * self.levels).clamp(-self.levels, self.levels - 1.0);
-        let q = (y + ROUNDER) - ROUNDER;
+        let q = aurl_gym::wav::round_to_integer(y);
         (q * self.step, q <= -self.levels || q >= self.levels - 1.0)
     }
 }
