@@ -4,6 +4,8 @@
 //!
 //! - [`collect`]: draws unique actions and records their repeats into a dataset, resumably.
 //! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.
+//! - [`features`]: resampling and mel spectrograms by the paper's or the reference code's
+//!   preset, equal to torchaudio's.
 //! - [`import`]: the public AuRL dataset (a folder per sample with `audio-clip.wav` and
 //!   `params.pt`) into a dataset, so that real recordings go through the same pipeline.
 //! - [`torchfile`]: reads the tensor `torch.save` wrote, without Python.
@@ -12,6 +14,7 @@
 
 pub mod collect;
 pub mod dataset;
+pub mod features;
 pub mod import;
 pub mod similarity;
 pub mod torchfile;
