@@ -30,8 +30,11 @@ enum Command {
     Listen(cli::listen::ListenArgs),
     /// Collects a dataset in simulation: unique actions x repeats, resumable, in parallel.
     Collect(cli::collect::CollectArgs),
-    /// Works on dataset directories (verify, split, merge).
+    /// Works on dataset directories (verify, split, merge, import-aurl).
     Dataset(cli::dataset::DatasetArgs),
+    /// Computes a dataset's mel features by a preset into a cache beside it (reused while the
+    /// dataset and preset are unchanged), with per-channel statistics.
+    Features(cli::features::FeaturesArgs),
 }
 
 fn main() -> Result<()> {
@@ -49,5 +52,6 @@ fn main() -> Result<()> {
         Command::Listen(args) => cli::listen::run(args),
         Command::Collect(args) => cli::collect::run(args),
         Command::Dataset(args) => cli::dataset::run(args),
+        Command::Features(args) => cli::features::run(args),
     }
 }

@@ -1,6 +1,7 @@
 pub mod collect;
 pub mod dataset;
 pub mod demo;
+pub mod features;
 pub mod listen;
 pub mod plot;
 pub mod sim;

@@ -13,12 +13,16 @@
 //! resampler, not torchaudio's windowed sinc, so the whole chain is close to the reference
 //! code's but not equal to it.
 
+pub mod cache;
 pub mod mel;
 pub mod resample;
+pub mod stats;
 pub mod stft;
 
+pub use cache::{CacheStatus, FeatureCache, load_or_build};
 pub use mel::{Filterbank, MelNorm, MelScale};
 pub use resample::{ResampleError, resample};
+pub use stats::{ChannelStats, Moments};
 pub use stft::{Normalization, Stft, StftConfig};
 
 use aurl_gym::{Audio, TaskSpec};
@@ -29,6 +33,8 @@ use thiserror::Error;
 pub enum FeatureError {
     #[error(transparent)]
     Resample(#[from] ResampleError),
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
     #[error("{0}")]
     Input(String),
 }

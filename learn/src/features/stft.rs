@@ -201,8 +201,8 @@ mod tests {
         (0..=n / 2)
             .map(|k| {
                 let (mut re, mut im) = (0.0, 0.0);
-                for m in 0..n {
-                    let v = x(start + m as isize) * window[m];
+                for (m, w) in window.iter().enumerate() {
+                    let v = x(start + m as isize) * w;
                     let phase = -std::f64::consts::TAU * (k * m) as f64 / n as f64;
                     re += v * phase.cos();
                     im += v * phase.sin();

@@ -1,0 +1,334 @@
+//! The feature cache beside a dataset: `DIR/features/PRESET.safetensors`, holding every
+//! episode's features (`episodes x microphones x mels x frames`, f32), each episode's
+//! per-channel moments (for the statistics of any subset), the episode ids, and in its
+//! metadata the preset and a fingerprint of the dataset. It is reused while both match, and
+//! rebuilt when the dataset or the preset changed or the file is damaged (never trusted).
+
+use super::stats::{ChannelStats, Moments, channel_stats, clip_moments};
+use super::{Extractor, FeatureError, Preset};
+use crate::dataset::{Layout, Record, read_metadata, write_atomic};
+use crate::workers::for_each_parallel;
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use sha2::{Digest, Sha256};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+const FORMAT: &str = "aurl-features";
+const VERSION: &str = "1";
+
+/// A dataset's features by one preset, in episode order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FeatureCache {
+    pub preset: Preset,
+    /// Episodes, microphones, mels, frames.
+    pub shape: [usize; 4],
+    pub episodes: Vec<usize>,
+    pub features: Vec<f32>,
+    /// Per episode, per channel.
+    pub moments: Vec<Vec<Moments>>,
+}
+
+impl FeatureCache {
+    /// Episode `i`'s features (`microphones x mels x frames`).
+    pub fn clip(&self, i: usize) -> &[f32] {
+        let per = self.shape[1] * self.shape[2] * self.shape[3];
+        &self.features[i * per..(i + 1) * per]
+    }
+
+    /// Per-channel statistics over the given episode ids (all episodes if `None`).
+    pub fn stats(&self, episodes: Option<&[usize]>) -> ChannelStats {
+        let channels = self.shape[1];
+        match episodes {
+            None => channel_stats(self.moments.iter().map(Vec::as_slice), channels),
+            Some(ids) => {
+                let index: HashMap<usize, usize> = self
+                    .episodes
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &e)| (e, i))
+                    .collect();
+                channel_stats(
+                    ids.iter()
+                        .filter_map(|e| index.get(e))
+                        .map(|&i| self.moments[i].as_slice()),
+                    channels,
+                )
+            }
+        }
+    }
+}
+
+/// What `load_or_build` did.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CacheStatus {
+    Reused,
+    Built,
+    /// Rebuilt, and why the file there was not used.
+    Rebuilt(String),
+}
+
+pub fn cache_path(dir: &Path, preset: &Preset) -> PathBuf {
+    dir.join("features")
+        .join(format!("{}.safetensors", preset.name))
+}
+
+/// The dataset's identity: the SHA-256 of its metadata and manifest (which holds every WAV's
+/// checksum), so that any change to the data changes it.
+pub fn fingerprint(dir: &Path) -> Result<String, FeatureError> {
+    let layout = Layout::new(dir);
+    let mut hash = Sha256::new();
+    for path in [layout.metadata(), layout.manifest()] {
+        let bytes = std::fs::read(&path).map_err(|e| {
+            FeatureError::Input(format!(
+                "{}: {e} (features need a complete dataset)",
+                path.display()
+            ))
+        })?;
+        hash.update((bytes.len() as u64).to_le_bytes());
+        hash.update(&bytes);
+    }
+    Ok(format!("{:x}", hash.finalize()))
+}
+
+/// The cache of `dir`'s features by `preset`: the file if it matches the dataset and preset,
+/// else computed (with `jobs` workers, `progress(done, total)` after each episode) and saved.
+pub fn load_or_build(
+    dir: &Path,
+    preset: &Preset,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<(FeatureCache, CacheStatus), FeatureError> {
+    let print = fingerprint(dir)?;
+    let path = cache_path(dir, preset);
+    let mut status = CacheStatus::Built;
+    if path.exists() {
+        match read_cache(&path, preset, &print) {
+            Ok(cache) => return Ok((cache, CacheStatus::Reused)),
+            Err(reason) => {
+                tracing::warn!("{}: {reason}; rebuilding it", path.display());
+                status = CacheStatus::Rebuilt(reason);
+            }
+        }
+    }
+    let cache = build(dir, preset, jobs, progress)?;
+    write_cache(&path, &cache, &print)?;
+    Ok((cache, status))
+}
+
+fn records(dir: &Path) -> Result<Vec<Record>, FeatureError> {
+    let path = Layout::new(dir).manifest();
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| FeatureError::Input(format!("{}: {e}", path.display())))?;
+    text.lines()
+        .enumerate()
+        .map(|(i, line)| {
+            serde_json::from_str(line)
+                .map_err(|e| FeatureError::Input(format!("{} line {}: {e}", path.display(), i + 1)))
+        })
+        .collect()
+}
+
+/// Computes the features of every episode of `dir`.
+pub fn build(
+    dir: &Path,
+    preset: &Preset,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<FeatureCache, FeatureError> {
+    let layout = Layout::new(dir);
+    let metadata = read_metadata(&layout)?;
+    let spec = metadata
+        .task
+        .parse::<aurl_gym::TaskId>()
+        .map_err(|e| FeatureError::Input(e.to_string()))?
+        .spec();
+    let extractor = Extractor::new(preset, &spec, metadata.sample_rate);
+    let [channels, mels, frames] = extractor.shape();
+    let rows = records(dir)?;
+    let per = channels * mels * frames;
+    // One slot per episode for its features and moments, filled by whichever worker runs it.
+    type Computed = (Vec<f32>, Vec<Moments>);
+    let slots: Vec<Mutex<Option<Computed>>> = rows.iter().map(|_| Mutex::new(None)).collect();
+    let indices: Vec<usize> = (0..rows.len()).collect();
+    let done = AtomicUsize::new(0);
+    for_each_parallel(
+        vec![(); jobs.max(1)],
+        &indices,
+        |_, &i| -> Result<(), FeatureError> {
+            let wav = layout.root.join(&rows[i].audio);
+            let audio = aurl_gym::read_wav(&wav).map_err(crate::dataset::DatasetError::from)?;
+            let features = extractor
+                .extract(&audio)
+                .map_err(|e| FeatureError::Input(format!("{}: {e}", wav.display())))?;
+            let moments = clip_moments(&features, channels);
+            *slots[i].lock().expect("no worker panics holding it") = Some((features, moments));
+            Ok(())
+        },
+        &|| progress(done.fetch_add(1, Ordering::Relaxed) + 1, rows.len()),
+    )?;
+    let mut features = Vec::with_capacity(rows.len() * per);
+    let mut moments = Vec::with_capacity(rows.len());
+    for slot in slots {
+        let (f, m) = slot
+            .into_inner()
+            .expect("workers are done")
+            .expect("every episode was computed");
+        features.extend(f);
+        moments.push(m);
+    }
+    Ok(FeatureCache {
+        preset: preset.clone(),
+        shape: [rows.len(), channels, mels, frames],
+        episodes: rows.iter().map(|r| r.episode).collect(),
+        features,
+        moments,
+    })
+}
+
+/// SHA-256 of the tensors' bytes, in order, so that damage inside the data (which leaves a
+/// valid safetensors file) is found too.
+fn data_sha256(parts: &[&[u8]]) -> String {
+    let mut hash = Sha256::new();
+    for p in parts {
+        hash.update((p.len() as u64).to_le_bytes());
+        hash.update(p);
+    }
+    format!("{:x}", hash.finalize())
+}
+
+fn view(dtype: Dtype, shape: Vec<usize>, data: &[u8]) -> TensorView<'_> {
+    TensorView::new(dtype, shape, data).expect("shapes match the data")
+}
+
+fn le_bytes<T: Copy, const N: usize>(values: &[T], to: impl Fn(T) -> [u8; N]) -> Vec<u8> {
+    values.iter().flat_map(|&v| to(v)).collect()
+}
+
+fn write_cache(path: &Path, cache: &FeatureCache, print: &str) -> Result<(), FeatureError> {
+    let dir = path.parent().expect("the cache lives in a folder");
+    std::fs::create_dir_all(dir)
+        .map_err(|e| FeatureError::Input(format!("{}: {e}", dir.display())))?;
+    let features = le_bytes(&cache.features, f32::to_le_bytes);
+    let moments: Vec<f64> = cache
+        .moments
+        .iter()
+        .flatten()
+        .flat_map(|m| [m.count as f64, m.mean, m.m2])
+        .collect();
+    let moments = le_bytes(&moments, f64::to_le_bytes);
+    let episodes: Vec<i64> = cache.episodes.iter().map(|&e| e as i64).collect();
+    let episodes = le_bytes(&episodes, i64::to_le_bytes);
+    let [n, c, m, t] = cache.shape;
+    let data_hash = data_sha256(&[&features, &moments, &episodes]);
+    let tensors = vec![
+        ("features", view(Dtype::F32, vec![n, c, m, t], &features)),
+        ("moments", view(Dtype::F64, vec![n, c, 3], &moments)),
+        ("episodes", view(Dtype::I64, vec![n], &episodes)),
+    ];
+    let metadata: HashMap<String, String> = [
+        ("format", FORMAT.to_string()),
+        ("version", VERSION.to_string()),
+        (
+            "preset",
+            serde_json::to_string(&cache.preset).expect("presets serialise"),
+        ),
+        ("dataset", print.to_string()),
+        ("data_sha256", data_hash),
+        ("software", format!("aurl {}", env!("CARGO_PKG_VERSION"))),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    let bytes = safetensors::serialize(tensors, Some(metadata))
+        .map_err(|e| FeatureError::Input(format!("{}: {e}", path.display())))?;
+    write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+/// Reads a cache file, or says why it cannot be used for `preset` on the dataset `print`.
+pub fn read_cache(path: &Path, preset: &Preset, print: &str) -> Result<FeatureCache, String> {
+    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let (_, header) =
+        SafeTensors::read_metadata(&bytes).map_err(|e| format!("not a safetensors file: {e}"))?;
+    let meta = header.metadata().clone().unwrap_or_default();
+    let field = |k: &str| meta.get(k).map(String::as_str).unwrap_or("");
+    if field("format") != FORMAT || field("version") != VERSION {
+        return Err(format!(
+            "format {:?} version {:?}, this software writes {FORMAT} version {VERSION}",
+            field("format"),
+            field("version")
+        ));
+    }
+    let stored: Preset =
+        serde_json::from_str(field("preset")).map_err(|e| format!("an unreadable preset: {e}"))?;
+    if &stored != preset {
+        return Err(format!("made with another preset ({})", field("preset")));
+    }
+    if field("dataset") != print {
+        return Err("made from another version of the dataset".into());
+    }
+    let st = SafeTensors::deserialize(&bytes).map_err(|e| format!("damaged: {e}"))?;
+    let get = |name: &str, dtype: Dtype, rank: usize| {
+        let t = st
+            .tensor(name)
+            .map_err(|e| format!("no {name} tensor: {e}"))?;
+        if t.dtype() != dtype || t.shape().len() != rank {
+            return Err(format!(
+                "{name} is {:?} {:?}, expected {dtype:?} of rank {rank}",
+                t.dtype(),
+                t.shape()
+            ));
+        }
+        Ok(t)
+    };
+    let features = get("features", Dtype::F32, 4)?;
+    let shape: [usize; 4] = features.shape().try_into().expect("rank 4");
+    let moments = get("moments", Dtype::F64, 3)?;
+    let episodes = get("episodes", Dtype::I64, 1)?;
+    if moments.shape() != [shape[0], shape[1], 3] || episodes.shape() != [shape[0]] {
+        return Err("its tensors disagree on the number of episodes or channels".into());
+    }
+    if data_sha256(&[features.data(), moments.data(), episodes.data()]) != field("data_sha256") {
+        return Err("damaged: its data does not match its checksum".into());
+    }
+    let f32s = |b: &[u8]| -> Vec<f32> {
+        b.chunks_exact(4)
+            .map(|x| f32::from_le_bytes(x.try_into().expect("4 bytes")))
+            .collect()
+    };
+    let f64s = |b: &[u8]| -> Vec<f64> {
+        b.chunks_exact(8)
+            .map(|x| f64::from_le_bytes(x.try_into().expect("8 bytes")))
+            .collect()
+    };
+    let features = f32s(features.data());
+    if features.iter().any(|v| !v.is_finite()) {
+        return Err("holds non-finite features".into());
+    }
+    let moments: Vec<Vec<Moments>> = f64s(moments.data())
+        .chunks_exact(3 * shape[1])
+        .map(|clip| {
+            clip.chunks_exact(3)
+                .map(|m| Moments {
+                    count: m[0] as u64,
+                    mean: m[1],
+                    m2: m[2],
+                })
+                .collect()
+        })
+        .collect();
+    let episodes = episodes
+        .data()
+        .chunks_exact(8)
+        .map(|x| i64::from_le_bytes(x.try_into().expect("8 bytes")) as usize)
+        .collect();
+    Ok(FeatureCache {
+        preset: stored,
+        shape,
+        episodes,
+        features,
+        moments,
+    })
+}

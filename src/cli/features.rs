@@ -1,0 +1,55 @@
+//! `aurl features`: a dataset's features by a preset, computed once into a cache beside it.
+
+use anyhow::Result;
+use aurl_learn::features::{CacheStatus, PRESETS, Preset, cache, load_or_build};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct FeaturesArgs {
+    /// The dataset directory.
+    dir: PathBuf,
+    /// Which recipe: `paper` or `reference-code` (FACTS.md).
+    #[arg(long, default_value = "paper", value_parser = clap::builder::PossibleValuesParser::new(PRESETS))]
+    preset: String,
+    /// Parallel workers.
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    jobs: usize,
+}
+
+pub fn run(args: FeaturesArgs) -> Result<()> {
+    let preset = Preset::named(&args.preset)?;
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template(
+            "features [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
+        )
+        .expect("the template is valid")
+        .progress_chars("=> "),
+    );
+    let start = Instant::now();
+    let (features, status) = load_or_build(&args.dir, &preset, args.jobs, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+    let path = cache::cache_path(&args.dir, &preset);
+    let what = match &status {
+        CacheStatus::Reused => "reused".to_string(),
+        CacheStatus::Built => "computed".to_string(),
+        CacheStatus::Rebuilt(why) => format!("recomputed ({why})"),
+    };
+    let [n, c, m, t] = features.shape;
+    println!(
+        "{}: {n} episodes x {c} microphones x {m} mels x {t} frames, {what} in {seconds:.2} s ({:.0} episodes/s)",
+        path.display(),
+        n as f64 / seconds.max(1e-9)
+    );
+    let stats = features.stats(None);
+    for (ch, (mean, std)) in stats.mean.iter().zip(&stats.std).enumerate() {
+        println!("  channel {ch}: mean {mean:.6e}, std {std:.6e} (all episodes)");
+    }
+    Ok(())
+}
