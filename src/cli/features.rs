@@ -47,9 +47,21 @@ pub fn run(args: FeaturesArgs) -> Result<()> {
         path.display(),
         n as f64 / seconds.max(1e-9)
     );
-    let stats = features.stats(None);
-    for (ch, (mean, std)) in stats.mean.iter().zip(&stats.std).enumerate() {
-        println!("  channel {ch}: mean {mean:.6e}, std {std:.6e} (all episodes)");
+    let mut subsets = vec![("all episodes".to_string(), features.stats(None))];
+    // With a split beside the data, the probe's statistics: the train split's.
+    let split_path = aurl_learn::dataset::Layout::new(&args.dir).split();
+    if let Ok(text) = std::fs::read_to_string(&split_path) {
+        let split: aurl_learn::dataset::Split = serde_json::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", split_path.display()))?;
+        subsets.push((
+            format!("train split, {} episodes", split.train_episodes.len()),
+            features.stats(Some(&split.train_episodes)),
+        ));
+    }
+    for (name, stats) in subsets {
+        for (ch, (mean, std)) in stats.mean.iter().zip(&stats.std).enumerate() {
+            println!("  channel {ch}: mean {mean:.6e}, std {std:.6e} ({name})");
+        }
     }
     Ok(())
 }

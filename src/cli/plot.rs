@@ -3,6 +3,7 @@
 
 use anyhow::{Result, anyhow};
 use aurl_gym::Audio;
+use aurl_learn::features::{Normalization, Stft, StftConfig};
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use std::path::Path;
@@ -24,30 +25,27 @@ fn register_font() {
     });
 }
 
-/// Power spectrogram in dB, frames x (WINDOW / 2 + 1) bins, Hann window.
+/// Power spectrogram in dB, frames x (WINDOW / 2 + 1) bins: the features' STFT (Hann window,
+/// centred frames), one definition for what is plotted and what is learned from.
 fn spectrogram(signal: &[f32]) -> Vec<Vec<f32>> {
-    let mut planner = realfft::RealFftPlanner::<f32>::new();
-    let fft = planner.plan_fft_forward(WINDOW);
-    let window: Vec<f32> = (0..WINDOW)
-        .map(|n| 0.5 - 0.5 * (std::f32::consts::TAU * n as f32 / WINDOW as f32).cos())
-        .collect();
-    let mut input = fft.make_input_vec();
-    let mut output = fft.make_output_vec();
+    let stft = Stft::new(StftConfig {
+        n_fft: WINDOW,
+        win_length: WINDOW,
+        hop: HOP,
+        center: true,
+        normalization: Normalization::None,
+        power: 2.0,
+    });
     let mut frames = Vec::new();
-    let mut start = 0;
-    while start + WINDOW <= signal.len() {
-        for ((i, s), w) in input.iter_mut().zip(&signal[start..]).zip(&window) {
-            *i = s * w;
-        }
-        fft.process(&mut input, &mut output)
-            .expect("buffers come from the planner");
-        frames.push(
-            output
-                .iter()
-                .map(|c| 10.0 * (c.norm_sqr() + 1e-20).log10())
-                .collect(),
-        );
-        start += HOP;
+    if stft.accepts(signal.len()) {
+        stft.for_each_frame(signal, |_, power| {
+            frames.push(
+                power
+                    .iter()
+                    .map(|p| (10.0 * (p + 1e-20).log10()) as f32)
+                    .collect(),
+            );
+        });
     }
     frames
 }

@@ -1,7 +1,7 @@
 //! Band-limited sample-rate conversion, for the features and the audio-similarity metric.
 
 use rubato::audioadapter_buffers::direct::SequentialSliceOfVecs;
-use rubato::{Fft, FixedSync, Resampler};
+use rubato::{Fft, FixedSync, Resampler, WindowFunction};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -24,28 +24,66 @@ pub fn resample(channels: &[Vec<f32>], from: u32, to: u32) -> Result<Vec<Vec<f32
     if channels.is_empty() || len == 0 {
         return Ok(vec![Vec::new(); channels.len()]);
     }
+    RESAMPLERS.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        let key = (from, to, channels.len());
+        let resampler = match cache.entry(key) {
+            std::collections::hash_map::Entry::Occupied(e) => {
+                let r = e.into_mut();
+                r.reset();
+                r
+            }
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(new_resampler(from, to, channels.len()).map_err(error)?)
+            }
+        };
+        run(resampler, channels, len).map_err(error)
+    })
+}
+
+thread_local! {
+    /// Planned resamplers by (from, to, channels), one set per thread: planning the FFTs and
+    /// the filter costs more than resampling a 4 s clip.
+    static RESAMPLERS: std::cell::RefCell<std::collections::HashMap<(u32, u32, usize), Fft<f32>>> =
+        std::cell::RefCell::new(std::collections::HashMap::new());
+}
+
+fn new_resampler(from: u32, to: u32, channels: usize) -> Result<Fft<f32>, String> {
     let gcd = gcd(from as usize, to as usize);
-    // Input chunks of a few milliseconds, a whole number of the ratio's periods.
+    // Input chunks of about 100 ms, a whole number of the ratio's periods: rubato sizes its
+    // FFT filter by the chunk, and this length keeps 5 kHz within 0.1 dB at 11 kHz while
+    // 5.8 kHz and above are 60 dB down (tests below).
     let period = from as usize / gcd;
-    let chunk = period * (1024 / period).max(1);
-    let mut resampler = Fft::<f32>::new(
+    let chunk = period * (4096 / period).max(1);
+    // One FFT block per chunk (rubato's `new` splits chunks into ~256-frame blocks, whose
+    // short filter rolls off from 3 kHz at 11 kHz).
+    Fft::<f32>::new_custom(
         from as usize,
         to as usize,
         chunk,
-        channels.len(),
+        1,
+        channels,
+        WindowFunction::BlackmanHarris2,
         FixedSync::Input,
     )
-    .map_err(|e| error(e.to_string()))?;
-    let trimmed: Vec<Vec<f32>> = channels.iter().map(|c| c[..len].to_vec()).collect();
-    let input = SequentialSliceOfVecs::new(&trimmed, channels.len(), len)
-        .map_err(|e| error(e.to_string()))?;
+    .map_err(|e| e.to_string())
+}
+
+fn run(
+    resampler: &mut Fft<f32>,
+    channels: &[Vec<f32>],
+    len: usize,
+) -> Result<Vec<Vec<f32>>, String> {
+    let error = |e: &dyn std::fmt::Display| e.to_string();
+    // The adapter reads the first `len` frames of each channel.
+    let input = SequentialSliceOfVecs::new(channels, channels.len(), len).map_err(|e| error(&e))?;
     let out_len = resampler.process_all_needed_output_len(len);
     let mut output = vec![vec![0.0f32; out_len]; channels.len()];
     let mut output_adapter = SequentialSliceOfVecs::new_mut(&mut output, channels.len(), out_len)
-        .map_err(|e| error(e.to_string()))?;
+        .map_err(|e| error(&e))?;
     let (_, produced) = resampler
         .process_all_into_buffer(&input, &mut output_adapter, len, None)
-        .map_err(|e| error(e.to_string()))?;
+        .map_err(|e| error(&e))?;
     for c in &mut output {
         c.truncate(produced);
     }
@@ -89,5 +127,65 @@ mod tests {
         let out = resample(&[sine(7000.0, 44100, 1.0)], 44100, 11000).unwrap();
         let gain_db = 20.0 * (rms(&out[0][1000..10000]) * 2f64.sqrt()).log10();
         assert!(gain_db < -60.0, "{gain_db} dB");
+    }
+}
+
+#[cfg(test)]
+mod quality {
+    use super::*;
+
+    /// Amplitude and frequency of the strongest component of `x` at `rate` (a Hann-windowed
+    /// DFT scanned finely around the expected frequency).
+    fn tone(x: &[f32], rate: f64, near: f64) -> (f64, f64) {
+        let n = x.len();
+        let window: Vec<f64> = (0..n)
+            .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
+            .collect();
+        let gain: f64 = window.iter().sum::<f64>() / 2.0;
+        let mut best = (0.0, near);
+        let mut f = near - 5.0;
+        while f <= near + 5.0 {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (i, (&v, w)) in x.iter().zip(&window).enumerate() {
+                let phase = std::f64::consts::TAU * f * i as f64 / rate;
+                re += f64::from(v) * w * phase.cos();
+                im -= f64::from(v) * w * phase.sin();
+            }
+            let amplitude = (re * re + im * im).sqrt() / gain;
+            if amplitude > best.0 {
+                best = (amplitude, f);
+            }
+            f += 0.25;
+        }
+        best
+    }
+
+    fn sine(f: f64, seconds: f64) -> Vec<f32> {
+        (0..(seconds * 44100.0) as usize)
+            .map(|n| (std::f64::consts::TAU * f * n as f64 / 44100.0).sin() as f32)
+            .collect()
+    }
+
+    #[test]
+    fn in_band_tones_keep_frequency_and_level_and_the_rest_is_removed() {
+        // Below 11 kHz's Nyquist frequency (5.5 kHz), through rubato's passband.
+        for f in [50.0, 440.0, 1000.0, 2500.0, 4000.0, 5000.0] {
+            let out = resample(&[sine(f, 0.5)], 44100, 11000).unwrap();
+            let middle = &out[0][1100..4400];
+            let (amplitude, found) = tone(middle, 11000.0, f);
+            let db = 20.0 * amplitude.log10();
+            eprintln!("{f} Hz: {db:+.4} dB at {found} Hz");
+            assert!(db.abs() < 0.1, "{f} Hz: {db:.3} dB");
+            assert!((found - f).abs() <= 0.5, "{f} Hz came out at {found} Hz");
+        }
+        // Above it: what would alias into the band is at least 60 dB down.
+        for f in [5800.0, 7000.0, 10000.0, 15000.0, 21000.0] {
+            let out = resample(&[sine(f, 0.5)], 44100, 11000).unwrap();
+            let middle = &out[0][1100..4400];
+            let peak = middle.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            let db = 20.0 * f64::from(peak).log10();
+            eprintln!("{f} Hz: peak {db:.1} dB");
+            assert!(db < -60.0, "{f} Hz: {db:.1} dB");
+        }
     }
 }
