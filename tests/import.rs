@@ -264,6 +264,17 @@ fn damaged_samples_are_refused_by_folder_or_skipped_and_listed() {
     }
 }
 
+/// Every file under `dir/episodes`, by path, with its bytes.
+fn episode_files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir.join("episodes"))
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            (p.display().to_string(), std::fs::read(&p).unwrap())
+        })
+        .collect()
+}
+
 #[test]
 fn an_interrupted_import_resumes_to_the_same_bytes() {
     let src = fixtures().join("striking-horizontal");
@@ -273,13 +284,7 @@ fn an_interrupted_import_resumes_to_the_same_bytes() {
             .status
             .success()
     );
-    let whole: BTreeMap<String, Vec<u8>> = std::fs::read_dir(dir.join("episodes"))
-        .unwrap()
-        .map(|e| {
-            let p = e.unwrap().path();
-            (p.display().to_string(), std::fs::read(&p).unwrap())
-        })
-        .collect();
+    let whole = episode_files(&dir);
     let manifest_bytes = std::fs::read(dir.join("manifest.jsonl")).unwrap();
     // What a kill mid-import leaves: some episodes without their row, a half-written
     // temporary, no manifest.
@@ -295,13 +300,7 @@ fn an_interrupted_import_resumes_to_the_same_bytes() {
         "{}",
         text(&out)
     );
-    let again: BTreeMap<String, Vec<u8>> = std::fs::read_dir(dir.join("episodes"))
-        .unwrap()
-        .map(|e| {
-            let p = e.unwrap().path();
-            (p.display().to_string(), std::fs::read(&p).unwrap())
-        })
-        .collect();
+    let again = episode_files(&dir);
     assert_eq!(again, whole);
     assert_eq!(
         std::fs::read(dir.join("manifest.jsonl")).unwrap(),

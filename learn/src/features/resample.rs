@@ -50,11 +50,11 @@ thread_local! {
 
 fn new_resampler(from: u32, to: u32, channels: usize) -> Result<Fft<f32>, String> {
     let gcd = gcd(from as usize, to as usize);
-    // Input chunks of about 100 ms, a whole number of the ratio's periods: rubato sizes its
+    // Input chunks of four of the ratio's periods (40 ms at 44.1 -> 11 kHz): rubato sizes its
     // FFT filter by the chunk, and this length keeps 5 kHz within 0.1 dB at 11 kHz while
-    // 5.8 kHz and above are 60 dB down (tests below).
+    // 5.8 kHz and above are more than 130 dB down (tests below); longer chunks only cost.
     let period = from as usize / gcd;
-    let chunk = period * (4096 / period).max(1);
+    let chunk = period * 4;
     // One FFT block per chunk (rubato's `new` splits chunks into ~256-frame blocks, whose
     // short filter rolls off from 3 kHz at 11 kHz).
     Fft::<f32>::new_custom(
