@@ -38,6 +38,13 @@ enum Command {
 }
 
 fn main() -> Result<()> {
+    // Rust ignores SIGPIPE, so `aurl ... | head` would end in a "Broken pipe" panic; a command
+    // line tool should end quietly instead, as the default disposition does.
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
