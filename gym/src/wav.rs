@@ -267,17 +267,15 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
         }
     }
     // (16-bit samples are always finite.)
-    if let Some((c, i)) = (info.format == WavFormat::F32)
-        .then_some(&out)
-        .into_iter()
-        .flatten()
-        .enumerate()
-        .find_map(|(c, x)| x.iter().position(|v| !v.is_finite()).map(|i| (c, i)))
-    {
-        return Err(invalid(
-            path,
-            format!("sample {i} of channel {c} is not finite"),
-        ));
+    if info.format == WavFormat::F32 {
+        for (c, x) in out.iter().enumerate() {
+            if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+                return Err(invalid(
+                    path,
+                    format!("sample {i} of channel {c} is not finite"),
+                ));
+            }
+        }
     }
     Ok(Audio {
         sample_rate: info.sample_rate,

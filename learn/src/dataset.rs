@@ -226,8 +226,13 @@ impl Layout {
         self.root.join("split.json")
     }
 
+    /// An episode's row file, relative to the dataset directory.
+    pub fn record_name(episode: usize) -> String {
+        format!("episodes/{episode:06}.json")
+    }
+
     pub fn record(&self, episode: usize) -> PathBuf {
-        self.root.join(format!("episodes/{episode:06}.json"))
+        self.root.join(Self::record_name(episode))
     }
 }
 
@@ -273,6 +278,19 @@ pub fn read_metadata(layout: &Layout) -> Result<Metadata, DatasetError> {
 pub fn read_record(path: &Path) -> Result<Record, DatasetError> {
     let text = std::fs::read_to_string(path).map_err(io_error(path))?;
     serde_json::from_str(&text).map_err(|e| invalid(path, format!("not a manifest row: {e}")))
+}
+
+/// The rows of a complete dataset's manifest, in its order.
+pub fn read_manifest(layout: &Layout) -> Result<Vec<Record>, DatasetError> {
+    let path = layout.manifest();
+    let text = std::fs::read_to_string(&path).map_err(io_error(&path))?;
+    text.lines()
+        .enumerate()
+        .map(|(i, line)| {
+            serde_json::from_str(line)
+                .map_err(|e| invalid(&path, format!("line {}: not a manifest row: {e}", i + 1)))
+        })
+        .collect()
 }
 
 /// The manifest's text: one JSON object per line, in episode order.
@@ -675,10 +693,7 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
         let layout = Layout::new(&source);
         let shard_meta = read_metadata(&layout)?;
         for episode in episode_ids(&shard_meta) {
-            for name in [
-                Layout::audio_name(episode),
-                format!("episodes/{episode:06}.json"),
-            ] {
+            for name in [Layout::audio_name(episode), Layout::record_name(episode)] {
                 let bytes =
                     std::fs::read(source.join(&name)).map_err(io_error(&source.join(&name)))?;
                 write_atomic(&out.root.join(&name), &bytes)?;

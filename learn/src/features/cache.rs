@@ -6,7 +6,7 @@
 
 use super::stats::{ChannelStats, Moments, channel_stats, clip_moments};
 use super::{Extractor, FeatureError, Preset};
-use crate::dataset::{Layout, Record, read_metadata, write_atomic};
+use crate::dataset::{Layout, read_manifest, read_metadata, write_atomic};
 use crate::workers::for_each_parallel;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use sha2::{Digest, Sha256};
@@ -117,19 +117,6 @@ pub fn load_or_build(
     Ok((cache, status))
 }
 
-fn records(dir: &Path) -> Result<Vec<Record>, FeatureError> {
-    let path = Layout::new(dir).manifest();
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| FeatureError::Input(format!("{}: {e}", path.display())))?;
-    text.lines()
-        .enumerate()
-        .map(|(i, line)| {
-            serde_json::from_str(line)
-                .map_err(|e| FeatureError::Input(format!("{} line {}: {e}", path.display(), i + 1)))
-        })
-        .collect()
-}
-
 /// Computes the features of every episode of `dir`.
 pub fn build(
     dir: &Path,
@@ -146,7 +133,7 @@ pub fn build(
         .spec();
     let extractor = Extractor::new(preset, &spec, metadata.sample_rate);
     let [channels, mels, frames] = extractor.shape();
-    let rows = records(dir)?;
+    let rows = read_manifest(&layout)?;
     let per = channels * mels * frames;
     // One slot per episode for its features and moments, filled by whichever worker runs it.
     type Computed = (Vec<f32>, Vec<Moments>);
