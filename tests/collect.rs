@@ -153,7 +153,6 @@ fn verify_names_each_kind_of_damage_and_resume_refuses_another_plan() {
         "000002.wav: checksum",
         "000003.wav: missing",
         "000004.json: missing",
-        "episode 3 has no audio", // the manifest row without audio
         "notes.txt: belongs to no episode",
     ] {
         assert!(report.contains(needle), "{needle:?} not in:\n{report}");

@@ -1,11 +1,15 @@
 //! WAV files of [`Audio`]: what a dataset stores per episode and what `aurl listen` writes.
 //!
-//! Writing goes to a temporary file beside the target and is renamed into place only once
-//! complete, so a crash never leaves a truncated WAV under the final name and never destroys
-//! a file that was already there. Reading names the file and what is wrong with it.
+//! A WAV is encoded in memory ([`encode_wav`]) and written to a temporary file beside the
+//! target, synced, then renamed into place ([`write_atomic`]), so a crash never leaves a
+//! truncated WAV under the final name and never destroys a file that was already there; the
+//! caller can checksum the very bytes that were written. Reading ([`decode_wav`],
+//! [`read_wav`]) names the file and what is wrong with it.
 
 use crate::episode::Audio;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use thiserror::Error;
 
 /// How samples are stored.
@@ -50,14 +54,39 @@ fn invalid(path: &Path, reason: impl Into<String>) -> WavError {
     }
 }
 
-/// Where a file is written before it is renamed to `path`: `.NAME.partial` beside it. Every
-/// write-then-rename of the project uses this name, so that whoever resumes knows what an
-/// interrupted write left behind.
+/// Where a file is written before it is renamed to `path`: `.NAME.PID-N.partial` beside it,
+/// unique to this process and write, so that two writers never share (or delete) each other's
+/// temporaries. Every write-then-rename of the project uses this name, so that whoever resumes
+/// knows what an interrupted write left behind (`.*.partial`).
 pub fn partial_path(path: &Path) -> Option<PathBuf> {
+    static WRITES: AtomicU64 = AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, Ordering::Relaxed);
     let mut name = std::ffi::OsString::from(".");
     name.push(path.file_name()?);
-    name.push(".partial");
+    name.push(format!(".{}-{n}.partial", std::process::id()));
     Some(path.with_file_name(name))
+}
+
+/// Whether a file name is one [`partial_path`] makes.
+pub fn is_partial_name(name: &str) -> bool {
+    name.starts_with('.') && name.ends_with(".partial")
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory, synced, then
+/// renamed: readers see the old file or the whole new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = partial_path(path)
+        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file path"))?;
+    let result = (|| {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// The largest magnitude a 16-bit sample reaches, as a fraction of full scale: samples at or
@@ -77,11 +106,18 @@ pub fn quantize_pcm16(x: f32) -> i16 {
     round_to_integer((x * 32768.0).clamp(-32768.0, 32767.0)) as i16
 }
 
-/// Writes `audio` to `path` (write, then rename).
-pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), WavError> {
+/// The bytes of `audio` as a WAV file: the audio must have at least one channel, channels of
+/// one length, and finite samples.
+pub fn encode_wav(audio: &Audio, format: WavFormat) -> Result<Vec<u8>, String> {
     if audio.channels.is_empty() {
-        return Err(invalid(path, "audio has no channels"));
+        return Err("audio has no channels".into());
     }
+    let channels = u16::try_from(audio.channels.len()).map_err(|_| {
+        format!(
+            "{} channels; a WAV holds at most 65535",
+            audio.channels.len()
+        )
+    })?;
     let len = audio.len();
     if let Some((i, c)) = audio
         .channels
@@ -89,9 +125,9 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
         .enumerate()
         .find(|(_, c)| c.len() != len)
     {
-        return Err(invalid(
-            path,
-            format!("channel {i} has {} samples, channel 0 has {len}", c.len()),
+        return Err(format!(
+            "channel {i} has {} samples, channel 0 has {len}",
+            c.len()
         ));
     }
     if let Some(i) = audio
@@ -99,65 +135,62 @@ pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), Wa
         .iter()
         .position(|c| c.iter().any(|x| !x.is_finite()))
     {
-        return Err(invalid(
-            path,
-            format!("channel {i} holds a non-finite sample"),
-        ));
+        return Err(format!("channel {i} holds a non-finite sample"));
     }
+    let width = match format {
+        WavFormat::Pcm16 => 2,
+        WavFormat::F32 => 4,
+    };
+    let data_bytes = len
+        .checked_mul(audio.channels.len() * width)
+        .and_then(|n| u32::try_from(n).ok())
+        .filter(|&n| n <= u32::MAX - 44)
+        .ok_or_else(|| format!("{len} samples x {channels} channels do not fit a WAV file"))?;
     let spec = hound::WavSpec {
-        channels: audio.channels.len() as u16,
+        channels,
         sample_rate: audio.sample_rate,
-        bits_per_sample: match format {
-            WavFormat::Pcm16 => 16,
-            WavFormat::F32 => 32,
-        },
+        bits_per_sample: (width * 8) as u16,
         sample_format: match format {
             WavFormat::Pcm16 => hound::SampleFormat::Int,
             WavFormat::F32 => hound::SampleFormat::Float,
         },
     };
-    let tmp = partial_path(path).ok_or_else(|| invalid(path, "not a file path"))?;
-    let io = |error: std::io::Error| WavError::Io {
-        path: path.to_path_buf(),
-        error,
-    };
-    let hound_err = |e: hound::Error| match e {
-        hound::Error::IoError(e) => io(e),
-        other => invalid(path, other.to_string()),
-    };
-    let result = (|| {
-        let mut writer = hound::WavWriter::create(&tmp, spec).map_err(hound_err)?;
+    let mut bytes = Vec::with_capacity(data_bytes as usize + 64);
+    let result = (|| -> Result<(), hound::Error> {
+        let mut writer = hound::WavWriter::new(std::io::Cursor::new(&mut bytes), spec)?;
         match format {
             WavFormat::Pcm16 => {
                 // hound's 16-bit writer buffers the block and writes it at once: some five
                 // times faster than a checked write per sample.
-                let mut block = writer.get_i16_writer((len * audio.channels.len()) as u32);
+                let mut block = writer.get_i16_writer(data_bytes / 2);
                 for n in 0..len {
                     for channel in &audio.channels {
                         block.write_sample(quantize_pcm16(channel[n]));
                     }
                 }
-                block.flush().map_err(hound_err)?;
+                block.flush()?;
             }
             WavFormat::F32 => {
                 for n in 0..len {
                     for channel in &audio.channels {
-                        writer.write_sample(channel[n]).map_err(hound_err)?;
+                        writer.write_sample(channel[n])?;
                     }
                 }
             }
         }
-        writer.finalize().map_err(hound_err)?;
-        // Durable before it gets its final name.
-        std::fs::File::open(&tmp)
-            .and_then(|f| f.sync_all())
-            .map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        writer.finalize()
     })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    result.map_err(|e| e.to_string())?;
+    Ok(bytes)
+}
+
+/// Writes `audio` to `path` (encode, write, then rename).
+pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), WavError> {
+    let bytes = encode_wav(audio, format).map_err(|reason| invalid(path, reason))?;
+    write_atomic(path, &bytes).map_err(|error| WavError::Io {
+        path: path.to_path_buf(),
+        error,
+    })
 }
 
 /// What a WAV file's header says, checked against the file's size.
@@ -179,33 +212,35 @@ impl WavInfo {
     }
 }
 
-/// Opens a WAV file and checks its header (16-bit PCM or 32-bit float, at least one channel,
-/// sample data as long as declared) without reading the samples; returns the header and the
-/// reader positioned at the data.
-fn open_wav(
-    path: &Path,
-) -> Result<(WavInfo, hound::WavReader<std::io::BufReader<std::fs::File>>), WavError> {
-    let reader = hound::WavReader::open(path).map_err(|e| match e {
-        hound::Error::IoError(error) => WavError::Io {
-            path: path.to_path_buf(),
-            error,
-        },
-        other => invalid(path, format!("not a readable WAV file: {other}")),
+/// Parses and checks a WAV header (16-bit PCM or 32-bit float, at least one channel, sample
+/// data as long as declared within the `size` bytes of the whole file) from `reader`, leaving
+/// it at the sample data.
+fn parse_header<R: std::io::Read>(
+    reader: R,
+    size: u64,
+) -> Result<(WavInfo, hound::WavReader<R>), String> {
+    // A canonical header is 44 bytes; hound's "Failed to read enough bytes" would not say that.
+    const HEADER_BYTES: u64 = 44;
+    let reader = hound::WavReader::new(reader).map_err(|e| match e {
+        _ if size < HEADER_BYTES => {
+            format!(
+                "{size} bytes: too short for a WAV file (its header alone takes {HEADER_BYTES})"
+            )
+        }
+        hound::Error::IoError(error) => error.to_string(),
+        other => format!("not a readable WAV file ({size} bytes): {other}"),
     })?;
     let spec = reader.spec();
     let channels = spec.channels as usize;
     if channels == 0 {
-        return Err(invalid(path, "the header declares 0 channels"));
+        return Err("the header declares 0 channels".into());
     }
     let format = match (spec.sample_format, spec.bits_per_sample) {
         (hound::SampleFormat::Int, 16) => WavFormat::Pcm16,
         (hound::SampleFormat::Float, 32) => WavFormat::F32,
         (format, bits) => {
-            return Err(invalid(
-                path,
-                format!(
-                    "unsupported sample format {format:?} with {bits} bits (16-bit PCM or 32-bit float)"
-                ),
+            return Err(format!(
+                "unsupported sample format {format:?} with {bits} bits (16-bit PCM or 32-bit float)"
             ));
         }
     };
@@ -215,20 +250,14 @@ fn open_wav(
         frames: reader.duration() as usize,
         format,
     };
-    let size = info.frames * channels * info.bytes_per_sample();
-    let file_size = std::fs::metadata(path)
-        .map_err(|error| WavError::Io {
-            path: path.to_path_buf(),
-            error,
-        })?
-        .len();
-    if size as u64 > file_size {
-        return Err(invalid(
-            path,
-            format!(
-                "truncated: the header declares {} frames x {channels} channels ({size} bytes of samples), the file has {file_size} bytes",
-                info.frames
-            ),
+    if info.sample_rate == 0 {
+        return Err("the header declares a sample rate of 0 Hz".into());
+    }
+    let data = info.frames as u64 * channels as u64 * info.bytes_per_sample() as u64;
+    if data > size {
+        return Err(format!(
+            "truncated: the header declares {} frames x {channels} channels ({data} bytes of samples), the file has {size} bytes",
+            info.frames
         ));
     }
     Ok((info, reader))
@@ -236,28 +265,47 @@ fn open_wav(
 
 /// A WAV file's header, checked as [`read_wav`] checks it, without reading the samples.
 pub fn probe_wav(path: &Path) -> Result<WavInfo, WavError> {
-    open_wav(path).map(|(info, _)| info)
+    let io = |error| WavError::Io {
+        path: path.to_path_buf(),
+        error,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    parse_header(std::io::BufReader::new(file), size)
+        .map(|(info, _)| info)
+        .map_err(|reason| invalid(path, reason))
 }
 
-/// Reads a WAV file (16-bit PCM or 32-bit float) into [`Audio`] with samples in [-1, 1]; the
-/// channels are named `ch0`, `ch1`, ... (a WAV file does not name them).
+/// Reads a WAV file (16-bit PCM or 32-bit float) into [`Audio`], as [`decode_wav`] does.
 pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
-    let (info, reader) = open_wav(path)?;
-    let (channels, declared) = (info.channels, info.frames);
-    // hound has parsed the header and stopped at the data; decoding the data chunk in one
-    // read is some ten times faster than its per-sample iterator.
-    let mut data = vec![0u8; declared * channels * info.bytes_per_sample()];
-    std::io::Read::read_exact(&mut reader.into_inner(), &mut data).map_err(|e| {
-        invalid(
-            path,
-            format!(
-                "truncated sample data (the header declares {declared} frames x {channels} channels): {e}"
-            ),
-        )
+    let bytes = std::fs::read(path).map_err(|error| WavError::Io {
+        path: path.to_path_buf(),
+        error,
     })?;
+    decode_wav(&bytes).map_err(|reason| invalid(path, reason))
+}
+
+/// Decodes the bytes of a WAV file (16-bit PCM or 32-bit float) into [`Audio`] with samples in
+/// [-1, 1]; the channels are named `ch0`, `ch1`, ... (a WAV file does not name them). Reading
+/// the bytes first lets a caller checksum exactly what it decodes.
+pub fn decode_wav(bytes: &[u8]) -> Result<Audio, String> {
+    let (info, reader) = parse_header(std::io::Cursor::new(bytes), bytes.len() as u64)?;
+    let (channels, declared) = (info.channels, info.frames);
+    // hound has parsed the header and stopped at the data; decoding the data chunk in place is
+    // some ten times faster than its per-sample iterator.
+    let start = reader.into_inner().position() as usize;
+    let width = info.bytes_per_sample();
+    let data = bytes
+        .get(start..)
+        .and_then(|rest| rest.get(..declared * channels * width))
+        .ok_or_else(|| {
+            format!(
+                "truncated sample data (the header declares {declared} frames x {channels} channels, the file has {} bytes after its header)",
+                bytes.len().saturating_sub(start)
+            )
+        })?;
     // Decoded straight into the channels, frame by frame.
     let mut out = vec![Vec::with_capacity(declared); channels];
-    let width = info.bytes_per_sample();
     for frame in data.chunks_exact(width * channels) {
         for (c, b) in out.iter_mut().zip(frame.chunks_exact(width)) {
             c.push(match info.format {
@@ -270,10 +318,7 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
     if info.format == WavFormat::F32 {
         for (c, x) in out.iter().enumerate() {
             if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-                return Err(invalid(
-                    path,
-                    format!("sample {i} of channel {c} is not finite"),
-                ));
+                return Err(format!("sample {i} of channel {c} is not finite"));
             }
         }
     }
@@ -336,7 +381,17 @@ mod tests {
         let err = read_wav(&cut).unwrap_err().to_string();
         assert!(err.contains("cut.wav"), "{err}");
         std::fs::write(&cut, b"RIFF....not a wave").unwrap();
-        assert!(read_wav(&cut).unwrap_err().to_string().contains("cut.wav"));
+        let err = read_wav(&cut).unwrap_err().to_string();
+        assert!(
+            err.contains("cut.wav") && err.contains("too short for a WAV file"),
+            "{err}"
+        );
+        std::fs::write(&cut, &bytes[..100]).unwrap();
+        let err = probe_wav(&cut).unwrap_err().to_string();
+        assert!(
+            err.contains("cut.wav") && err.contains("truncated"),
+            "{err}"
+        );
         // A non-finite sample refuses the write and leaves the good file as it was.
         let mut bad = tone();
         bad.channels[1][7] = f32::NAN;

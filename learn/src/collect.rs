@@ -4,8 +4,8 @@
 //! per worker) and a real robot (one).
 
 use crate::dataset::{
-    DatasetError, FORMAT, FORMAT_VERSION, Layout, Metadata, Record, Shard, episode_ids,
-    open_for_writing, write_episode, write_manifest,
+    DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, Layout, Metadata, Planned, Record, Shard,
+    episode_ids, limits, open_for_writing, write_episode, write_manifest,
 };
 use crate::workers::for_each_parallel;
 use aurl_gym::{RobotBackend, TaskSpec, trajectory};
@@ -47,19 +47,30 @@ pub struct Plan {
 }
 
 /// `n` distinct actions drawn uniformly from the task's action space (integer dimensions
-/// inclusive), reproducibly from `seed`.
-pub fn draw_actions(spec: &TaskSpec, n: usize, seed: u64) -> Vec<Vec<f64>> {
+/// inclusive), reproducibly from `seed`. Every task has a continuous dimension, so repeated
+/// draws are vanishingly rare; a bounded number of tries keeps a space without one (an edited
+/// task) from looping for ever.
+pub fn draw_actions(spec: &TaskSpec, n: usize, seed: u64) -> Result<Vec<Vec<f64>>, CollectError> {
+    limits::within("actions", n, 0, limits::MAX_ACTIONS).map_err(CollectError::Config)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut seen = BTreeSet::new();
     let mut actions = Vec::with_capacity(n);
+    let mut tries = 0usize;
     while actions.len() < n {
+        tries += 1;
+        if tries > 100 * n + 1000 {
+            return Err(CollectError::Config(format!(
+                "{} has fewer than {n} distinct actions",
+                spec.name
+            )));
+        }
         let action = spec.sample_action(&mut rng);
         let key: Vec<u64> = action.iter().map(|v| v.to_bits()).collect();
         if seen.insert(key) {
             actions.push(action);
         }
     }
-    actions
+    Ok(actions)
 }
 
 /// The seed of episode `episode` of a collection seeded with `seed`: independent of which
@@ -83,6 +94,9 @@ pub struct Summary {
     pub collected: usize,
     /// Episodes of the directory whose program ended in a fault (a protective stop).
     pub faults: usize,
+    /// Episodes that were there but damaged (a partial row, a missing or changed WAV) and
+    /// were recorded again, each with why.
+    pub redone: Vec<String>,
 }
 
 /// Collects `plan` into `dir` with backends from `make_backend` (called once per worker),
@@ -98,12 +112,38 @@ where
     B: RobotBackend + Send,
     F: Fn() -> Result<B, B::Error>,
 {
-    if plan.actions == 0 || plan.repeats == 0 || plan.jobs == 0 {
-        return Err(CollectError::Config(
-            "--actions, --repeats and --jobs must be at least 1".into(),
-        ));
+    // Bounds first, so that an absurd plan fails before any backend starts.
+    let config = |r: Result<(), String>| r.map_err(CollectError::Config);
+    config(limits::within(
+        "--actions",
+        plan.actions,
+        1,
+        limits::MAX_ACTIONS,
+    ))?;
+    config(limits::within(
+        "--repeats",
+        plan.repeats,
+        1,
+        limits::MAX_REPEATS,
+    ))?;
+    config(limits::within(
+        "--actions x --repeats",
+        plan.actions.saturating_mul(plan.repeats),
+        1,
+        limits::MAX_EPISODES,
+    ))?;
+    config(limits::within("--jobs", plan.jobs, 1, 1024))?;
+    if plan.shard.count() > plan.actions {
+        return Err(CollectError::Config(format!(
+            "--shard {}/{}: more shards than the {} actions",
+            plan.shard.index(),
+            plan.shard.count(),
+            plan.actions
+        )));
     }
     let layout = Layout::new(dir);
+    let _lock = DatasetLock::exclusive(dir, &plan.command)?;
+    let actions = draw_actions(&plan.spec, plan.actions, plan.seed)?;
     let backend_error = |e: B::Error| CollectError::Backend(e.to_string());
     let mut backends = Vec::with_capacity(plan.jobs);
     for _ in 0..plan.jobs {
@@ -135,8 +175,12 @@ where
         software: format!("aurl {}", env!("CARGO_PKG_VERSION")),
         command: plan.command.clone(),
     };
-    let todo = open_for_writing(&layout, &metadata)?;
-    let actions = draw_actions(&plan.spec, plan.actions, plan.seed);
+    let planned = |episode: usize| Planned {
+        action: actions[episode / plan.repeats].clone(),
+        seed: Some(episode_seed(plan.seed, episode)),
+    };
+    let resume = open_for_writing(&layout, &metadata, &planned)?;
+    let todo = resume.todo;
     let total = episode_ids(&metadata).count();
     let resumed = total - todo.len();
     progress(resumed, total);
@@ -153,6 +197,7 @@ where
         resumed,
         collected: todo.len(),
         faults: records.iter().filter(|r| r.fault.is_some()).count(),
+        redone: resume.redone,
     })
 }
 
@@ -222,9 +267,9 @@ mod tests {
     #[test]
     fn actions_are_unique_reproducible_and_in_the_space() {
         let spec = aurl_gym::TaskId::StrikingHorizontal.spec();
-        let a = draw_actions(&spec, 200, 3);
-        assert_eq!(a, draw_actions(&spec, 200, 3));
-        assert_ne!(a, draw_actions(&spec, 200, 4));
+        let a = draw_actions(&spec, 200, 3).unwrap();
+        assert_eq!(a, draw_actions(&spec, 200, 3).unwrap());
+        assert_ne!(a, draw_actions(&spec, 200, 4).unwrap());
         let distinct: BTreeSet<Vec<u64>> = a
             .iter()
             .map(|x| x.iter().map(|v| v.to_bits()).collect())
@@ -246,6 +291,9 @@ mod tests {
         let s: Shard = "1/3".parse().unwrap();
         assert!(s.holds(1) && s.holds(4) && !s.holds(2));
         assert!("3/3".parse::<Shard>().is_err());
+        assert!("0/0".parse::<Shard>().is_err());
+        let e = serde_json::from_str::<Shard>(r#"{"index": 0, "count": 0}"#).unwrap_err();
+        assert!(e.to_string().contains("0/0"), "{e}");
         assert!("a/3".parse::<Shard>().unwrap_err().contains("\"a\""));
     }
 }

@@ -23,8 +23,8 @@
 //! An import is resumable like a collection: rerunning the same command continues it.
 
 use crate::dataset::{
-    DatasetError, FORMAT, FORMAT_VERSION, Layout, Metadata, Record, Shard, Source, episode_ids,
-    open_for_writing, write_episode, write_manifest,
+    DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, IMPORTED_BACKEND, Layout, Metadata, Planned,
+    Record, Shard, Source, episode_ids, limits, open_for_writing, write_episode, write_manifest,
 };
 use crate::torchfile::{DType, read_tensor};
 use crate::workers::for_each_parallel;
@@ -157,6 +157,13 @@ fn scan_sample(dir: &Path, folder: &str, spec: &TaskSpec) -> Result<Sample, Stri
     if info.frames == 0 {
         return Err(format!("{AUDIO_FILE}: no samples"));
     }
+    if info.frames > limits::MAX_CLIP_SAMPLES {
+        return Err(format!(
+            "{AUDIO_FILE}: {} samples per channel, more than the {} a clip may have",
+            info.frames,
+            limits::MAX_CLIP_SAMPLES
+        ));
+    }
     Ok(Sample {
         folder: folder.to_string(),
         action: tensor.values,
@@ -253,8 +260,10 @@ fn plan(src: &Path, options: &ImportOptions) -> Result<Plan, ImportError> {
         groups[g].push(s);
     }
     let repeats = match options.repeats {
-        Some(0) => return Err(ImportError::Source("--repeats must be at least 1".into())),
-        Some(r) => r,
+        Some(r) => {
+            limits::within("--repeats", r, 1, limits::MAX_REPEATS).map_err(ImportError::Source)?;
+            r
+        }
         None => {
             // The most common count, the larger on a tie.
             let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
@@ -287,12 +296,11 @@ fn plan(src: &Path, options: &ImportOptions) -> Result<Plan, ImportError> {
     let kept = || actions.iter().flatten();
     let longest = kept().map(|s| s.frames).max().expect("at least one sample");
     let clip_samples = match options.clip_samples {
-        Some(0) => {
-            return Err(ImportError::Source(
-                "--clip-samples must be at least 1".into(),
-            ));
+        Some(n) => {
+            limits::within("--clip-samples", n, 1, limits::MAX_CLIP_SAMPLES)
+                .map_err(ImportError::Source)?;
+            n
         }
-        Some(n) => n,
         None => longest,
     };
     let distinct = |f: &dyn Fn(&Sample) -> String| -> Vec<String> {
@@ -323,7 +331,7 @@ fn plan(src: &Path, options: &ImportOptions) -> Result<Plan, ImportError> {
         version: FORMAT_VERSION,
         task: spec.name.into(),
         action_names: spec.action_space.names.clone(),
-        backend: "aurl-recordings".into(),
+        backend: IMPORTED_BACKEND.into(),
         backend_settings,
         sample_rate: SAMPLE_RATE,
         microphones: spec.microphones.iter().map(|m| m.to_string()).collect(),
@@ -366,9 +374,9 @@ pub fn import_aurl(
     options: &ImportOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<ImportSummary, ImportError> {
-    if options.jobs == 0 {
-        return Err(ImportError::Source("--jobs must be at least 1".into()));
-    }
+    limits::within("--jobs", options.jobs, 1, 1024).map_err(ImportError::Source)?;
+    refuse_overlap(src, dir)?;
+    // The plan only reads the source: a refused import writes nothing, not even the lock.
     let Plan {
         actions,
         repeats,
@@ -376,8 +384,13 @@ pub fn import_aurl(
         metadata,
         mut summary,
     } = plan(src, options)?;
+    let _lock = DatasetLock::exclusive(dir, &options.command)?;
     let layout = Layout::new(dir);
-    let todo = open_for_writing(&layout, &metadata)?;
+    let planned = |episode: usize| Planned {
+        action: actions[episode / repeats][0].action.clone(),
+        seed: None,
+    };
+    let todo = open_for_writing(&layout, &metadata, &planned)?.todo;
     let total = episode_ids(&metadata).count();
     summary.resumed = total - todo.len();
     summary.imported = todo.len();
@@ -404,6 +417,40 @@ pub fn import_aurl(
     )?;
     write_manifest(&layout, &metadata)?;
     Ok(summary)
+}
+
+/// Refuses a dataset directory that is the source, inside it (it would become one of its
+/// sample folders) or holds it (the import would write over the recordings' neighbours).
+fn refuse_overlap(src: &Path, dir: &Path) -> Result<(), ImportError> {
+    let src = std::fs::canonicalize(src)
+        .map_err(|e| ImportError::Source(format!("{}: {e}", src.display())))?;
+    // The dataset directory may not exist yet: resolve its nearest existing ancestor.
+    let mut existing = dir.to_path_buf();
+    let mut rest = Vec::new();
+    let dir_resolved = loop {
+        if let Ok(c) = std::fs::canonicalize(&existing) {
+            break rest.iter().rev().fold(c, |p: PathBuf, part| p.join(part));
+        }
+        match (existing.parent(), existing.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                existing = if parent.as_os_str().is_empty() {
+                    PathBuf::from(".")
+                } else {
+                    parent.to_path_buf()
+                };
+            }
+            _ => break dir.to_path_buf(),
+        }
+    };
+    if dir_resolved.starts_with(&src) || src.starts_with(&dir_resolved) {
+        return Err(ImportError::Source(format!(
+            "{} and {} overlap: import into a directory outside the recordings",
+            dir.display(),
+            src.display()
+        )));
+    }
+    Ok(())
 }
 
 fn import_episode(

@@ -12,7 +12,10 @@
 //! numbers and strings, and call exactly two things, `torch._utils._rebuild_tensor_v2` (and
 //! its older form) and `collections.OrderedDict`. Any other callable is an error naming it, so
 //! a hostile file cannot run code, and every length it declares is checked against the bytes
-//! it holds.
+//! it holds. Nor can a file of a few hundred bytes exhaust the reader: the values the pickle
+//! builds are bounded in number and nesting (memo references that copy themselves, millions of
+//! nested lists), a tensor's elements must lie inside its storage (no shape of 10^10 over a
+//! stride of 0, no offset that wraps), and all index arithmetic is checked.
 
 use std::collections::HashMap;
 use std::io::Read;
@@ -113,7 +116,16 @@ pub struct Tensor {
 
 /// Largest file this reader opens: an action tensor takes a few hundred bytes; a file of more
 /// than this is not one.
-const MAX_FILE_BYTES: u64 = 64 << 20;
+const MAX_FILE_BYTES: u64 = 4 << 20;
+/// Most values the pickle may build or copy (a saved tensor's pickle builds some thirty), with
+/// every 64 bytes of a string counted as one.
+const MAX_VALUES: usize = 100_000;
+/// Deepest nesting of tuples, lists and dictionaries (a saved tensor's: 3), and most open
+/// MARKs.
+const MAX_DEPTH: usize = 32;
+/// Most dimensions and elements of a tensor.
+const MAX_RANK: usize = 16;
+const MAX_ELEMENTS: usize = 1 << 20;
 
 /// Reads the tensor `torch.save` wrote to `path`.
 pub fn read_tensor(path: &Path) -> Result<Tensor, TorchFileError> {
@@ -169,10 +181,18 @@ fn parse_zip(bytes: &[u8]) -> Result<Tensor, String> {
         if entry.size() > MAX_FILE_BYTES {
             return Err(format!("{name}: declares {} bytes", entry.size()));
         }
+        // Read no more than the bound, whatever the entry declares (a deflate stream can
+        // inflate beyond its declared size).
         let mut out = Vec::with_capacity(entry.size() as usize);
-        entry
+        (&mut entry)
+            .take(MAX_FILE_BYTES + 1)
             .read_to_end(&mut out)
             .map_err(|e| format!("{name}: {e}"))?;
+        if out.len() as u64 > MAX_FILE_BYTES {
+            return Err(format!(
+                "{name}: inflates to more than {MAX_FILE_BYTES} bytes"
+            ));
+        }
         Ok(Some(out))
     };
     let little_endian = match read_entry(&format!("{prefix}byteorder"))? {
@@ -272,22 +292,49 @@ struct TensorRef {
 }
 
 impl TensorRef {
-    /// The tensor's values from its storage's bytes, following offset and strides.
+    /// The tensor's values from its storage's bytes, following offset and strides; every
+    /// element must lie inside the storage.
     fn materialize(self, data: &[u8], little_endian: bool) -> Result<Tensor, String> {
         let size = self.storage.dtype.size();
-        if data.len() != self.storage.numel * size {
+        let storage_bytes = self.storage.numel.checked_mul(size);
+        if storage_bytes != Some(data.len()) {
             return Err(format!(
                 "the storage {} holds {} bytes, its {} {:?} elements need {}",
                 self.storage.key,
                 data.len(),
                 self.storage.numel,
                 self.storage.dtype,
-                self.storage.numel * size
+                storage_bytes.map_or("more than memory holds".into(), |b| b.to_string())
             ));
         }
-        let count: usize = self.shape.iter().product();
-        // The storage index of every element, in row-major order.
-        let mut indices = vec![self.offset];
+        if self.shape.len() > MAX_RANK {
+            return Err(format!("a tensor of {} dimensions", self.shape.len()));
+        }
+        let count = self
+            .shape
+            .iter()
+            .try_fold(1usize, |n, &d| n.checked_mul(d))
+            .filter(|&n| n <= MAX_ELEMENTS)
+            .ok_or_else(|| format!("a tensor of size {:?}: too many elements", self.shape))?;
+        if count > 0 {
+            // The last element's storage index bounds all others (strides are non-negative).
+            let last = self
+                .shape
+                .iter()
+                .zip(&self.stride)
+                .try_fold(self.offset, |at, (&n, &s)| {
+                    (n - 1).checked_mul(s).and_then(|d| at.checked_add(d))
+                });
+            if !last.is_some_and(|l| l < self.storage.numel) {
+                return Err(format!(
+                    "a tensor of size {:?}, stride {:?} and offset {} reaches outside its storage of {} elements",
+                    self.shape, self.stride, self.offset, self.storage.numel
+                ));
+            }
+        }
+        // The storage index of every element, in row-major order (in range, checked above).
+        let mut indices = Vec::with_capacity(count);
+        indices.push(self.offset);
         for (&n, &s) in self.shape.iter().zip(&self.stride) {
             indices = indices
                 .iter()
@@ -298,15 +345,9 @@ impl TensorRef {
         let values = indices
             .into_iter()
             .map(|i| {
-                let b = data.get(i * size..(i + 1) * size).ok_or_else(|| {
-                    format!(
-                        "element {i} is outside the storage of {}",
-                        self.storage.numel
-                    )
-                })?;
                 self.storage
                     .dtype
-                    .decode(b, little_endian)
+                    .decode(&data[i * size..(i + 1) * size], little_endian)
                     .ok_or_else(|| format!("the integer at {i} is too large for an f64"))
             })
             .collect::<Result<Vec<f64>, String>>()?;
@@ -378,14 +419,43 @@ impl Value {
     }
 }
 
+/// A value on the unpickler's stack or in its memo, with what it costs: how deeply it nests
+/// and how many values (counting every 64 bytes of a string as one) it holds. The costs are
+/// kept beside the values so that no check has to walk a value (which a hostile nesting would
+/// make recursive).
+#[derive(Clone, Debug)]
+struct Slot {
+    value: Value,
+    depth: usize,
+    weight: usize,
+}
+
+impl Slot {
+    fn leaf(value: Value) -> Slot {
+        let bytes = match &value {
+            Value::Str(s) => s.len(),
+            Value::Bytes(b) => b.len(),
+            Value::Global(m, n) => m.len() + n.len(),
+            _ => 0,
+        };
+        Slot {
+            value,
+            depth: 0,
+            weight: 1 + bytes / 64,
+        }
+    }
+}
+
 /// The pickle opcodes `torch.save` emits (protocol 2) and the few later ones a re-saved file
 /// may hold. Their meaning is the Python `pickle` module's.
 struct Unpickler<'a> {
     bytes: &'a [u8],
     at: usize,
-    stack: Vec<Value>,
+    stack: Vec<Slot>,
     marks: Vec<usize>,
-    memo: HashMap<u32, Value>,
+    memo: HashMap<u32, Slot>,
+    /// Values built or copied so far, against [`MAX_VALUES`].
+    built: usize,
 }
 
 impl<'a> Unpickler<'a> {
@@ -396,6 +466,7 @@ impl<'a> Unpickler<'a> {
             stack: Vec::new(),
             marks: Vec::new(),
             memo: HashMap::new(),
+            built: 0,
         }
     }
 
@@ -430,14 +501,60 @@ impl<'a> Unpickler<'a> {
         String::from_utf8(self.take(n)?.to_vec()).map_err(|_| "a string that is not UTF-8".into())
     }
 
-    fn pop(&mut self) -> Result<Value, String> {
+    /// Counts `weight` more values built or copied, refusing a pickle that builds too many.
+    fn charge(&mut self, weight: usize) -> Result<(), String> {
+        self.built = self.built.saturating_add(weight);
+        if self.built > MAX_VALUES {
+            return Err(format!(
+                "the pickle builds more than {MAX_VALUES} values (at byte {}); a saved tensor builds a few dozen",
+                self.at
+            ));
+        }
+        Ok(())
+    }
+
+    fn push(&mut self, slot: Slot) -> Result<(), String> {
+        if slot.depth > MAX_DEPTH {
+            return Err(format!(
+                "values nested more than {MAX_DEPTH} deep (at byte {})",
+                self.at
+            ));
+        }
+        self.stack.push(slot);
+        Ok(())
+    }
+
+    fn push_leaf(&mut self, value: Value) -> Result<(), String> {
+        let slot = Slot::leaf(value);
+        self.charge(slot.weight)?;
+        self.push(slot)
+    }
+
+    /// Pushes the value `make` builds of `items` (already counted).
+    fn push_container(
+        &mut self,
+        items: Vec<Slot>,
+        make: impl FnOnce(Vec<Value>) -> Value,
+    ) -> Result<(), String> {
+        self.charge(1)?;
+        let depth = 1 + items.iter().map(|s| s.depth).max().unwrap_or(0);
+        let weight = 1 + items.iter().map(|s| s.weight).sum::<usize>();
+        let value = make(items.into_iter().map(|s| s.value).collect());
+        self.push(Slot {
+            value,
+            depth,
+            weight,
+        })
+    }
+
+    fn pop(&mut self) -> Result<Slot, String> {
         self.stack
             .pop()
             .ok_or_else(|| "the pickle's stack ran empty".into())
     }
 
     /// The values above the last mark, removing the mark.
-    fn pop_mark(&mut self) -> Result<Vec<Value>, String> {
+    fn pop_mark(&mut self) -> Result<Vec<Slot>, String> {
         let mark = self.marks.pop().ok_or("no MARK to close")?;
         if mark > self.stack.len() {
             return Err("a MARK above the stack".into());
@@ -445,22 +562,44 @@ impl<'a> Unpickler<'a> {
         Ok(self.stack.split_off(mark))
     }
 
-    fn top(&mut self) -> Result<&mut Value, String> {
-        self.stack
+    /// Adds `items` to the container on top of the stack with `add`, keeping its costs.
+    fn extend_top(
+        &mut self,
+        items: Vec<Slot>,
+        add: impl FnOnce(&mut Value, Vec<Value>) -> Result<(), String>,
+    ) -> Result<(), String> {
+        let depth = items.iter().map(|s| s.depth + 1).max().unwrap_or(0);
+        let weight: usize = items.iter().map(|s| s.weight).sum();
+        let top = self
+            .stack
             .last_mut()
-            .ok_or_else(|| "the pickle's stack ran empty".into())
+            .ok_or("the pickle's stack ran empty")?;
+        add(&mut top.value, items.into_iter().map(|s| s.value).collect())?;
+        top.depth = top.depth.max(depth);
+        top.weight = top.weight.saturating_add(weight);
+        if top.depth > MAX_DEPTH {
+            return Err(format!(
+                "values nested more than {MAX_DEPTH} deep (at byte {})",
+                self.at
+            ));
+        }
+        Ok(())
     }
 
-    fn memo_get(&self, key: u32) -> Result<Value, String> {
-        self.memo
+    fn memo_get(&mut self, key: u32) -> Result<(), String> {
+        let slot = self
+            .memo
             .get(&key)
             .cloned()
-            .ok_or_else(|| format!("memo entry {key} was never stored"))
+            .ok_or_else(|| format!("memo entry {key} was never stored"))?;
+        self.charge(slot.weight)?;
+        self.push(slot)
     }
 
     fn memo_put(&mut self, key: u32) -> Result<(), String> {
-        let v = self.stack.last().ok_or("PUT on an empty stack")?.clone();
-        self.memo.insert(key, v);
+        let slot = self.stack.last().ok_or("PUT on an empty stack")?.clone();
+        self.charge(slot.weight)?;
+        self.memo.insert(key, slot);
         Ok(())
     }
 
@@ -480,23 +619,28 @@ impl<'a> Unpickler<'a> {
                 }
                 b'.' => {
                     let v = self.pop()?;
-                    return Ok((v, self.at));
+                    return Ok((v.value, self.at));
                 }
-                b'(' => self.marks.push(self.stack.len()),
-                b'N' => self.stack.push(Value::None),
-                0x88 => self.stack.push(Value::Bool(true)),
-                0x89 => self.stack.push(Value::Bool(false)),
+                b'(' => {
+                    if self.marks.len() >= MAX_DEPTH {
+                        return Err(format!("more than {MAX_DEPTH} open MARKs"));
+                    }
+                    self.marks.push(self.stack.len());
+                }
+                b'N' => self.push_leaf(Value::None)?,
+                0x88 => self.push_leaf(Value::Bool(true))?,
+                0x89 => self.push_leaf(Value::Bool(false))?,
                 b'K' => {
                     let v = self.u8()?;
-                    self.stack.push(Value::Int(i64::from(v)));
+                    self.push_leaf(Value::Int(i64::from(v)))?;
                 }
                 b'M' => {
                     let v = u16::from_le_bytes(self.le()?);
-                    self.stack.push(Value::Int(i64::from(v)));
+                    self.push_leaf(Value::Int(i64::from(v)))?;
                 }
                 b'J' => {
                     let v = i32::from_le_bytes(self.le()?);
-                    self.stack.push(Value::Int(i64::from(v)));
+                    self.push_leaf(Value::Int(i64::from(v)))?;
                 }
                 0x8a => {
                     // LONG1: little-endian two's complement of n bytes.
@@ -513,44 +657,44 @@ impl<'a> Unpickler<'a> {
                     } else {
                         return Err(format!("an integer of {n} bytes"));
                     };
-                    self.stack.push(Value::Int(v));
+                    self.push_leaf(Value::Int(v))?;
                 }
                 b'G' => {
                     let v = f64::from_be_bytes(self.le()?);
-                    self.stack.push(Value::Float(v));
+                    self.push_leaf(Value::Float(v))?;
                 }
                 b'X' => {
                     let n = u32::from_le_bytes(self.le()?) as usize;
                     let s = self.text(n)?;
-                    self.stack.push(Value::Str(s));
+                    self.push_leaf(Value::Str(s))?;
                 }
                 0x8c => {
                     let n = self.u8()? as usize;
                     let s = self.text(n)?;
-                    self.stack.push(Value::Str(s));
+                    self.push_leaf(Value::Str(s))?;
                 }
                 0x8d => {
                     let n = u64::from_le_bytes(self.le()?);
                     let n = usize::try_from(n).map_err(|_| "a string too long")?;
                     let s = self.text(n)?;
-                    self.stack.push(Value::Str(s));
+                    self.push_leaf(Value::Str(s))?;
                 }
                 b'U' | b'C' => {
                     let n = self.u8()? as usize;
                     let b = self.take(n)?.to_vec();
-                    self.stack.push(Value::Bytes(b));
+                    self.push_leaf(Value::Bytes(b))?;
                 }
                 b'T' | b'B' => {
                     let n = u32::from_le_bytes(self.le()?) as usize;
                     let b = self.take(n)?.to_vec();
-                    self.stack.push(Value::Bytes(b));
+                    self.push_leaf(Value::Bytes(b))?;
                 }
-                b'}' => self.stack.push(Value::Dict(Vec::new())),
-                b']' => self.stack.push(Value::List(Vec::new())),
-                b')' => self.stack.push(Value::Tuple(Vec::new())),
+                b'}' => self.push_leaf(Value::Dict(Vec::new()))?,
+                b']' => self.push_leaf(Value::List(Vec::new()))?,
+                b')' => self.push_leaf(Value::Tuple(Vec::new()))?,
                 b't' => {
                     let items = self.pop_mark()?;
-                    self.stack.push(Value::Tuple(items));
+                    self.push_container(items, Value::Tuple)?;
                 }
                 0x85..=0x87 => {
                     let n = (op - 0x84) as usize;
@@ -558,7 +702,7 @@ impl<'a> Unpickler<'a> {
                         return Err("a TUPLE of more items than the stack holds".into());
                     }
                     let items = self.stack.split_off(self.stack.len() - n);
-                    self.stack.push(Value::Tuple(items));
+                    self.push_container(items, Value::Tuple)?;
                 }
                 b'q' => {
                     let k = self.u8()?;
@@ -574,73 +718,77 @@ impl<'a> Unpickler<'a> {
                 }
                 b'h' => {
                     let k = self.u8()?;
-                    let v = self.memo_get(u32::from(k))?;
-                    self.stack.push(v);
+                    self.memo_get(u32::from(k))?;
                 }
                 b'j' => {
                     let k = u32::from_le_bytes(self.le()?);
-                    let v = self.memo_get(k)?;
-                    self.stack.push(v);
+                    self.memo_get(k)?;
                 }
                 b'c' => {
                     let module = self.line()?;
                     let name = self.line()?;
-                    self.stack.push(Value::Global(module, name));
+                    self.push_leaf(Value::Global(module, name))?;
                 }
                 0x93 => {
-                    let name = self.pop()?;
-                    let module = self.pop()?;
+                    let name = self.pop()?.value;
+                    let module = self.pop()?.value;
                     match (module, name) {
-                        (Value::Str(m), Value::Str(n)) => self.stack.push(Value::Global(m, n)),
+                        (Value::Str(m), Value::Str(n)) => self.push_leaf(Value::Global(m, n))?,
                         _ => return Err("STACK_GLOBAL of non-strings".into()),
                     }
                 }
                 b'Q' => {
                     let pid = self.pop()?;
-                    self.stack.push(Value::Storage(storage_ref(pid)?));
+                    let storage = Value::Storage(storage_ref(pid.value)?);
+                    self.push_container(Vec::new(), |_| storage)?;
                 }
                 b'R' => {
                     let args = self.pop()?;
                     let callable = self.pop()?;
-                    let v = reduce(callable, args)?;
-                    self.stack.push(v);
+                    let v = reduce(callable.value, args.value)?;
+                    self.push_container(Vec::new(), |_| v)?;
                 }
                 b'a' => {
                     let v = self.pop()?;
-                    match self.top()? {
-                        Value::List(items) => items.push(v),
-                        _ => return Err("APPEND to a non-list".into()),
-                    }
+                    self.extend_top(vec![v], |top, vs| match top {
+                        Value::List(items) => {
+                            items.extend(vs);
+                            Ok(())
+                        }
+                        _ => Err("APPEND to a non-list".into()),
+                    })?;
                 }
                 b'e' => {
                     let vs = self.pop_mark()?;
-                    match self.top()? {
-                        Value::List(items) => items.extend(vs),
-                        _ => return Err("APPENDS to a non-list".into()),
-                    }
+                    self.extend_top(vs, |top, vs| match top {
+                        Value::List(items) => {
+                            items.extend(vs);
+                            Ok(())
+                        }
+                        _ => Err("APPENDS to a non-list".into()),
+                    })?;
                 }
-                b's' => {
-                    let v = self.pop()?;
-                    let k = self.pop()?;
-                    match self.top()? {
-                        Value::Dict(items) => items.push((k, v)),
-                        _ => return Err("SETITEM on a non-dictionary".into()),
-                    }
-                }
-                b'u' => {
-                    let kvs = self.pop_mark()?;
+                b's' | b'u' => {
+                    let kvs = if op == b's' {
+                        let v = self.pop()?;
+                        let k = self.pop()?;
+                        vec![k, v]
+                    } else {
+                        self.pop_mark()?
+                    };
                     if kvs.len() % 2 != 0 {
                         return Err("SETITEMS with an odd number of items".into());
                     }
-                    let mut it = kvs.into_iter();
-                    let mut pairs = Vec::new();
-                    while let (Some(k), Some(v)) = (it.next(), it.next()) {
-                        pairs.push((k, v));
-                    }
-                    match self.top()? {
-                        Value::Dict(items) => items.extend(pairs),
-                        _ => return Err("SETITEMS on a non-dictionary".into()),
-                    }
+                    self.extend_top(kvs, |top, kvs| {
+                        let Value::Dict(items) = top else {
+                            return Err("SETITEM on a non-dictionary".into());
+                        };
+                        let mut it = kvs.into_iter();
+                        while let (Some(k), Some(v)) = (it.next(), it.next()) {
+                            items.push((k, v));
+                        }
+                        Ok(())
+                    })?;
                 }
                 other => {
                     return Err(format!(

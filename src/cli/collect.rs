@@ -89,5 +89,14 @@ pub fn run(args: CollectArgs) -> Result<()> {
         summary.collected as f64 / seconds.max(1e-9),
         summary.faults
     );
+    if !summary.redone.is_empty() {
+        println!(
+            "recorded again, being damaged: {} episodes",
+            summary.redone.len()
+        );
+        for why in &summary.redone {
+            println!("  {why}");
+        }
+    }
     Ok(())
 }

@@ -49,10 +49,9 @@ pub fn run(args: FeaturesArgs) -> Result<()> {
     );
     let mut subsets = vec![("all episodes".to_string(), features.stats(None))];
     // With a split beside the data, the probe's statistics: the train split's.
-    let split_path = aurl_learn::dataset::Layout::new(&args.dir).split();
-    if let Ok(text) = std::fs::read_to_string(&split_path) {
-        let split: aurl_learn::dataset::Split = serde_json::from_str(&text)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", split_path.display()))?;
+    let layout = aurl_learn::dataset::Layout::new(&args.dir);
+    if layout.split().exists() {
+        let split = aurl_learn::dataset::read_split(&layout)?;
         subsets.push((
             format!("train split, {} episodes", split.train_episodes.len()),
             features.stats(Some(&split.train_episodes)),

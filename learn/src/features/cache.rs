@@ -1,12 +1,18 @@
 //! The feature cache beside a dataset: `DIR/features/PRESET.safetensors`, holding every
 //! episode's features (`episodes x microphones x mels x frames`, f32), each episode's
 //! per-channel moments (for the statistics of any subset), the episode ids, and in its
-//! metadata the preset and a fingerprint of the dataset. It is reused while both match, and
-//! rebuilt when the dataset or the preset changed or the file is damaged (never trusted).
+//! metadata the preset and a fingerprint of the dataset. It is reused only while both match,
+//! its shape and episode ids are the dataset's, and every WAV still has the checksum the
+//! manifest gives; it is rebuilt when the dataset or the preset changed or the file is damaged
+//! (never trusted). Features read only the dataset's own episode files, each checked against
+//! its checksum and the metadata's rate, channels and length as it is read.
 
 use super::stats::{ChannelStats, Moments, channel_stats, clip_moments};
 use super::{Extractor, FeatureError, Preset};
-use crate::dataset::{Layout, read_manifest, read_metadata, write_atomic};
+use crate::dataset::{
+    DatasetLock, Layout, Metadata, Record, episode_ids, read_manifest, read_metadata, sha256_hex,
+    write_atomic,
+};
 use crate::workers::for_each_parallel;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use sha2::{Digest, Sha256};
@@ -93,18 +99,21 @@ pub fn fingerprint(dir: &Path) -> Result<String, FeatureError> {
 }
 
 /// The cache of `dir`'s features by `preset`: the file if it matches the dataset and preset,
-/// else computed (with `jobs` workers, `progress(done, total)` after each episode) and saved.
+/// else computed (with `jobs` workers, `progress(done, total)` after each episode) and saved,
+/// under the directory's lock.
 pub fn load_or_build(
     dir: &Path,
     preset: &Preset,
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(FeatureCache, CacheStatus), FeatureError> {
+    let _lock = DatasetLock::exclusive(dir, &format!("aurl features --preset {}", preset.name))?;
+    let input = Input::read(dir, preset)?;
     let print = fingerprint(dir)?;
     let path = cache_path(dir, preset);
     let mut status = CacheStatus::Built;
     if path.exists() {
-        match read_cache(&path, preset, &print) {
+        match read_cache(&path, preset, &print).and_then(|c| input.agrees(c, jobs)) {
             Ok(cache) => return Ok((cache, CacheStatus::Reused)),
             Err(reason) => {
                 tracing::warn!("{}: {reason}; rebuilding it", path.display());
@@ -112,66 +121,183 @@ pub fn load_or_build(
             }
         }
     }
-    let cache = build(dir, preset, jobs, progress)?;
+    let cache = input.build(jobs, progress)?;
     write_cache(&path, &cache, &print)?;
     Ok((cache, status))
 }
 
-/// Computes the features of every episode of `dir`.
+/// Computes the features of every episode of `dir` (the caller holds its lock).
 pub fn build(
     dir: &Path,
     preset: &Preset,
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<FeatureCache, FeatureError> {
-    let layout = Layout::new(dir);
-    let metadata = read_metadata(&layout)?;
-    let spec = metadata
-        .task
-        .parse::<aurl_gym::TaskId>()
-        .map_err(|e| FeatureError::Input(e.to_string()))?
-        .spec();
-    let extractor = Extractor::new(preset, &spec, metadata.sample_rate);
-    let [channels, mels, frames] = extractor.shape();
-    let rows = read_manifest(&layout)?;
-    let per = channels * mels * frames;
-    // One slot per episode for its features and moments, filled by whichever worker runs it.
-    type Computed = (Vec<f32>, Vec<Moments>);
-    let slots: Vec<Mutex<Option<Computed>>> = rows.iter().map(|_| Mutex::new(None)).collect();
-    let indices: Vec<usize> = (0..rows.len()).collect();
-    let done = AtomicUsize::new(0);
-    for_each_parallel(
-        vec![(); jobs.max(1)],
-        &indices,
-        |_, &i| -> Result<(), FeatureError> {
-            let wav = layout.root.join(&rows[i].audio);
-            let audio = aurl_gym::read_wav(&wav).map_err(crate::dataset::DatasetError::from)?;
-            let features = extractor
-                .extract(&audio)
-                .map_err(|e| FeatureError::Input(format!("{}: {e}", wav.display())))?;
-            let moments = clip_moments(&features, channels);
-            *slots[i].lock().expect("no worker panics holding it") = Some((features, moments));
-            Ok(())
-        },
-        &|| progress(done.fetch_add(1, Ordering::Relaxed) + 1, rows.len()),
-    )?;
-    let mut features = Vec::with_capacity(rows.len() * per);
-    let mut moments = Vec::with_capacity(rows.len());
-    for slot in slots {
-        let (f, m) = slot
-            .into_inner()
-            .expect("workers are done")
-            .expect("every episode was computed");
-        features.extend(f);
-        moments.push(m);
+    Input::read(dir, preset)?.build(jobs, progress)
+}
+
+/// What features are computed from: a complete dataset's metadata and rows, checked against
+/// each other, and the extractor for its task and rate.
+struct Input {
+    layout: Layout,
+    metadata: Metadata,
+    rows: Vec<Record>,
+    extractor: Extractor,
+}
+
+impl Input {
+    fn read(dir: &Path, preset: &Preset) -> Result<Input, FeatureError> {
+        let layout = Layout::new(dir);
+        let metadata = read_metadata(&layout)?;
+        let spec = metadata.spec().map_err(FeatureError::Input)?;
+        let rows = read_manifest(&layout)?;
+        let manifest = layout.manifest();
+        if rows.is_empty() {
+            return Err(FeatureError::Input(format!(
+                "{}: lists no episodes",
+                manifest.display()
+            )));
+        }
+        let ids: Vec<usize> = episode_ids(&metadata).collect();
+        if rows.len() != ids.len() || rows.iter().zip(&ids).any(|(r, &e)| r.episode != e) {
+            return Err(FeatureError::Input(format!(
+                "{}: its {} rows are not the dataset's {} episodes in order (run aurl dataset verify)",
+                manifest.display(),
+                rows.len(),
+                ids.len()
+            )));
+        }
+        let extractor = Extractor::new(preset, &spec, metadata.sample_rate);
+        Ok(Input {
+            layout,
+            metadata,
+            rows,
+            extractor,
+        })
     }
-    Ok(FeatureCache {
-        preset: preset.clone(),
-        shape: [rows.len(), channels, mels, frames],
-        episodes: rows.iter().map(|r| r.episode).collect(),
-        features,
-        moments,
-    })
+
+    /// Episode `row`'s audio: its own file, with the manifest's checksum and the metadata's
+    /// rate, channels and length.
+    fn audio(&self, row: &Record) -> Result<aurl_gym::Audio, FeatureError> {
+        let wav = self.layout.audio(row.episode);
+        let fail = |reason: String| {
+            FeatureError::Input(format!(
+                "{}: {reason} (run aurl dataset verify)",
+                wav.display()
+            ))
+        };
+        let bytes = self.checked_bytes(row)?;
+        let audio = aurl_gym::decode_wav(&bytes).map_err(fail)?;
+        let m = &self.metadata;
+        if audio.sample_rate != m.sample_rate
+            || audio.channels.len() != m.microphones.len()
+            || audio.len() != m.clip_samples
+        {
+            return Err(fail(format!(
+                "{} Hz, {} channels, {} samples; the dataset is {} Hz, {} channels, {} samples",
+                audio.sample_rate,
+                audio.channels.len(),
+                audio.len(),
+                m.sample_rate,
+                m.microphones.len(),
+                m.clip_samples
+            )));
+        }
+        Ok(audio)
+    }
+
+    /// The bytes of episode `row`'s WAV, if they have the manifest's checksum.
+    fn checked_bytes(&self, row: &Record) -> Result<Vec<u8>, FeatureError> {
+        let wav = self.layout.audio(row.episode);
+        let bytes = std::fs::read(&wav).map_err(|e| {
+            FeatureError::Input(format!("{}: {e} (run aurl dataset verify)", wav.display()))
+        })?;
+        if sha256_hex(&bytes) != row.sha256 {
+            return Err(FeatureError::Input(format!(
+                "{}: its checksum differs from the manifest's (run aurl dataset verify)",
+                wav.display()
+            )));
+        }
+        Ok(bytes)
+    }
+
+    /// `cache` if it is this dataset's: the extractor's shape, the manifest's episodes, and
+    /// every WAV still with the manifest's checksum (read again, `jobs` at a time).
+    fn agrees(&self, cache: FeatureCache, jobs: usize) -> Result<FeatureCache, String> {
+        let [channels, mels, frames] = self.extractor.shape();
+        let expected = [self.rows.len(), channels, mels, frames];
+        if cache.shape != expected {
+            return Err(format!(
+                "its shape {:?} is not the dataset's {expected:?}",
+                cache.shape
+            ));
+        }
+        if cache
+            .episodes
+            .iter()
+            .zip(&self.rows)
+            .any(|(&e, r)| e != r.episode)
+        {
+            return Err("its episode ids are not the dataset's".into());
+        }
+        for_each_parallel(
+            vec![(); jobs.max(1)],
+            &self.rows,
+            |_, row| self.checked_bytes(row).map(|_| ()),
+            &|| {},
+        )
+        .map_err(|e| format!("the WAVs changed since it was made: {e}"))?;
+        Ok(cache)
+    }
+
+    fn build(
+        &self,
+        jobs: usize,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<FeatureCache, FeatureError> {
+        let [channels, mels, frames] = self.extractor.shape();
+        let rows = &self.rows;
+        let per = channels * mels * frames;
+        // One slot per episode for its features and moments, filled by whichever worker runs it.
+        type Computed = (Vec<f32>, Vec<Moments>);
+        let slots: Vec<Mutex<Option<Computed>>> = rows.iter().map(|_| Mutex::new(None)).collect();
+        let indices: Vec<usize> = (0..rows.len()).collect();
+        let done = AtomicUsize::new(0);
+        for_each_parallel(
+            vec![(); jobs.max(1)],
+            &indices,
+            |_, &i| -> Result<(), FeatureError> {
+                let audio = self.audio(&rows[i])?;
+                let features = self.extractor.extract(&audio).map_err(|e| {
+                    FeatureError::Input(format!(
+                        "{}: {e}",
+                        self.layout.audio(rows[i].episode).display()
+                    ))
+                })?;
+                let moments = clip_moments(&features, channels);
+                *slots[i].lock().expect("no worker panics holding it") = Some((features, moments));
+                Ok(())
+            },
+            &|| progress(done.fetch_add(1, Ordering::Relaxed) + 1, rows.len()),
+        )?;
+        let mut features = Vec::with_capacity(rows.len() * per);
+        let mut moments = Vec::with_capacity(rows.len());
+        for slot in slots {
+            let (f, m) = slot
+                .into_inner()
+                .expect("workers are done")
+                .expect("every episode was computed");
+            features.extend(f);
+            moments.push(m);
+        }
+        Ok(FeatureCache {
+            preset: self.extractor.preset().clone(),
+            shape: [rows.len(), channels, mels, frames],
+            episodes: rows.iter().map(|r| r.episode).collect(),
+            features,
+            moments,
+        })
+    }
 }
 
 /// SHA-256 of the tensors' bytes, in order, so that damage inside the data (which leaves a
@@ -272,6 +398,9 @@ pub fn read_cache(path: &Path, preset: &Preset, print: &str) -> Result<FeatureCa
     };
     let features = get("features", Dtype::F32, 4)?;
     let shape: [usize; 4] = features.shape().try_into().expect("rank 4");
+    if shape.contains(&0) {
+        return Err(format!("an empty features tensor of shape {shape:?}"));
+    }
     let moments = get("moments", Dtype::F64, 3)?;
     let episodes = get("episodes", Dtype::I64, 1)?;
     if moments.shape() != [shape[0], shape[1], 3] || episodes.shape() != [shape[0]] {
@@ -309,8 +438,9 @@ pub fn read_cache(path: &Path, preset: &Preset, print: &str) -> Result<FeatureCa
     let episodes = episodes
         .data()
         .chunks_exact(8)
-        .map(|x| i64::from_le_bytes(x.try_into().expect("8 bytes")) as usize)
-        .collect();
+        .map(|x| usize::try_from(i64::from_le_bytes(x.try_into().expect("8 bytes"))))
+        .collect::<Result<Vec<usize>, _>>()
+        .map_err(|_| "a negative episode id".to_string())?;
     Ok(FeatureCache {
         preset: stored,
         shape,

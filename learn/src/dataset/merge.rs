@@ -1,0 +1,130 @@
+//! `aurl dataset merge`: the shards of one collection (`aurl collect --shard K/M` for every K)
+//! joined into the whole, as if it had been collected in one directory.
+//!
+//! The merged directory is written like a collection: its metadata first, then each episode
+//! (WAV, then row) copied from its shard, the manifest last. So a killed merge is resumed by
+//! the same command, which copies only the episodes still missing.
+
+use super::verify::verify_locked;
+use super::{
+    DatasetError, DatasetLock, Layout, Metadata, Planned, Report, Shard, episode_ids, invalid,
+    io_error, open_for_writing, read_metadata, read_record, sha256_hex, write_atomic,
+    write_manifest, write_row,
+};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Joins the shards `sources` of one collection (the same plan, shards K/M for every K) into
+/// `dir`: each is verified first (under its shared lock), their episodes are copied (each
+/// WAV's checksum checked against its row as it is copied), and `dir` gets the whole
+/// collection's metadata (with `command`) and manifest. Refuses shards of different plans,
+/// missing or repeated shards, a damaged shard, a source that is `dir`, and a `dir` that
+/// holds anything but an interrupted merge of the same collection, which it resumes.
+pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, DatasetError> {
+    let first = sources
+        .first()
+        .ok_or_else(|| invalid(dir, "no shards to merge"))?;
+    let out_canonical = std::fs::canonicalize(dir).ok();
+    let mut locks = Vec::with_capacity(sources.len());
+    for source in sources {
+        if out_canonical.is_some() && std::fs::canonicalize(source).ok() == out_canonical {
+            return Err(invalid(
+                dir,
+                "is one of the shards; merge into a new directory",
+            ));
+        }
+        locks.push(DatasetLock::shared(source)?);
+    }
+    let base = read_metadata(&Layout::new(first))?;
+    let count = base.shard.count();
+    let mut seen: Vec<Option<PathBuf>> = vec![None; count];
+    for source in sources {
+        let layout = Layout::new(source);
+        let metadata = read_metadata(&layout)?;
+        let differences = metadata.differences(&base);
+        if !differences.is_empty() || metadata.shard.count() != count {
+            return Err(invalid(
+                &layout.metadata(),
+                format!(
+                    "another collection than {}: {}",
+                    first.display(),
+                    if differences.is_empty() {
+                        "shard count".to_string()
+                    } else {
+                        differences.join(", ")
+                    }
+                ),
+            ));
+        }
+        if let Some(other) = seen[metadata.shard.index()].replace(source.clone()) {
+            return Err(invalid(
+                source,
+                format!(
+                    "shard {}/{count} again (also {})",
+                    metadata.shard.index(),
+                    other.display()
+                ),
+            ));
+        }
+        let report = verify_locked(source)?;
+        if !report.is_ok() {
+            return Err(invalid(
+                source,
+                format!(
+                    "{} problems, the first: {} (run aurl dataset verify)",
+                    report.problems.len(),
+                    report.problems[0]
+                ),
+            ));
+        }
+    }
+    if let Some(k) = seen.iter().position(Option::is_none) {
+        return Err(invalid(dir, format!("shard {k}/{count} is missing")));
+    }
+    let out = Layout::new(dir);
+    let _lock = DatasetLock::exclusive(dir, command)?;
+    let holds_other_things = std::fs::read_dir(&out.root)
+        .map_err(io_error(&out.root))?
+        .flatten()
+        .any(|e| e.file_name() != super::lock::LOCK_FILE);
+    if holds_other_things && !out.metadata().exists() {
+        return Err(invalid(
+            dir,
+            "is not empty and holds no interrupted merge; merge into a new directory",
+        ));
+    }
+    let metadata = Metadata {
+        shard: Shard::WHOLE,
+        command: command.to_string(),
+        ..base
+    };
+    // Where each episode comes from, and what it must be.
+    let mut origin: BTreeMap<usize, (PathBuf, Planned, String)> = BTreeMap::new();
+    for source in seen.into_iter().flatten() {
+        let layout = Layout::new(&source);
+        let shard_meta = read_metadata(&layout)?;
+        for episode in episode_ids(&shard_meta) {
+            let row = read_record(&layout.record(episode))?;
+            let planned = Planned {
+                action: row.action.clone(),
+                seed: row.seed,
+            };
+            origin.insert(episode, (source.clone(), planned, row.sha256));
+        }
+    }
+    let resume = open_for_writing(&out, &metadata, &|episode| origin[&episode].1.clone())?;
+    for episode in resume.todo {
+        let (source, _, sha256) = &origin[&episode];
+        let from = Layout::new(source);
+        let wav = from.audio(episode);
+        let bytes = std::fs::read(&wav).map_err(io_error(&wav))?;
+        if sha256_hex(&bytes) != *sha256 {
+            return Err(invalid(&wav, "changed since it was verified"));
+        }
+        write_atomic(&out.audio(episode), &bytes)?;
+        write_row(&out, &read_record(&from.record(episode))?)?;
+    }
+    write_manifest(&out, &metadata)?;
+    drop(locks);
+    verify_locked(dir)
+}

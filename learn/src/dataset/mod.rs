@@ -1,0 +1,668 @@
+//! The dataset on disk: plain files that Python reads with standard packages.
+//!
+//! ```text
+//! DIR/dataset.json            metadata (task, backend and its settings, sample rate,
+//!                             microphones, seeds, counts, software version, command)
+//! DIR/episodes/000123.wav     one WAV per episode: 16-bit PCM, 44.1 kHz, channels = microphones
+//! DIR/episodes/000123.json    that episode's manifest row, written after its WAV
+//! DIR/manifest.jsonl          every row, in episode order (written once all are present)
+//! DIR/split.json              the train/test split by unique action (`aurl dataset split`)
+//! DIR/.aurl-lock              the lock that admits one writer at a time ([`lock`])
+//! ```
+//!
+//! An episode is part of the dataset once its row file exists: the WAV is written first, each
+//! file to a temporary name unique to the writing process and renamed into place, so a kill at
+//! any moment leaves complete episodes and at most stray temporaries (`.*.partial`), which a
+//! resume deletes. The row's checksum is taken from the bytes written, never re-read. Nothing
+//! in the files depends on when or in which order episodes ran, so a resumed collection ends
+//! with the same bytes as an uninterrupted one.
+//!
+//! Everything read back is validated as it is parsed: counts within [`limits`], a shard index
+//! below its count, an audio path that is the episode's own file inside the directory. A
+//! damaged or edited file is an error that names the file and the field, never a panic, a hang
+//! or an allocation sized by the file.
+
+pub mod limits;
+pub mod lock;
+mod merge;
+mod split;
+mod verify;
+
+pub use lock::DatasetLock;
+pub use merge::merge;
+pub use split::{Split, read_split, split};
+pub use verify::{Report, verify};
+
+use aurl_gym::ContactSummary;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The format's name and version in `dataset.json`.
+pub const FORMAT: &str = "aurl-dataset";
+pub const FORMAT_VERSION: u32 = 1;
+
+/// The backends whose datasets this software knows: the simulator and imported AuRL
+/// recordings.
+pub const KNOWN_BACKENDS: [&str; 2] = ["mujoco", IMPORTED_BACKEND];
+/// The backend name of a dataset imported from the AuRL recordings.
+pub const IMPORTED_BACKEND: &str = "aurl-recordings";
+
+#[derive(Debug, Error)]
+pub enum DatasetError {
+    #[error("{path}: {error}")]
+    Io {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("{path}: {reason}")]
+    Invalid { path: PathBuf, reason: String },
+    #[error(
+        "{dir} holds a different dataset ({fields}); use another directory or the same command"
+    )]
+    Mismatch { dir: String, fields: String },
+    #[error("{dir} is in use: {holder}")]
+    Locked { dir: String, holder: String },
+    #[error(transparent)]
+    Wav(#[from] aurl_gym::WavError),
+}
+
+pub(crate) fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |error| DatasetError::Io {
+        path: path.to_path_buf(),
+        error,
+    }
+}
+
+pub(crate) fn invalid(path: &Path, reason: impl Into<String>) -> DatasetError {
+    DatasetError::Invalid {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+/// Which part of a collection a directory holds: the unique actions whose id is `index`
+/// modulo `count` (all repeats of an action stay together). Only valid shards exist: `count`
+/// is at least 1 and `index` below it, however the value was made or parsed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "ShardFields")]
+pub struct Shard {
+    index: usize,
+    count: usize,
+}
+
+#[derive(Deserialize)]
+struct ShardFields {
+    index: usize,
+    count: usize,
+}
+
+impl TryFrom<ShardFields> for Shard {
+    type Error = String;
+
+    fn try_from(f: ShardFields) -> Result<Self, String> {
+        Shard::new(f.index, f.count)
+    }
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    pub fn new(index: usize, count: usize) -> Result<Self, String> {
+        if count == 0 || index >= count {
+            return Err(format!(
+                "shard {index}/{count}: the index must be below the count, and the count at least 1"
+            ));
+        }
+        Ok(Shard { index, count })
+    }
+
+    pub fn index(&self) -> usize {
+        self.index
+    }
+
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    pub fn holds(&self, action_id: usize) -> bool {
+        action_id % self.count == self.index
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    /// `K/M`, with K counted from 0.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (k, m) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard {s:?}: expected K/M, e.g. 0/4"))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("shard {s:?}: {v:?} is not a whole number"))
+        };
+        Shard::new(parse(k)?, parse(m)?).map_err(|e| format!("shard {s:?}: {e}"))
+    }
+}
+
+/// `dataset.json`. Parsing checks every count against [`limits`] and the task against the
+/// known tasks, so that a reader can plan from it without further checks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(remote = "Self")]
+pub struct Metadata {
+    pub format: String,
+    pub version: u32,
+    /// The task's name (`aurl tasks`).
+    pub task: String,
+    pub action_names: Vec<String>,
+    /// The backend's name ([`KNOWN_BACKENDS`]) and what it says about its settings (for the
+    /// simulator: MuJoCo's version, physics, timing jitter and the sound model's parameters
+    /// with their hash).
+    pub backend: String,
+    pub backend_settings: serde_json::Value,
+    pub sample_rate: u32,
+    /// Channel order of every WAV.
+    pub microphones: Vec<String>,
+    pub clip_samples: usize,
+    /// Unique actions and repeats of the whole collection, and the seed that draws the actions
+    /// and every episode's seed (null for imported recordings, which no seed made).
+    pub actions: usize,
+    pub repeats: usize,
+    pub seed: Option<u64>,
+    pub shard: Shard,
+    /// The software that wrote it, and the command line.
+    pub software: String,
+    pub command: String,
+}
+
+impl Serialize for Metadata {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        Metadata::serialize(self, s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Metadata {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let metadata = Metadata::deserialize(d)?;
+        metadata.check().map_err(serde::de::Error::custom)?;
+        Ok(metadata)
+    }
+}
+
+impl Metadata {
+    /// The checks every parsed metadata passes (a freshly planned one too, before it is
+    /// written): each names the field.
+    pub fn check(&self) -> Result<(), String> {
+        use limits::*;
+        if self.format != FORMAT || self.version != FORMAT_VERSION {
+            return Err(format!(
+                "format {} version {}, this software reads {FORMAT} version {FORMAT_VERSION}",
+                self.format, self.version
+            ));
+        }
+        let spec = self.spec()?;
+        if self.action_names != spec.action_space.names {
+            return Err(format!(
+                "action_names {:?}: the task {} has {:?}",
+                self.action_names, spec.name, spec.action_space.names
+            ));
+        }
+        within("actions", self.actions, 1, MAX_ACTIONS)?;
+        within("repeats", self.repeats, 1, MAX_REPEATS)?;
+        within(
+            "actions x repeats",
+            self.actions.saturating_mul(self.repeats),
+            1,
+            MAX_EPISODES,
+        )?;
+        within("microphones", self.microphones.len(), 1, MAX_CHANNELS)?;
+        within(
+            "sample_rate",
+            self.sample_rate as usize,
+            MIN_SAMPLE_RATE as usize,
+            MAX_SAMPLE_RATE as usize,
+        )?;
+        within("clip_samples", self.clip_samples, 1, MAX_CLIP_SAMPLES)?;
+        if self.shard.count > self.actions {
+            return Err(format!(
+                "shard count {} is more than the {} actions",
+                self.shard.count, self.actions
+            ));
+        }
+        Ok(())
+    }
+
+    /// The task the dataset is of.
+    pub fn spec(&self) -> Result<aurl_gym::TaskSpec, String> {
+        self.task
+            .parse::<aurl_gym::TaskId>()
+            .map(aurl_gym::TaskId::spec)
+            .map_err(|e| format!("task: {e}"))
+    }
+
+    /// The fields that must agree for a directory to be resumed or merged: all but the shard
+    /// (which resume and merge check their own ways) and the command.
+    pub fn differences(&self, other: &Metadata) -> Vec<&'static str> {
+        let mut d = Vec::new();
+        let checks: [(&'static str, bool); 12] = [
+            (
+                "format",
+                self.format == other.format && self.version == other.version,
+            ),
+            ("task", self.task == other.task),
+            ("action_names", self.action_names == other.action_names),
+            ("backend", self.backend == other.backend),
+            (
+                "backend_settings",
+                self.backend_settings == other.backend_settings,
+            ),
+            ("sample_rate", self.sample_rate == other.sample_rate),
+            ("microphones", self.microphones == other.microphones),
+            ("clip_samples", self.clip_samples == other.clip_samples),
+            ("actions", self.actions == other.actions),
+            ("repeats", self.repeats == other.repeats),
+            ("seed", self.seed == other.seed),
+            ("software", self.software == other.software),
+        ];
+        for (name, same) in checks {
+            if !same {
+                d.push(name);
+            }
+        }
+        d
+    }
+
+    /// The size in bytes of every episode's WAV as [`aurl_gym::encode_wav`] writes it: 16-bit
+    /// samples after a 44-byte header, or a 68-byte one (WAVE_FORMAT_EXTENSIBLE, which the
+    /// format requires beyond two channels).
+    pub fn wav_bytes(&self) -> u64 {
+        let channels = self.microphones.len() as u64;
+        let header = if channels > 2 { 68 } else { 44 };
+        header + self.clip_samples as u64 * channels * 2
+    }
+}
+
+/// One episode's row of the manifest. Parsing checks that its values are in range and that
+/// its audio is its own episode's file (`episodes/NNNNNN.wav`), so no row can point a reader
+/// outside the dataset.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(remote = "Self")]
+pub struct Record {
+    /// action_id * repeats + repeat: unique in the collection, stable across shards.
+    pub episode: usize,
+    pub action_id: usize,
+    pub repeat: usize,
+    pub action: Vec<f64>,
+    /// The episode's seed (null for an imported recording).
+    pub seed: Option<u64>,
+    /// The WAV, relative to the dataset directory.
+    pub audio: String,
+    /// SHA-256 of the WAV file, hex.
+    pub sha256: String,
+    pub duration_s: f64,
+    /// The program's start and end in the recording, s (null where the recording does not
+    /// say), and why it stopped early, if it did.
+    pub program_start_s: Option<f64>,
+    pub program_end_s: Option<f64>,
+    pub fault: Option<String>,
+    /// Peak level per microphone, dB re full scale (-200 for digital silence: JSON has no
+    /// infinity).
+    pub peak_dbfs: Vec<f64>,
+    pub contacts: Option<ContactSummary>,
+    /// Where an imported episode came from; absent for collected ones.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<Source>,
+}
+
+impl Serialize for Record {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        Record::serialize(self, s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Record {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let record = Record::deserialize(d)?;
+        record.check().map_err(serde::de::Error::custom)?;
+        Ok(record)
+    }
+}
+
+impl Record {
+    /// The checks every parsed row passes; those that need the metadata (ids against the
+    /// layout, the action against the task) are [`verify`]'s.
+    pub fn check(&self) -> Result<(), String> {
+        use limits::*;
+        within("episode", self.episode, 0, MAX_EPISODES - 1)?;
+        within("action_id", self.action_id, 0, MAX_ACTIONS - 1)?;
+        within("repeat", self.repeat, 0, MAX_REPEATS - 1)?;
+        within("action", self.action.len(), 1, MAX_ACTION_DIMS)?;
+        within("peak_dbfs", self.peak_dbfs.len(), 0, MAX_CHANNELS)?;
+        if self.audio != Layout::audio_name(self.episode) {
+            return Err(format!(
+                "audio {:?}: episode {}'s audio is {}",
+                self.audio,
+                self.episode,
+                Layout::audio_name(self.episode)
+            ));
+        }
+        if self.sha256.len() != 64
+            || !self
+                .sha256
+                .bytes()
+                .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+        {
+            return Err(format!(
+                "sha256 {:?} is not a SHA-256 in lowercase hex",
+                self.sha256
+            ));
+        }
+        if !(self.duration_s.is_finite() && self.duration_s >= 0.0) {
+            return Err(format!("duration_s {} is not a duration", self.duration_s));
+        }
+        if let Some(source) = &self.source {
+            within("source.channels", source.channels, 1, u16::MAX as usize)?;
+        }
+        Ok(())
+    }
+}
+
+/// The recording an imported episode was made from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Source {
+    /// The sample's folder, relative to the imported directory.
+    pub folder: String,
+    /// Samples per channel and channels of the original recording (the episode keeps the
+    /// first `microphones` channels, padded with zeros or cut to `clip_samples`).
+    pub samples: usize,
+    pub channels: usize,
+}
+
+/// Paths inside a dataset directory.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub root: PathBuf,
+}
+
+impl Layout {
+    pub fn new(root: impl Into<PathBuf>) -> Self {
+        Self { root: root.into() }
+    }
+
+    pub fn metadata(&self) -> PathBuf {
+        self.root.join("dataset.json")
+    }
+
+    pub fn manifest(&self) -> PathBuf {
+        self.root.join("manifest.jsonl")
+    }
+
+    pub fn episodes(&self) -> PathBuf {
+        self.root.join("episodes")
+    }
+
+    pub fn audio_name(episode: usize) -> String {
+        format!("episodes/{episode:06}.wav")
+    }
+
+    pub fn audio(&self, episode: usize) -> PathBuf {
+        self.root.join(Self::audio_name(episode))
+    }
+
+    pub fn split(&self) -> PathBuf {
+        self.root.join("split.json")
+    }
+
+    /// An episode's row file, relative to the dataset directory.
+    pub fn record_name(episode: usize) -> String {
+        format!("episodes/{episode:06}.json")
+    }
+
+    pub fn record(&self, episode: usize) -> PathBuf {
+        self.root.join(Self::record_name(episode))
+    }
+}
+
+/// Writes `bytes` to `path` atomically ([`aurl_gym::write_atomic`]).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
+    aurl_gym::write_atomic(path, bytes).map_err(io_error(path))
+}
+
+/// SHA-256 of some bytes, hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    format!("{:x}", Sha256::digest(bytes))
+}
+
+/// SHA-256 of a file, hex.
+pub fn sha256_file(path: &Path) -> Result<String, DatasetError> {
+    let bytes = std::fs::read(path).map_err(io_error(path))?;
+    Ok(sha256_hex(&bytes))
+}
+
+/// Reads a text file of at most `max_bytes`, so that a file grown by accident or malice is an
+/// error, not an allocation of its size.
+pub(crate) fn read_text(path: &Path, max_bytes: u64) -> Result<String, DatasetError> {
+    let size = std::fs::metadata(path).map_err(io_error(path))?.len();
+    if size > max_bytes {
+        return Err(invalid(
+            path,
+            format!("{size} bytes, more than the {max_bytes} such a file can need"),
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(io_error(path))?;
+    String::from_utf8(bytes).map_err(|e| invalid(path, format!("not UTF-8 text: {e}")))
+}
+
+pub fn read_metadata(layout: &Layout) -> Result<Metadata, DatasetError> {
+    let path = layout.metadata();
+    let text = read_text(&path, limits::MAX_METADATA_BYTES)?;
+    serde_json::from_str(&text)
+        .map_err(|e| invalid(&path, format!("not a dataset description: {e}")))
+}
+
+pub fn read_record(path: &Path) -> Result<Record, DatasetError> {
+    let text = read_text(path, limits::MAX_ROW_BYTES)?;
+    serde_json::from_str(&text).map_err(|e| invalid(path, format!("not a manifest row: {e}")))
+}
+
+/// The rows of a complete dataset's manifest, in its order (each row checked as it is parsed;
+/// the order and count against the metadata are [`verify`]'s).
+pub fn read_manifest(layout: &Layout) -> Result<Vec<Record>, DatasetError> {
+    let path = layout.manifest();
+    let metadata = read_metadata(layout)?;
+    let episodes = episode_ids(&metadata).count() as u64;
+    let text = read_text(&path, (episodes + 1) * limits::MAX_ROW_BYTES)?;
+    parse_manifest(&text).map_err(|reason| invalid(&path, reason))
+}
+
+/// Parses a manifest's text: one row per line.
+pub fn parse_manifest(text: &str) -> Result<Vec<Record>, String> {
+    text.lines()
+        .enumerate()
+        .map(|(i, line)| {
+            serde_json::from_str(line)
+                .map_err(|e| format!("line {}: not a manifest row: {e}", i + 1))
+        })
+        .collect()
+}
+
+/// The manifest's text: one JSON object per line, in episode order.
+pub fn manifest_text(records: &[Record]) -> String {
+    let mut text = String::new();
+    for r in records {
+        text.push_str(&serde_json::to_string(r).expect("records serialise"));
+        text.push('\n');
+    }
+    text
+}
+
+/// The episode ids a (shard of a) collection holds, in order.
+pub fn episode_ids(metadata: &Metadata) -> impl Iterator<Item = usize> + '_ {
+    let (shard, repeats) = (metadata.shard, metadata.repeats);
+    (0..metadata.actions)
+        .filter(move |a| shard.holds(*a))
+        .flat_map(move |a| (0..repeats).map(move |r| a * repeats + r))
+}
+
+/// What an episode of a plan must be: its action, and its seed (`None` for a recording no seed
+/// made).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Planned {
+    pub action: Vec<f64>,
+    pub seed: Option<u64>,
+}
+
+/// Where a writer stands in a directory: the episodes still to write, in order, and the ones
+/// that were there but damaged and will be written again, each with why.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Resume {
+    pub todo: Vec<usize>,
+    pub redone: Vec<String>,
+}
+
+/// Readies `layout` for writing the dataset `metadata` describes, or for resuming it; the
+/// caller holds the directory's [`DatasetLock`]. Refuses a directory whose metadata differs
+/// (naming the fields, the shard included) and one holding a row that is not the plan's
+/// episode (another task's or seed's, which must not be adopted); an episode whose row is
+/// unreadable (a partial write) or whose WAV is missing or not what its row says is written
+/// again. Then writes the metadata if there is none and deletes the temporaries an
+/// interrupted write left. `planned(episode)` is what each episode must be.
+pub fn open_for_writing(
+    layout: &Layout,
+    metadata: &Metadata,
+    planned: &dyn Fn(usize) -> Planned,
+) -> Result<Resume, DatasetError> {
+    metadata
+        .check()
+        .map_err(|reason| invalid(&layout.metadata(), reason))?;
+    std::fs::create_dir_all(layout.episodes()).map_err(io_error(&layout.episodes()))?;
+    let existing = layout.metadata().exists();
+    if existing {
+        let on_disk = read_metadata(layout)?;
+        let mut fields = on_disk.differences(metadata);
+        if on_disk.shard != metadata.shard {
+            fields.push("shard");
+        }
+        if !fields.is_empty() {
+            return Err(DatasetError::Mismatch {
+                dir: layout.root.display().to_string(),
+                fields: fields.join(", "),
+            });
+        }
+    }
+    let mut resume = Resume::default();
+    for episode in episode_ids(metadata) {
+        let row = layout.record(episode);
+        if !row.exists() {
+            resume.todo.push(episode);
+            continue;
+        }
+        let redo = match read_record(&row) {
+            Err(e) => Some(format!("{e} (a partial write)")),
+            Ok(record) => {
+                let plan = planned(episode);
+                let place = (episode / metadata.repeats, episode % metadata.repeats);
+                if record.episode != episode
+                    || (record.action_id, record.repeat) != place
+                    || !same_action(&record.action, &plan.action)
+                    || record.seed != plan.seed
+                {
+                    return Err(invalid(
+                        &row,
+                        format!(
+                            "episode {} (action {:?}, seed {:?}) is not this plan's episode {episode} (action {:?}, seed {:?}): another task's or seed's episodes are in this directory; move them away or use another directory",
+                            record.episode, record.action, record.seed, plan.action, plan.seed
+                        ),
+                    ));
+                }
+                let wav = layout.audio(episode);
+                match std::fs::read(&wav) {
+                    Err(e) => Some(format!("{}: {e}", wav.display())),
+                    Ok(bytes) if bytes.len() as u64 != metadata.wav_bytes() => Some(format!(
+                        "{}: {} bytes, an episode's WAV has {}",
+                        wav.display(),
+                        bytes.len(),
+                        metadata.wav_bytes()
+                    )),
+                    Ok(bytes) if sha256_hex(&bytes) != record.sha256 => Some(format!(
+                        "{}: its checksum differs from its row's",
+                        wav.display()
+                    )),
+                    Ok(_) => None,
+                }
+            }
+        };
+        if let Some(why) = redo {
+            tracing::warn!("{why}: writing episode {episode} again");
+            std::fs::remove_file(&row).map_err(io_error(&row))?;
+            resume.redone.push(why);
+            resume.todo.push(episode);
+        }
+    }
+    if !existing {
+        let text = serde_json::to_string_pretty(metadata).expect("metadata serialises");
+        write_atomic(&layout.metadata(), text.as_bytes())?;
+    }
+    remove_partials(&layout.root)?;
+    remove_partials(&layout.episodes())?;
+    Ok(resume)
+}
+
+/// Actions compared bit for bit (a repeat is the same action, not a near one).
+pub(crate) fn same_action(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+fn remove_partials(dir: &Path) -> Result<(), DatasetError> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for entry in entries {
+        let entry = entry.map_err(io_error(dir))?;
+        if aurl_gym::wav::is_partial_name(&entry.file_name().to_string_lossy()) {
+            std::fs::remove_file(entry.path()).map_err(io_error(&entry.path()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Once every episode of `metadata` has its row file: writes the manifest from them and
+/// returns the rows.
+pub fn write_manifest(layout: &Layout, metadata: &Metadata) -> Result<Vec<Record>, DatasetError> {
+    let records = episode_ids(metadata)
+        .map(|e| read_record(&layout.record(e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    write_atomic(&layout.manifest(), manifest_text(&records).as_bytes())?;
+    Ok(records)
+}
+
+/// Writes an episode: its WAV, then its row (with the checksum of the bytes written) naming
+/// it, each atomically, so that the row's presence means the episode is complete.
+pub fn write_episode(
+    layout: &Layout,
+    record: &mut Record,
+    audio: &aurl_gym::Audio,
+) -> Result<(), DatasetError> {
+    record.audio = Layout::audio_name(record.episode);
+    let wav = layout.audio(record.episode);
+    let bytes = aurl_gym::encode_wav(audio, aurl_gym::WavFormat::Pcm16)
+        .map_err(|reason| invalid(&wav, reason))?;
+    write_atomic(&wav, &bytes)?;
+    record.sha256 = sha256_hex(&bytes);
+    record.duration_s = audio.duration();
+    record.peak_dbfs = audio
+        .peak_dbfs()
+        .into_iter()
+        .map(|p| if p.is_finite() { p } else { -200.0 })
+        .collect();
+    write_row(layout, record)
+}
+
+/// Writes an episode's row file atomically.
+pub(crate) fn write_row(layout: &Layout, record: &Record) -> Result<(), DatasetError> {
+    let text = serde_json::to_string(record).expect("records serialise");
+    write_atomic(&layout.record(record.episode), text.as_bytes())
+}

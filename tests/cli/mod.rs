@@ -1,0 +1,90 @@
+//! Running the `aurl` command from the end-to-end tests, as a user would, and checking that a
+//! failure is a message, never a Rust panic or an abort.
+
+#![allow(dead_code)] // each test file uses its own part of this
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub const AURL: &str = env!("CARGO_BIN_EXE_aurl");
+
+/// A fresh scratch directory for this test process (removed if it exists).
+pub fn scratch(prefix: &str, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aurl-{prefix}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// `aurl ARGS...`, with its output.
+pub fn aurl<I, S>(args: I) -> Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    Command::new(AURL)
+        .args(args)
+        .env("RUST_LOG", "error")
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .unwrap()
+}
+
+/// Stdout then stderr, as text.
+pub fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The command ended by itself (no signal: no abort, no stack overflow, no out-of-memory
+/// kill) and did not panic (Rust's exit code 101 and its message).
+pub fn assert_no_panic(o: &Output, what: &str) {
+    let all = text(o);
+    assert!(
+        o.status.code().is_some(),
+        "{what}: killed by a signal ({:?}):\n{all}",
+        o.status
+    );
+    assert_ne!(o.status.code(), Some(101), "{what}: panicked:\n{all}");
+    assert!(!all.contains("panicked at"), "{what}: panicked:\n{all}");
+}
+
+/// The command failed cleanly, and its output names every one of `needles`.
+pub fn assert_fails_naming(o: &Output, what: &str, needles: &[&str]) {
+    assert_no_panic(o, what);
+    let all = text(o);
+    assert!(!o.status.success(), "{what}: succeeded:\n{all}");
+    for n in needles {
+        assert!(all.contains(n), "{what}: {n:?} not in:\n{all}");
+    }
+}
+
+/// Every file under `dir`, by relative path, with its bytes.
+pub fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut files = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(dir).unwrap().display().to_string();
+                files.insert(rel, std::fs::read(&path).unwrap());
+            }
+        }
+    }
+    files
+}
+
+/// Copies the directory tree `from` to `to` (which must not exist).
+pub fn copy_tree(from: &Path, to: &Path) {
+    for (rel, bytes) in tree(from) {
+        let path = to.join(rel);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, bytes).unwrap();
+    }
+}
