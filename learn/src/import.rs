@@ -97,6 +97,9 @@ pub struct ImportSummary {
     /// Recordings padded and cut to the clip length.
     pub padded: usize,
     pub cut: usize,
+    /// Episodes that were there but damaged (a partial row, a missing or changed WAV) and
+    /// were imported again, each with why.
+    pub redone: Vec<String>,
 }
 
 /// One good sample of the source.
@@ -355,6 +358,7 @@ fn plan(src: &Path, options: &ImportOptions) -> Result<Plan, ImportError> {
         incomplete,
         padded: kept().filter(|s| s.frames < clip_samples).count(),
         cut: kept().filter(|s| s.frames > clip_samples).count(),
+        redone: Vec::new(),
     };
     Ok(Plan {
         actions,
@@ -390,7 +394,9 @@ pub fn import_aurl(
         action: actions[episode / repeats][0].action.clone(),
         seed: None,
     };
-    let todo = open_for_writing(&layout, &metadata, &planned)?.todo;
+    let resume = open_for_writing(&layout, &metadata, &planned)?;
+    let todo = resume.todo;
+    summary.redone = resume.redone;
     let total = episode_ids(&metadata).count();
     summary.resumed = total - todo.len();
     summary.imported = todo.len();

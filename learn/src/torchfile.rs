@@ -325,7 +325,7 @@ impl TensorRef {
                 .try_fold(self.offset, |at, (&n, &s)| {
                     (n - 1).checked_mul(s).and_then(|d| at.checked_add(d))
                 });
-            if !last.is_some_and(|l| l < self.storage.numel) {
+            if last.is_none_or(|l| l >= self.storage.numel) {
                 return Err(format!(
                     "a tensor of size {:?}, stride {:?} and offset {} reaches outside its storage of {} elements",
                     self.shape, self.stride, self.offset, self.storage.numel

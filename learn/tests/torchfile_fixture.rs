@@ -97,3 +97,26 @@ fn damaged_files_are_errors_that_name_them() {
     assert!(e.contains("absent.pt"), "{e}");
     std::fs::remove_dir_all(&scratch).unwrap();
 }
+
+/// The hostile files of `tests/fixtures/make_hostile_params.py` (each a way to make a naive
+/// reader allocate terabytes, overflow its stack, loop through memory or read the wrong
+/// elements) are refused, each for its own reason; the good ones beside them read.
+#[test]
+fn hostile_files_are_refused_for_what_they_are() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/hostile");
+    for (folder, why) in [
+        ("2022-02-01-huge-shape", "too many elements"),
+        ("2022-02-01-memo-bomb", "builds more than"),
+        ("2022-02-01-deep-lists", "builds more than"),
+        ("2022-02-01-deep-tuples", "nested more than"),
+        ("2022-02-01-many-marks", "open MARKs"),
+        ("2022-02-01-offset-wrap", "reaches outside its storage"),
+        ("2022-02-01-long-string", "truncated"),
+    ] {
+        let path = root.join(folder).join("params.pt");
+        let e = read_tensor(&path).unwrap_err().to_string();
+        assert!(e.contains(folder) && e.contains(why), "{folder}: {e}");
+    }
+    let t = read_tensor(&root.join("2022-01-01-10-00-00-good/params.pt")).unwrap();
+    assert_eq!((t.dtype, t.values), (DType::Float32, vec![0.5, 6.0, 3.0]));
+}

@@ -178,6 +178,12 @@ pub fn run(args: DatasetArgs) -> Result<()> {
                 s.cut,
                 dir.join("dataset.json").display()
             );
+            if !s.redone.is_empty() {
+                println!("imported again, being damaged: {} episodes", s.redone.len());
+                for why in &s.redone {
+                    println!("  {why}");
+                }
+            }
             Ok(())
         }
     }

@@ -1,24 +1,32 @@
 //! Loading a dataset with the Python script users read it with, where Python has what the
 //! script needs.
 
+use std::io::Write;
 use std::path::Path;
 use std::process::Command;
 
-/// `AURL_PYTHON`, else `python3`, if it imports numpy and soundfile; otherwise `None`, after
-/// saying that the calling test is skipped and why.
+/// `AURL_PYTHON` (which `cargo xtask test` points at the virtual environment it provisions),
+/// else `python3`, if it imports numpy and soundfile. Otherwise `None`, after saying loudly
+/// that the calling test is skipped and why, past the test harness's capture; under CI
+/// (`CI` set) a missing Python is a failure, since CI must run every test.
 pub fn python_with_numpy_and_soundfile() -> Option<String> {
     let python = std::env::var("AURL_PYTHON").unwrap_or_else(|_| "python3".into());
     let probe = Command::new(&python)
         .args(["-c", "import numpy, soundfile"])
         .output();
     if probe.is_ok_and(|o| o.status.success()) {
-        Some(python)
-    } else {
-        eprintln!(
-            "skipped: {python} lacks numpy or soundfile (pip install numpy soundfile, or set AURL_PYTHON)"
-        );
-        None
+        return Some(python);
     }
+    let message = format!(
+        "SKIPPED: {python} lacks numpy or soundfile, so the Python loader is not tested (run the tests with `cargo xtask test`, which provisions them, or set AURL_PYTHON)"
+    );
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{message}; CI runs every test"
+    );
+    // Straight to the process's stderr: the harness captures eprintln! of passing tests.
+    let _ = writeln!(std::io::stderr(), "\n*** {message} ***\n");
+    None
 }
 
 /// Runs `scripts/load_dataset.py DIR` and returns the summary it prints.

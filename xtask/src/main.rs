@@ -2,7 +2,9 @@
 //!
 //! - `cargo xtask setup`: provision the official MuJoCo 3.17.0 library (idempotent).
 //! - `cargo xtask demo [ARGS]`: set up, then run `aurl demo` (release build).
-//! - `cargo xtask test [ARGS]`: set up, then run the whole test suite.
+//! - `cargo xtask test [ARGS]`: set up (MuJoCo, and a Python virtual environment with numpy and
+//!   soundfile for the tests that load a dataset the way Python users do), then run the whole
+//!   test suite.
 //! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`.
 //!
 //! MuJoCo is not on crates.io; its official Linux build is shipped inside the `mujoco==3.17.0`
@@ -36,6 +38,17 @@ fn main() -> Result<()> {
         }
         "test" => {
             provision_mujoco(&root)?;
+            match provision_test_python(&root) {
+                Ok(python) => {
+                    // SAFETY: set before any thread of this process exists.
+                    unsafe { std::env::set_var("AURL_PYTHON", python) };
+                }
+                // CI must run every test; elsewhere those tests say loudly that they skip.
+                Err(e) if std::env::var_os("CI").is_some() => return Err(e),
+                Err(e) => eprintln!(
+                    "warning: {e:#}\nwarning: the tests that need Python's numpy and soundfile will be skipped"
+                ),
+            }
             let mut cargo_args = vec!["test", "--workspace"];
             cargo_args.extend(rest.iter().map(String::as_str));
             cargo(&root, &cargo_args)
@@ -217,6 +230,63 @@ fn unpack_wheel(wheel: &Path, home: &Path) -> Result<()> {
         std::fs::rename(&partial, &target)?;
     }
     Ok(())
+}
+
+/// The Python packages the tests use (the dataset loader's), installed into `.venv-test/`.
+const TEST_PYTHON_PACKAGES: [&str; 2] = ["numpy", "soundfile"];
+
+/// Makes sure `.venv-test/` is a virtual environment with [`TEST_PYTHON_PACKAGES`], and returns
+/// its interpreter. Idempotent: an environment that imports them is left alone.
+fn provision_test_python(root: &Path) -> Result<PathBuf> {
+    let venv = root.join(".venv-test");
+    let python = venv.join("bin").join("python");
+    let imports = |python: &Path| {
+        Command::new(python)
+            .args(["-c", &format!("import {}", TEST_PYTHON_PACKAGES.join(", "))])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if imports(&python) {
+        return Ok(python);
+    }
+    let system = find_python()?;
+    eprintln!(
+        "provisioning {} with {} for the tests ...",
+        venv.display(),
+        TEST_PYTHON_PACKAGES.join(" and ")
+    );
+    let run = |cmd: &mut Command, what: &str| -> Result<()> {
+        let status = cmd
+            .status()
+            .with_context(|| format!("could not run {what}"))?;
+        if !status.success() {
+            bail!("{what} failed ({status})");
+        }
+        Ok(())
+    };
+    run(
+        Command::new(&system).args(["-m", "venv"]).arg(&venv),
+        &format!("{system} -m venv {}", venv.display()),
+    )?;
+    run(
+        Command::new(&python)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+            ])
+            .args(TEST_PYTHON_PACKAGES),
+        "pip install numpy soundfile (does pip reach the Python package index?)",
+    )?;
+    if !imports(&python) {
+        bail!(
+            "{} still cannot import numpy and soundfile",
+            python.display()
+        );
+    }
+    Ok(python)
 }
 
 fn find_python() -> Result<String> {
