@@ -314,7 +314,7 @@ fn damaged_files_are_named_and_a_resume_repairs_them() {
         "files",
         &[
             "000004.json: not a manifest row",
-            "000005.wav: 12 bytes: too short for a WAV file",
+            "000005.wav: 12 bytes, where an episode's WAV of this dataset has",
         ],
     );
     no_command_panics(&dir, "files");
@@ -355,7 +355,7 @@ fn features_trust_neither_the_wavs_nor_their_cache() {
     assert_fails_naming(
         &features(&dir),
         "changed wav",
-        &["000003.wav", "checksum differs from the manifest"],
+        &["000003.wav: checksum", "not the manifest's"],
     );
     std::fs::remove_file(&wav).unwrap();
     assert_fails_naming(&features(&dir), "deleted wav", &["000003.wav"]);
@@ -498,7 +498,12 @@ fn absurd_requests_fail_at_once_naming_the_option() {
     copy_tree(&src, &copy_src);
     let before = tree(&copy_src);
     let s = copy_src.to_str().unwrap();
-    for target in [s.to_string(), format!("{s}/inner")] {
+    let escape = format!(
+        "{}/../{}/inner",
+        scratch("damage", "missing").display(),
+        copy_src.file_name().unwrap().to_str().unwrap()
+    );
+    for target in [s.to_string(), format!("{s}/inner"), escape] {
         let out = aurl(["dataset", "import-aurl", s, &target, "--task", "rattling"]);
         assert_fails_naming(&out, "import into source", &["overlap"]);
     }

@@ -30,6 +30,6 @@ pub use robot::{JOINT_NAMES, JointVector, RobotLimits, UR10_CB3};
 pub use space::{Space, SpaceError};
 pub use task::{TaskId, TaskSpec, Tool, UnknownTask};
 pub use wav::{
-    WavError, WavFormat, WavInfo, decode_wav, encode_wav, probe_wav, read_wav, write_atomic,
-    write_wav,
+    WavError, WavFormat, WavInfo, decode_wav, encode_wav, probe_wav, read_wav, wav_file_bytes,
+    write_atomic, write_wav,
 };

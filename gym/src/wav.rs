@@ -184,6 +184,23 @@ pub fn encode_wav(audio: &Audio, format: WavFormat) -> Result<Vec<u8>, String> {
     Ok(bytes)
 }
 
+/// The size in bytes of the file [`encode_wav`] writes for `frames` samples on each of
+/// `channels` channels: hound's header (44 bytes, or 68 for WAVE_FORMAT_EXTENSIBLE beyond two
+/// channels or 16 bits), measured by encoding an empty clip, and the samples.
+pub fn wav_file_bytes(channels: usize, frames: usize, format: WavFormat) -> u64 {
+    let empty = Audio {
+        sample_rate: 44_100,
+        channel_names: vec![String::new(); channels],
+        channels: vec![Vec::new(); channels],
+    };
+    let header = encode_wav(&empty, format).map_or(0, |b| b.len() as u64);
+    let width = match format {
+        WavFormat::Pcm16 => 2,
+        WavFormat::F32 => 4,
+    };
+    header + frames as u64 * channels as u64 * width
+}
+
 /// Writes `audio` to `path` (encode, write, then rename).
 pub fn write_wav(path: &Path, audio: &Audio, format: WavFormat) -> Result<(), WavError> {
     let bytes = encode_wav(audio, format).map_err(|reason| invalid(path, reason))?;
@@ -276,13 +293,30 @@ pub fn probe_wav(path: &Path) -> Result<WavInfo, WavError> {
         .map_err(|reason| invalid(path, reason))
 }
 
-/// Reads a WAV file (16-bit PCM or 32-bit float) into [`Audio`], as [`decode_wav`] does.
+/// Reads a WAV file (16-bit PCM or 32-bit float) into [`Audio`], as [`decode_wav`] does, reading
+/// only its header and the sample data it declares (whatever chunks follow).
 pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
-    let bytes = std::fs::read(path).map_err(|error| WavError::Io {
+    use std::io::Read;
+    let io = |error| WavError::Io {
         path: path.to_path_buf(),
         error,
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    // Unbuffered, so that hound leaves the file exactly at the sample data.
+    let (info, _) = parse_header(&mut file, size).map_err(|reason| invalid(path, reason))?;
+    let data_len = info.frames * info.channels * info.bytes_per_sample();
+    let mut data = vec![0u8; data_len];
+    file.read_exact(&mut data).map_err(|e| {
+        invalid(
+            path,
+            format!(
+                "truncated sample data (the header declares {} frames x {} channels): {e}",
+                info.frames, info.channels
+            ),
+        )
     })?;
-    decode_wav(&bytes).map_err(|reason| invalid(path, reason))
+    decode_samples(&info, &data).map_err(|reason| invalid(path, reason))
 }
 
 /// Decodes the bytes of a WAV file (16-bit PCM or 32-bit float) into [`Audio`] with samples in
@@ -290,11 +324,12 @@ pub fn read_wav(path: &Path) -> Result<Audio, WavError> {
 /// the bytes first lets a caller checksum exactly what it decodes.
 pub fn decode_wav(bytes: &[u8]) -> Result<Audio, String> {
     let (info, reader) = parse_header(std::io::Cursor::new(bytes), bytes.len() as u64)?;
-    let (channels, declared) = (info.channels, info.frames);
     // hound has parsed the header and stopped at the data; decoding the data chunk in place is
     // some ten times faster than its per-sample iterator.
     let start = reader.into_inner().position() as usize;
     let width = info.bytes_per_sample();
+    let channels = info.channels;
+    let declared = info.frames;
     let data = bytes
         .get(start..)
         .and_then(|rest| rest.get(..declared * channels * width))
@@ -304,6 +339,12 @@ pub fn decode_wav(bytes: &[u8]) -> Result<Audio, String> {
                 bytes.len().saturating_sub(start)
             )
         })?;
+    decode_samples(&info, data)
+}
+
+/// The samples of `data` (exactly the data chunk `info` describes) as [`Audio`].
+fn decode_samples(info: &WavInfo, data: &[u8]) -> Result<Audio, String> {
+    let (channels, declared, width) = (info.channels, info.frames, info.bytes_per_sample());
     // Decoded straight into the channels, frame by frame.
     let mut out = vec![Vec::with_capacity(declared); channels];
     for frame in data.chunks_exact(width * channels) {
@@ -402,6 +443,33 @@ mod tests {
             std::fs::read_dir(&dir).unwrap().count(),
             2,
             "no partial file left"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_file_size_is_what_encoding_writes_and_trailing_chunks_are_not_read() {
+        for channels in 1..=4 {
+            for format in [WavFormat::Pcm16, WavFormat::F32] {
+                let audio = Audio {
+                    sample_rate: 44100,
+                    channel_names: vec![String::new(); channels],
+                    channels: vec![vec![0.25; 1000]; channels],
+                };
+                let bytes = encode_wav(&audio, format).unwrap();
+                assert_eq!(wav_file_bytes(channels, 1000, format), bytes.len() as u64);
+            }
+        }
+        let dir = std::env::temp_dir().join(format!("aurl-wav-tail-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("tail.wav");
+        let mut bytes = encode_wav(&tone(), WavFormat::Pcm16).unwrap();
+        // A LIST chunk after the data, as some recorders append.
+        bytes.extend(b"LIST\x04\0\0\0INFO");
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(
+            read_wav(&path).unwrap().channels,
+            decode_wav(&bytes).unwrap().channels
         );
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -113,34 +113,14 @@ where
     F: Fn() -> Result<B, B::Error>,
 {
     // Bounds first, so that an absurd plan fails before any backend starts.
-    let config = |r: Result<(), String>| r.map_err(CollectError::Config);
-    config(limits::within(
-        "--actions",
+    limits::check_plan(
         plan.actions,
-        1,
-        limits::MAX_ACTIONS,
-    ))?;
-    config(limits::within(
-        "--repeats",
         plan.repeats,
-        1,
-        limits::MAX_REPEATS,
-    ))?;
-    config(limits::within(
-        "--actions x --repeats",
-        plan.actions.saturating_mul(plan.repeats),
-        1,
-        limits::MAX_EPISODES,
-    ))?;
-    config(limits::within("--jobs", plan.jobs, 1, 1024))?;
-    if plan.shard.count() > plan.actions {
-        return Err(CollectError::Config(format!(
-            "--shard {}/{}: more shards than the {} actions",
-            plan.shard.index(),
-            plan.shard.count(),
-            plan.actions
-        )));
-    }
+        plan.shard.count(),
+        ["--actions", "--repeats"],
+    )
+    .and_then(|()| limits::within("--jobs", plan.jobs, 1, limits::MAX_JOBS))
+    .map_err(CollectError::Config)?;
     let layout = Layout::new(dir);
     let _lock = DatasetLock::exclusive(dir, &plan.command)?;
     let actions = draw_actions(&plan.spec, plan.actions, plan.seed)?;

@@ -378,7 +378,7 @@ pub fn import_aurl(
     options: &ImportOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<ImportSummary, ImportError> {
-    limits::within("--jobs", options.jobs, 1, 1024).map_err(ImportError::Source)?;
+    limits::within("--jobs", options.jobs, 1, limits::MAX_JOBS).map_err(ImportError::Source)?;
     refuse_overlap(src, dir)?;
     // The plan only reads the source: a refused import writes nothing, not even the lock.
     let Plan {
@@ -430,25 +430,8 @@ pub fn import_aurl(
 fn refuse_overlap(src: &Path, dir: &Path) -> Result<(), ImportError> {
     let src = std::fs::canonicalize(src)
         .map_err(|e| ImportError::Source(format!("{}: {e}", src.display())))?;
-    // The dataset directory may not exist yet: resolve its nearest existing ancestor.
-    let mut existing = dir.to_path_buf();
-    let mut rest = Vec::new();
-    let dir_resolved = loop {
-        if let Ok(c) = std::fs::canonicalize(&existing) {
-            break rest.iter().rev().fold(c, |p: PathBuf, part| p.join(part));
-        }
-        match (existing.parent(), existing.file_name()) {
-            (Some(parent), Some(name)) => {
-                rest.push(name.to_os_string());
-                existing = if parent.as_os_str().is_empty() {
-                    PathBuf::from(".")
-                } else {
-                    parent.to_path_buf()
-                };
-            }
-            _ => break dir.to_path_buf(),
-        }
-    };
+    let dir_resolved =
+        resolve(dir).map_err(|e| ImportError::Source(format!("{}: {e}", dir.display())))?;
     if dir_resolved.starts_with(&src) || src.starts_with(&dir_resolved) {
         return Err(ImportError::Source(format!(
             "{} and {} overlap: import into a directory outside the recordings",
@@ -457,6 +440,31 @@ fn refuse_overlap(src: &Path, dir: &Path) -> Result<(), ImportError> {
         )));
     }
     Ok(())
+}
+
+/// Where `path` (which may not exist yet) would be: every existing prefix resolved as the
+/// file system resolves it (links, `..` after a link), the rest taken as written, `..`
+/// included.
+fn resolve(path: &Path) -> std::io::Result<PathBuf> {
+    use std::path::Component;
+    let mut out = std::env::current_dir()?;
+    for part in path.components() {
+        match part {
+            Component::Prefix(_) | Component::RootDir => out = PathBuf::from(part.as_os_str()),
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out = std::fs::canonicalize(&out).unwrap_or(out);
+                out.pop();
+            }
+            Component::Normal(name) => {
+                out.push(name);
+                if let Ok(real) = std::fs::canonicalize(&out) {
+                    out = real;
+                }
+            }
+        }
+    }
+    Ok(out)
 }
 
 fn import_episode(

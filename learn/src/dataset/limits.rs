@@ -29,6 +29,40 @@ pub const MAX_ROW_BYTES: u64 = 64 << 10;
 /// `split.json` per episode of the dataset (an id of at most 8 digits and a comma, twice).
 pub const MAX_SPLIT_BYTES_PER_EPISODE: u64 = 32;
 
+/// Parallel workers of one command (threads, each with its own backend or buffers).
+pub const MAX_JOBS: usize = 1024;
+
+/// The largest manifest of `episodes` rows (and a trailing line's worth).
+pub fn max_manifest_bytes(episodes: usize) -> u64 {
+    (episodes as u64 + 1) * MAX_ROW_BYTES
+}
+
+/// A collection's counts: `actions` and `repeats` (named by `names`, so that the collector's
+/// options and the metadata's fields are each called what the user wrote), their product, and
+/// a shard count of at most one shard per action.
+pub fn check_plan(
+    actions: usize,
+    repeats: usize,
+    shard_count: usize,
+    names: [&str; 2],
+) -> Result<(), String> {
+    let [a, r] = names;
+    within(a, actions, 1, MAX_ACTIONS)?;
+    within(r, repeats, 1, MAX_REPEATS)?;
+    within(
+        &format!("{a} x {r}"),
+        actions.saturating_mul(repeats),
+        1,
+        MAX_EPISODES,
+    )?;
+    if shard_count > actions {
+        return Err(format!(
+            "{shard_count} shards of {actions} actions: at most one shard per action"
+        ));
+    }
+    Ok(())
+}
+
 /// `value` within `[min, max]`, or an error naming `field`.
 pub fn within(field: &str, value: usize, min: usize, max: usize) -> Result<(), String> {
     if value < min || value > max {

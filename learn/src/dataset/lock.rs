@@ -9,7 +9,7 @@
 //! leaves nothing to clean up. The file itself stays (emptied when released): deleting a lock
 //! file races with a process that has it open.
 
-use super::{DatasetError, io_error};
+use super::{DatasetError, invalid, io_error};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -20,7 +20,9 @@ pub const LOCK_FILE: &str = ".aurl-lock";
 /// A held lock on a dataset directory, released when dropped.
 #[derive(Debug)]
 pub struct DatasetLock {
-    file: File,
+    /// `None` for a reader of a read-only directory without a lock file, which no writer can
+    /// write into either.
+    file: Option<File>,
     path: PathBuf,
     exclusive: bool,
 }
@@ -37,7 +39,7 @@ impl DatasetLock {
         }
         // Only a lock that is held is a `DatasetLock`, whose drop empties and releases it.
         let mut lock = DatasetLock {
-            file,
+            file: Some(file),
             path,
             exclusive: true,
         };
@@ -58,10 +60,28 @@ impl DatasetLock {
                 "no such dataset directory",
             )));
         }
-        let (mut file, path) = Self::open(dir, false)?;
+        let path = dir.join(LOCK_FILE);
+        let mut file = match Self::open(dir, false) {
+            Ok((file, _)) => file,
+            Err(DatasetError::Io { error, .. })
+                if matches!(
+                    error.kind(),
+                    std::io::ErrorKind::NotFound
+                        | std::io::ErrorKind::PermissionDenied
+                        | std::io::ErrorKind::ReadOnlyFilesystem
+                ) && !path.exists() =>
+            {
+                return Ok(DatasetLock {
+                    file: None,
+                    path,
+                    exclusive: false,
+                });
+            }
+            Err(e) => return Err(e),
+        };
         match file.try_lock_shared() {
             Ok(()) => Ok(DatasetLock {
-                file,
+                file: Some(file),
                 path,
                 exclusive: false,
             }),
@@ -70,32 +90,53 @@ impl DatasetLock {
         }
     }
 
+    /// Opens (creating, for a writer) the lock file, never through a symbolic link: a dataset
+    /// whose `.aurl-lock` links elsewhere must not get that file emptied.
     fn open(dir: &Path, exclusive: bool) -> Result<(File, PathBuf), DatasetError> {
         let path = dir.join(LOCK_FILE);
-        let file = OpenOptions::new()
-            .read(true)
+        let mut options = OpenOptions::new();
+        options.read(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            options.custom_flags(libc::O_NOFOLLOW);
+        }
+        let file = options
+            .clone()
             .write(true)
             .create(true)
             .truncate(false)
             .open(&path)
+            // A reader of a read-only copy can still lock the file it may only read.
             .or_else(|e| {
-                // A reader of a read-only copy of a dataset cannot create the file; it can
-                // still lock an existing one it may only read, or do without.
-                if exclusive { Err(e) } else { File::open(&path) }
+                if exclusive {
+                    Err(e)
+                } else {
+                    options.open(&path)
+                }
             })
-            .map_err(io_error(&path))?;
+            .map_err(|e| match e.raw_os_error() {
+                #[cfg(unix)]
+                Some(libc::ELOOP) => invalid(&path, "is a symbolic link, not this dataset's lock"),
+                _ => io_error(&path)(e),
+            })?;
+        if !file.metadata().map_err(io_error(&path))?.is_file() {
+            return Err(invalid(&path, "is not a regular file"));
+        }
         Ok((file, path))
     }
 
     fn rewrite(&mut self, bytes: &[u8]) -> Result<(), DatasetError> {
-        let path = self.path.clone();
+        let Some(file) = self.file.as_mut() else {
+            return Ok(());
+        };
         (|| {
-            self.file.set_len(0)?;
-            self.file.rewind()?;
-            self.file.write_all(bytes)?;
-            self.file.flush()
+            file.set_len(0)?;
+            file.rewind()?;
+            file.write_all(bytes)?;
+            file.flush()
         })()
-        .map_err(io_error(&path))
+        .map_err(io_error(&self.path))
     }
 }
 
@@ -107,20 +148,21 @@ fn refusal(file: &mut File, dir: &Path, exclusive: bool) -> DatasetError {
         let mut text = String::new();
         let _ = file.rewind().and_then(|()| file.read_to_string(&mut text));
         holder = text.lines().next().unwrap_or("").trim().to_string();
-        if !holder.is_empty() {
+        if !holder.is_empty() && !holder_is_dead(&holder) {
             break;
         }
+        holder.clear();
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let holder = if holder.is_empty() {
-        "another aurl process is reading it (a verify, features or training run)".to_string()
+        "another aurl process holds it (a reader such as verify, or a writer starting)".to_string()
     } else {
         format!("being written by {holder}")
     };
     DatasetError::Locked {
         dir: dir.display().to_string(),
         holder: format!(
-            "{holder}; {} waits until it is done",
+            "{holder}; {} is refused, try again when it is done",
             if exclusive {
                 "a second writer"
             } else {
@@ -130,13 +172,30 @@ fn refusal(file: &mut File, dir: &Path, exclusive: bool) -> DatasetError {
     }
 }
 
+/// Whether the process a holder line (`pid N: ...`) names is gone: a killed writer's line
+/// stays in the file until the next writer replaces it. Only Linux's /proc can say; elsewhere
+/// the line is believed.
+fn holder_is_dead(holder: &str) -> bool {
+    let pid = holder
+        .strip_prefix("pid ")
+        .and_then(|rest| rest.split(':').next())
+        .and_then(|p| p.trim().parse::<u32>().ok());
+    match pid {
+        Some(pid) => {
+            Path::new("/proc/self").exists() && !Path::new("/proc").join(pid.to_string()).exists()
+        }
+        None => false,
+    }
+}
+
 impl Drop for DatasetLock {
     fn drop(&mut self) {
+        let Some(file) = &self.file else { return };
         if self.exclusive {
             // Say no one holds it; a killed holder's line stays, and the next writer replaces it.
-            let _ = self.file.set_len(0);
+            let _ = file.set_len(0);
         }
-        let _ = self.file.unlock();
+        let _ = file.unlock();
     }
 }
 
@@ -164,9 +223,30 @@ mod tests {
         let r1 = DatasetLock::shared(&dir).unwrap();
         let _r2 = DatasetLock::shared(&dir).unwrap();
         let e = DatasetLock::exclusive(&dir, "w").unwrap_err().to_string();
-        assert!(e.contains("reading it"), "{e}");
+        assert!(e.contains("a reader such as verify"), "{e}");
         drop((r1, _r2));
         drop(DatasetLock::exclusive(&dir, "w").unwrap());
+        // A killed writer's line is not believed.
+        std::fs::write(dir.join(LOCK_FILE), "pid 4000000000: aurl collect\n").unwrap();
+        let _reader = DatasetLock::shared(&dir).unwrap();
+        let e = DatasetLock::exclusive(&dir, "w").unwrap_err().to_string();
+        assert!(e.contains("a reader such as verify"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_lock_file_that_links_elsewhere_is_refused_and_left_alone() {
+        let dir = std::env::temp_dir().join(format!("aurl-lock-link-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let victim = dir.join("victim.txt");
+        std::fs::write(&victim, "keep me").unwrap();
+        std::os::unix::fs::symlink(&victim, dir.join(LOCK_FILE)).unwrap();
+        let e = DatasetLock::exclusive(&dir, "w").unwrap_err().to_string();
+        assert!(e.contains("symbolic link"), "{e}");
+        assert!(DatasetLock::shared(&dir).is_err());
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -7,9 +7,9 @@
 
 use super::verify::verify_locked;
 use super::{
-    DatasetError, DatasetLock, Layout, Metadata, Planned, Report, Shard, episode_ids, invalid,
-    io_error, open_for_writing, read_metadata, read_record, sha256_hex, write_atomic,
-    write_manifest, write_row,
+    DatasetError, DatasetLock, Layout, Metadata, Planned, Record, Report, Shard, episode_ids,
+    invalid, io_error, open_for_writing, read_episode_wav, read_metadata, read_record,
+    write_atomic, write_manifest, write_row,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -83,10 +83,17 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
     }
     let out = Layout::new(dir);
     let _lock = DatasetLock::exclusive(dir, command)?;
+    // Only the lock (and the episodes folder a writer makes after the metadata) may be there
+    // without an interrupted merge's metadata.
     let holds_other_things = std::fs::read_dir(&out.root)
         .map_err(io_error(&out.root))?
         .flatten()
-        .any(|e| e.file_name() != super::lock::LOCK_FILE);
+        .any(|e| {
+            let name = e.file_name();
+            name != super::lock::LOCK_FILE
+                && !(name == "episodes"
+                    && std::fs::read_dir(e.path()).is_ok_and(|mut d| d.next().is_none()))
+        });
     if holds_other_things && !out.metadata().exists() {
         return Err(invalid(
             dir,
@@ -99,30 +106,34 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
         ..base
     };
     // Where each episode comes from, and what it must be.
-    let mut origin: BTreeMap<usize, (PathBuf, Planned, String)> = BTreeMap::new();
+    let mut origin: BTreeMap<usize, (PathBuf, Metadata, Record)> = BTreeMap::new();
     for source in seen.into_iter().flatten() {
         let layout = Layout::new(&source);
         let shard_meta = read_metadata(&layout)?;
         for episode in episode_ids(&shard_meta) {
             let row = read_record(&layout.record(episode))?;
-            let planned = Planned {
-                action: row.action.clone(),
-                seed: row.seed,
-            };
-            origin.insert(episode, (source.clone(), planned, row.sha256));
+            origin.insert(episode, (source.clone(), shard_meta.clone(), row));
         }
     }
-    let resume = open_for_writing(&out, &metadata, &|episode| origin[&episode].1.clone())?;
-    for episode in resume.todo {
-        let (source, _, sha256) = &origin[&episode];
-        let from = Layout::new(source);
-        let wav = from.audio(episode);
-        let bytes = std::fs::read(&wav).map_err(io_error(&wav))?;
-        if sha256_hex(&bytes) != *sha256 {
-            return Err(invalid(&wav, "changed since it was verified"));
+    let planned = |episode: usize| {
+        let row = &origin[&episode].2;
+        Planned {
+            action: row.action.clone(),
+            seed: row.seed,
         }
+    };
+    let resume = open_for_writing(&out, &metadata, &planned)?;
+    for episode in resume.todo {
+        let (source, shard_meta, row) = &origin[&episode];
+        let from = Layout::new(source);
+        let bytes = read_episode_wav(&from, shard_meta, row).map_err(|why| {
+            invalid(
+                &from.audio(episode),
+                format!("{why} (it changed since it was verified)"),
+            )
+        })?;
         write_atomic(&out.audio(episode), &bytes)?;
-        write_row(&out, &read_record(&from.record(episode))?)?;
+        write_row(&out, row)?;
     }
     write_manifest(&out, &metadata)?;
     drop(locks);

@@ -210,13 +210,11 @@ impl Metadata {
                 self.action_names, spec.name, spec.action_space.names
             ));
         }
-        within("actions", self.actions, 1, MAX_ACTIONS)?;
-        within("repeats", self.repeats, 1, MAX_REPEATS)?;
-        within(
-            "actions x repeats",
-            self.actions.saturating_mul(self.repeats),
-            1,
-            MAX_EPISODES,
+        check_plan(
+            self.actions,
+            self.repeats,
+            self.shard.count,
+            ["actions", "repeats"],
         )?;
         within("microphones", self.microphones.len(), 1, MAX_CHANNELS)?;
         within(
@@ -226,13 +224,18 @@ impl Metadata {
             MAX_SAMPLE_RATE as usize,
         )?;
         within("clip_samples", self.clip_samples, 1, MAX_CLIP_SAMPLES)?;
-        if self.shard.count > self.actions {
-            return Err(format!(
-                "shard count {} is more than the {} actions",
-                self.shard.count, self.actions
-            ));
-        }
         Ok(())
+    }
+
+    /// The unique actions this directory holds (its shard's), in order.
+    pub fn held_actions(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.actions).filter(|a| self.shard.holds(*a))
+    }
+
+    /// The episodes of action `action_id`, in order.
+    pub fn episodes_of(&self, action_id: usize) -> impl Iterator<Item = usize> + use<> {
+        let repeats = self.repeats;
+        (0..repeats).map(move |r| action_id * repeats + r)
     }
 
     /// The task the dataset is of.
@@ -275,13 +278,32 @@ impl Metadata {
         d
     }
 
-    /// The size in bytes of every episode's WAV as [`aurl_gym::encode_wav`] writes it: 16-bit
-    /// samples after a 44-byte header, or a 68-byte one (WAVE_FORMAT_EXTENSIBLE, which the
-    /// format requires beyond two channels).
+    /// The size in bytes of every episode's WAV (16-bit PCM, as [`write_episode`] writes it).
     pub fn wav_bytes(&self) -> u64 {
-        let channels = self.microphones.len() as u64;
-        let header = if channels > 2 { 68 } else { 44 };
-        header + self.clip_samples as u64 * channels * 2
+        aurl_gym::wav_file_bytes(
+            self.microphones.len(),
+            self.clip_samples,
+            aurl_gym::WavFormat::Pcm16,
+        )
+    }
+
+    /// Whether `audio` has this dataset's rate, channels and length, or what it has instead.
+    pub fn check_audio(&self, audio: &aurl_gym::Audio) -> Result<(), String> {
+        if audio.sample_rate != self.sample_rate
+            || audio.channels.len() != self.microphones.len()
+            || audio.len() != self.clip_samples
+        {
+            return Err(format!(
+                "{} Hz, {} channels, {} samples; the dataset is {} Hz, {} channels, {} samples",
+                audio.sample_rate,
+                audio.channels.len(),
+                audio.len(),
+                self.sample_rate,
+                self.microphones.len(),
+                self.clip_samples
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -473,8 +495,10 @@ pub fn read_record(path: &Path) -> Result<Record, DatasetError> {
 pub fn read_manifest(layout: &Layout) -> Result<Vec<Record>, DatasetError> {
     let path = layout.manifest();
     let metadata = read_metadata(layout)?;
-    let episodes = episode_ids(&metadata).count() as u64;
-    let text = read_text(&path, (episodes + 1) * limits::MAX_ROW_BYTES)?;
+    let text = read_text(
+        &path,
+        limits::max_manifest_bytes(episode_ids(&metadata).count()),
+    )?;
     parse_manifest(&text).map_err(|reason| invalid(&path, reason))
 }
 
@@ -501,10 +525,40 @@ pub fn manifest_text(records: &[Record]) -> String {
 
 /// The episode ids a (shard of a) collection holds, in order.
 pub fn episode_ids(metadata: &Metadata) -> impl Iterator<Item = usize> + '_ {
-    let (shard, repeats) = (metadata.shard, metadata.repeats);
-    (0..metadata.actions)
-        .filter(move |a| shard.holds(*a))
-        .flat_map(move |a| (0..repeats).map(move |r| a * repeats + r))
+    metadata
+        .held_actions()
+        .flat_map(|a| metadata.episodes_of(a))
+}
+
+/// The bytes of episode `record`'s WAV, if the file is there, of the dataset's size and with
+/// the row's checksum; else what is wrong (without the path). The size is checked before
+/// anything is read, so a file grown by accident is never read whole.
+pub(crate) fn read_episode_wav(
+    layout: &Layout,
+    metadata: &Metadata,
+    record: &Record,
+) -> Result<Vec<u8>, String> {
+    let wav = layout.audio(record.episode);
+    let size = match std::fs::metadata(&wav) {
+        Ok(m) => m.len(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err("missing".into()),
+        Err(e) => return Err(e.to_string()),
+    };
+    if size != metadata.wav_bytes() {
+        return Err(format!(
+            "{size} bytes, where an episode's WAV of this dataset has {} (cut short or replaced?)",
+            metadata.wav_bytes()
+        ));
+    }
+    let bytes = std::fs::read(&wav).map_err(|e| e.to_string())?;
+    if sha256_hex(&bytes) != record.sha256 {
+        return Err(format!(
+            "checksum {} differs from its row's {}",
+            sha256_hex(&bytes),
+            record.sha256
+        ));
+    }
+    Ok(bytes)
 }
 
 /// What an episode of a plan must be: its action, and its seed (`None` for a recording no seed
@@ -538,7 +592,6 @@ pub fn open_for_writing(
     metadata
         .check()
         .map_err(|reason| invalid(&layout.metadata(), reason))?;
-    std::fs::create_dir_all(layout.episodes()).map_err(io_error(&layout.episodes()))?;
     let existing = layout.metadata().exists();
     if existing {
         let on_disk = read_metadata(layout)?;
@@ -560,8 +613,22 @@ pub fn open_for_writing(
             resume.todo.push(episode);
             continue;
         }
-        let redo = match read_record(&row) {
-            Err(e) => Some(format!("{e} (a partial write)")),
+        let text = read_text(&row, limits::MAX_ROW_BYTES)?;
+        let redo = match serde_json::from_str::<Record>(&text) {
+            // Cut short or garbled: what a full disk or an older version's interrupted write
+            // leaves. A row that parses as JSON but is not a valid row is not ours to delete.
+            Err(e) if e.is_eof() || e.is_syntax() => Some(format!(
+                "{}: not a whole row ({e}), a partial write",
+                row.display()
+            )),
+            Err(e) => {
+                return Err(invalid(
+                    &row,
+                    format!(
+                        "not a manifest row of this software ({e}); move it away or use another directory"
+                    ),
+                ));
+            }
             Ok(record) => {
                 let plan = planned(episode);
                 let place = (episode / metadata.repeats, episode % metadata.repeats);
@@ -578,21 +645,9 @@ pub fn open_for_writing(
                         ),
                     ));
                 }
-                let wav = layout.audio(episode);
-                match std::fs::read(&wav) {
-                    Err(e) => Some(format!("{}: {e}", wav.display())),
-                    Ok(bytes) if bytes.len() as u64 != metadata.wav_bytes() => Some(format!(
-                        "{}: {} bytes, an episode's WAV has {}",
-                        wav.display(),
-                        bytes.len(),
-                        metadata.wav_bytes()
-                    )),
-                    Ok(bytes) if sha256_hex(&bytes) != record.sha256 => Some(format!(
-                        "{}: its checksum differs from its row's",
-                        wav.display()
-                    )),
-                    Ok(_) => None,
-                }
+                read_episode_wav(layout, metadata, &record)
+                    .err()
+                    .map(|why| format!("{}: {why}", layout.audio(episode).display()))
             }
         };
         if let Some(why) = redo {
@@ -602,10 +657,14 @@ pub fn open_for_writing(
             resume.todo.push(episode);
         }
     }
+    // The metadata first: a directory killed right after holds a resumable plan, not a
+    // nameless folder of episodes.
+    std::fs::create_dir_all(&layout.root).map_err(io_error(&layout.root))?;
     if !existing {
         let text = serde_json::to_string_pretty(metadata).expect("metadata serialises");
         write_atomic(&layout.metadata(), text.as_bytes())?;
     }
+    std::fs::create_dir_all(layout.episodes()).map_err(io_error(&layout.episodes()))?;
     remove_partials(&layout.root)?;
     remove_partials(&layout.episodes())?;
     Ok(resume)
@@ -616,7 +675,8 @@ pub(crate) fn same_action(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
-fn remove_partials(dir: &Path) -> Result<(), DatasetError> {
+/// Deletes the temporaries an interrupted write left in `dir` (the caller holds the lock).
+pub(crate) fn remove_partials(dir: &Path) -> Result<(), DatasetError> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Ok(());
     };

@@ -24,9 +24,7 @@ impl Split {
     /// exactly those of its actions, in order.
     pub fn check(&self, metadata: &Metadata) -> Vec<String> {
         let mut problems = Vec::new();
-        let held: BTreeSet<usize> = (0..metadata.actions)
-            .filter(|a| metadata.shard.holds(*a))
-            .collect();
+        let held: BTreeSet<usize> = metadata.held_actions().collect();
         let (test, train): (BTreeSet<usize>, BTreeSet<usize>) = (
             self.test_actions.iter().copied().collect(),
             self.train_actions.iter().copied().collect(),
@@ -59,7 +57,7 @@ impl Split {
             actions
                 .iter()
                 .filter(|a| held.contains(a))
-                .flat_map(|a| (0..metadata.repeats).map(move |r| a * metadata.repeats + r))
+                .flat_map(|&a| metadata.episodes_of(a))
                 .collect()
         };
         for (side, list, actions) in [
@@ -94,9 +92,7 @@ pub fn split(dir: &Path, test_actions: usize, seed: u64) -> Result<Split, Datase
     let layout = Layout::new(dir);
     let metadata = read_metadata(&layout)?;
     let _lock = DatasetLock::exclusive(dir, &format!("aurl dataset split (seed {seed})"))?;
-    let mut actions: Vec<usize> = (0..metadata.actions)
-        .filter(|a| metadata.shard.holds(*a))
-        .collect();
+    let mut actions: Vec<usize> = metadata.held_actions().collect();
     if test_actions == 0 || test_actions >= actions.len() {
         return Err(invalid(
             &layout.metadata(),
@@ -113,7 +109,7 @@ pub fn split(dir: &Path, test_actions: usize, seed: u64) -> Result<Split, Datase
     train.sort_unstable();
     let episodes = |ids: &[usize]| {
         ids.iter()
-            .flat_map(|a| (0..metadata.repeats).map(move |r| a * metadata.repeats + r))
+            .flat_map(|&a| metadata.episodes_of(a))
             .collect::<Vec<_>>()
     };
     let split = Split {

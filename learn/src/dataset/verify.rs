@@ -4,7 +4,7 @@
 
 use super::{
     DatasetLock, IMPORTED_BACKEND, KNOWN_BACKENDS, Layout, Metadata, Record, episode_ids, limits,
-    read_metadata, read_record, read_split, read_text, same_action, sha256_hex,
+    read_episode_wav, read_metadata, read_record, read_split, read_text, same_action,
 };
 use crate::collect::{draw_actions, episode_seed};
 use serde::Serialize;
@@ -182,15 +182,22 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
             ),
         }
     }
-    // Files that belong to no episode of this dataset.
-    let expected: BTreeSet<String> = ids
-        .iter()
-        .flat_map(|&e| [format!("{e:06}.wav"), format!("{e:06}.json")])
-        .collect();
+    // Files that belong to no episode of this dataset (named by parsing, so that a plan of
+    // millions of episodes needs no set of their names).
     if let Ok(entries) = std::fs::read_dir(layout.episodes()) {
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().to_string();
-            if !expected.contains(&name) {
+            let belongs = name
+                .strip_suffix(".wav")
+                .or_else(|| name.strip_suffix(".json"))
+                .filter(|stem| stem.len() >= 6 && stem.bytes().all(|b| b.is_ascii_digit()))
+                .and_then(|stem| stem.parse::<usize>().ok())
+                .is_some_and(|e| {
+                    ids.binary_search(&e).is_ok()
+                        && [Layout::audio_name(e), Layout::record_name(e)]
+                            .contains(&format!("episodes/{name}"))
+                });
+            if !belongs {
                 report.problems.push(format!(
                     "{}: belongs to no episode of this dataset",
                     entry.path().display()
@@ -201,50 +208,20 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
     Ok(report)
 }
 
-/// The episode's WAV: present, the row's checksum, the metadata's rate, channels and length.
+/// The episode's WAV: present, the dataset's size, the row's checksum, the metadata's rate,
+/// channels and length.
 fn check_wav(layout: &Layout, metadata: &Metadata, record: &Record, problems: &mut Vec<String>) {
-    let wav = layout.audio(record.episode);
-    let name = wav.display();
-    let bytes = match std::fs::read(&wav) {
-        Ok(b) => b,
-        Err(e) => {
-            let what = if e.kind() == std::io::ErrorKind::NotFound {
-                "missing".to_string()
-            } else {
-                e.to_string()
-            };
-            problems.push(format!(
-                "{name}: {what}, but {} lists it",
-                Layout::record_name(record.episode)
-            ));
-            return;
-        }
-    };
-    let sum = sha256_hex(&bytes);
-    if sum != record.sha256 {
+    let name = layout.audio(record.episode);
+    let problem = read_episode_wav(layout, metadata, record).and_then(|bytes| {
+        let audio = aurl_gym::decode_wav(&bytes)?;
+        metadata.check_audio(&audio)
+    });
+    if let Err(why) = problem {
         problems.push(format!(
-            "{name}: checksum {sum} differs from its row's {}",
-            record.sha256
+            "{}: {why} ({} lists it)",
+            name.display(),
+            Layout::record_name(record.episode)
         ));
-    }
-    match aurl_gym::decode_wav(&bytes) {
-        Err(e) => problems.push(format!("{name}: {e}")),
-        Ok(audio) => {
-            if audio.sample_rate != metadata.sample_rate
-                || audio.channels.len() != metadata.microphones.len()
-                || audio.len() != metadata.clip_samples
-            {
-                problems.push(format!(
-                    "{name}: {} Hz, {} channels, {} samples; the dataset is {} Hz, {} channels, {} samples",
-                    audio.sample_rate,
-                    audio.channels.len(),
-                    audio.len(),
-                    metadata.sample_rate,
-                    metadata.microphones.len(),
-                    metadata.clip_samples
-                ));
-            }
-        }
     }
 }
 
@@ -257,7 +234,7 @@ fn check_manifest(
 ) {
     let manifest = layout.manifest();
     let name = manifest.display();
-    let text = match read_text(&manifest, (ids.len() as u64 + 1) * limits::MAX_ROW_BYTES) {
+    let text = match read_text(&manifest, limits::max_manifest_bytes(ids.len())) {
         Ok(t) => t,
         Err(e) => {
             problems.push(format!(

@@ -10,8 +10,8 @@
 use super::stats::{ChannelStats, Moments, channel_stats, clip_moments};
 use super::{Extractor, FeatureError, Preset};
 use crate::dataset::{
-    DatasetLock, Layout, Metadata, Record, episode_ids, read_manifest, read_metadata, sha256_hex,
-    write_atomic,
+    DatasetLock, Layout, Metadata, Record, episode_ids, limits, read_episode_wav, read_manifest,
+    read_metadata, remove_partials, write_atomic,
 };
 use crate::workers::for_each_parallel;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
@@ -107,21 +107,34 @@ pub fn load_or_build(
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(FeatureCache, CacheStatus), FeatureError> {
-    let _lock = DatasetLock::exclusive(dir, &format!("aurl features --preset {}", preset.name))?;
-    let input = Input::read(dir, preset)?;
-    let print = fingerprint(dir)?;
+    limits::within("--jobs", jobs, 1, limits::MAX_JOBS).map_err(FeatureError::Input)?;
     let path = cache_path(dir, preset);
     let mut status = CacheStatus::Built;
-    if path.exists() {
-        match read_cache(&path, preset, &print).and_then(|c| input.agrees(c, jobs)) {
-            Ok(cache) => return Ok((cache, CacheStatus::Reused)),
-            Err(reason) => {
-                tracing::warn!("{}: {reason}; rebuilding it", path.display());
-                status = CacheStatus::Rebuilt(reason);
+    {
+        // Reusing only reads: a reader's lock, so that other readers (another preset's
+        // reuse, training) go on meanwhile.
+        let _reader = DatasetLock::shared(dir)?;
+        let input = Input::read(dir, preset)?;
+        let print = fingerprint(dir)?;
+        if path.exists() {
+            match read_cache(&path, preset, &print).and_then(|c| input.agrees(c, jobs)) {
+                Ok(cache) => return Ok((cache, CacheStatus::Reused)),
+                Err(reason) => {
+                    tracing::warn!("{}: {reason}; rebuilding it", path.display());
+                    status = CacheStatus::Rebuilt(reason);
+                }
             }
         }
     }
+    let _writer = DatasetLock::exclusive(dir, &format!("aurl features --preset {}", preset.name))?;
+    // Read again under the writer's lock: the dataset may have changed in between.
+    let input = Input::read(dir, preset)?;
+    let print = fingerprint(dir)?;
     let cache = input.build(jobs, progress)?;
+    let folder = path.parent().expect("the cache lives in a folder");
+    std::fs::create_dir_all(folder)
+        .map_err(|e| FeatureError::Input(format!("{}: {e}", folder.display())))?;
+    remove_partials(folder)?;
     write_cache(&path, &cache, &print)?;
     Ok((cache, status))
 }
@@ -176,49 +189,29 @@ impl Input {
         })
     }
 
-    /// Episode `row`'s audio: its own file, with the manifest's checksum and the metadata's
-    /// rate, channels and length.
+    /// Episode `row`'s audio: its own file, of the dataset's size, with the manifest's
+    /// checksum and the metadata's rate, channels and length.
     fn audio(&self, row: &Record) -> Result<aurl_gym::Audio, FeatureError> {
-        let wav = self.layout.audio(row.episode);
+        let bytes = self.checked_bytes(row)?;
         let fail = |reason: String| {
             FeatureError::Input(format!(
                 "{}: {reason} (run aurl dataset verify)",
-                wav.display()
+                self.layout.audio(row.episode).display()
             ))
         };
-        let bytes = self.checked_bytes(row)?;
         let audio = aurl_gym::decode_wav(&bytes).map_err(fail)?;
-        let m = &self.metadata;
-        if audio.sample_rate != m.sample_rate
-            || audio.channels.len() != m.microphones.len()
-            || audio.len() != m.clip_samples
-        {
-            return Err(fail(format!(
-                "{} Hz, {} channels, {} samples; the dataset is {} Hz, {} channels, {} samples",
-                audio.sample_rate,
-                audio.channels.len(),
-                audio.len(),
-                m.sample_rate,
-                m.microphones.len(),
-                m.clip_samples
-            )));
-        }
+        self.metadata.check_audio(&audio).map_err(fail)?;
         Ok(audio)
     }
 
-    /// The bytes of episode `row`'s WAV, if they have the manifest's checksum.
+    /// The bytes of episode `row`'s WAV, if they are the manifest's.
     fn checked_bytes(&self, row: &Record) -> Result<Vec<u8>, FeatureError> {
-        let wav = self.layout.audio(row.episode);
-        let bytes = std::fs::read(&wav).map_err(|e| {
-            FeatureError::Input(format!("{}: {e} (run aurl dataset verify)", wav.display()))
-        })?;
-        if sha256_hex(&bytes) != row.sha256 {
-            return Err(FeatureError::Input(format!(
-                "{}: its checksum differs from the manifest's (run aurl dataset verify)",
-                wav.display()
-            )));
-        }
-        Ok(bytes)
+        read_episode_wav(&self.layout, &self.metadata, row).map_err(|why| {
+            FeatureError::Input(format!(
+                "{}: {why}, not the manifest's (run aurl dataset verify)",
+                self.layout.audio(row.episode).display()
+            ))
+        })
     }
 
     /// `cache` if it is this dataset's: the extractor's shape, the manifest's episodes, and
@@ -320,9 +313,6 @@ fn le_bytes<T: Copy, const N: usize>(values: &[T], to: impl Fn(T) -> [u8; N]) ->
 }
 
 fn write_cache(path: &Path, cache: &FeatureCache, print: &str) -> Result<(), FeatureError> {
-    let dir = path.parent().expect("the cache lives in a folder");
-    std::fs::create_dir_all(dir)
-        .map_err(|e| FeatureError::Input(format!("{}: {e}", dir.display())))?;
     let features = le_bytes(&cache.features, f32::to_le_bytes);
     let moments: Vec<f64> = cache
         .moments
@@ -423,7 +413,19 @@ pub fn read_cache(path: &Path, preset: &Preset, print: &str) -> Result<FeatureCa
     if features.iter().any(|v| !v.is_finite()) {
         return Err("holds non-finite features".into());
     }
-    let moments: Vec<Vec<Moments>> = f64s(moments.data())
+    // Each clip's moments are over its mels x frames values per channel, finite, with a
+    // non-negative sum of squared deviations.
+    let values_per_channel = (shape[2] * shape[3]) as f64;
+    let moments = f64s(moments.data());
+    if moments.chunks_exact(3).any(|m| {
+        m[0] != values_per_channel || !m[1].is_finite() || !(m[2] >= 0.0 && m[2].is_finite())
+    }) {
+        return Err(
+            "holds moments that are not its features' (a count, mean or spread out of place)"
+                .into(),
+        );
+    }
+    let moments: Vec<Vec<Moments>> = moments
         .chunks_exact(3 * shape[1])
         .map(|clip| {
             clip.chunks_exact(3)
