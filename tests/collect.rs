@@ -2,9 +2,11 @@
 //! mid-way (SIGKILL) and resumed ends with the same bytes as an uninterrupted one, and
 //! `aurl dataset verify` finds each kind of damage and names the file.
 
+mod cli;
 mod python;
 
-use std::collections::BTreeMap;
+use cli::tree;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -42,24 +44,6 @@ fn dataset(command: &str, dir: &Path, extra: &[&str]) -> std::process::Output {
         .args(extra)
         .output()
         .unwrap()
-}
-
-/// Every file under `dir`, by relative path, with its bytes.
-fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut files = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else {
-                let rel = path.strip_prefix(dir).unwrap().display().to_string();
-                files.insert(rel, std::fs::read(&path).unwrap());
-            }
-        }
-    }
-    files
 }
 
 fn rows(dir: &Path) -> usize {

@@ -513,13 +513,19 @@ impl<'a> Unpickler<'a> {
         Ok(())
     }
 
-    fn push(&mut self, slot: Slot) -> Result<(), String> {
-        if slot.depth > MAX_DEPTH {
+    /// Refuses a value nested deeper than [`MAX_DEPTH`].
+    fn check_depth(&self, depth: usize) -> Result<(), String> {
+        if depth > MAX_DEPTH {
             return Err(format!(
                 "values nested more than {MAX_DEPTH} deep (at byte {})",
                 self.at
             ));
         }
+        Ok(())
+    }
+
+    fn push(&mut self, slot: Slot) -> Result<(), String> {
+        self.check_depth(slot.depth)?;
         self.stack.push(slot);
         Ok(())
     }
@@ -577,13 +583,8 @@ impl<'a> Unpickler<'a> {
         add(&mut top.value, items.into_iter().map(|s| s.value).collect())?;
         top.depth = top.depth.max(depth);
         top.weight = top.weight.saturating_add(weight);
-        if top.depth > MAX_DEPTH {
-            return Err(format!(
-                "values nested more than {MAX_DEPTH} deep (at byte {})",
-                self.at
-            ));
-        }
-        Ok(())
+        let depth = top.depth;
+        self.check_depth(depth)
     }
 
     fn memo_get(&mut self, key: u32) -> Result<(), String> {
