@@ -209,7 +209,16 @@ pub struct ContactSummary {
     pub max_approach_speed: f64,
     /// Impulse-weighted mean position of the strikes, m.
     pub strike_centroid: Option<[f64; 3]>,
+    /// Strikes more than [`LATE_STRIKE_S`] after the program ended, when the arm was at rest:
+    /// a tool still buzzing on the cell, which no real tool does (absent in manifests written
+    /// before it was counted).
+    #[serde(default)]
+    pub strikes_after_end: usize,
 }
+
+/// How long after the program's end a strike counts as late ([`ContactSummary`]), s: longer
+/// than any part of a tool takes to come to rest once the arm has stopped.
+pub const LATE_STRIKE_S: f64 = 0.5;
 
 impl ContactEvents {
     /// The impacts on a sounding body: `sounding(body_name)` says which bodies' impacts make the
@@ -223,8 +232,9 @@ impl ContactEvents {
         })
     }
 
-    /// Summarises the events, counting as strikes the impacts on `sounding` bodies.
-    pub fn summary(&self, sounding: impl Fn(&str) -> bool) -> ContactSummary {
+    /// Summarises the events, counting as strikes the impacts on `sounding` bodies, and as late
+    /// those more than [`LATE_STRIKE_S`] after `program_end` (s).
+    pub fn summary(&self, sounding: impl Fn(&str) -> bool, program_end: f64) -> ContactSummary {
         let strikes: Vec<&Impact> = self.strikes(sounding).collect();
         let strike_impulse: f64 = strikes.iter().map(|i| i.impulse).sum();
         let strike_centroid = (strike_impulse > 0.0).then(|| {
@@ -244,6 +254,10 @@ impl ContactEvents {
             strike_impulse,
             max_approach_speed: strikes.iter().map(|i| i.approach_speed).fold(0.0, f64::max),
             strike_centroid,
+            strikes_after_end: strikes
+                .iter()
+                .filter(|i| i.onset > program_end + LATE_STRIKE_S)
+                .count(),
         }
     }
 }

@@ -23,7 +23,7 @@ pub use backend::RobotBackend;
 pub use env::{Env, EnvError, Info, Observation, SAMPLE_RATE, Step, TaskEnv};
 pub use episode::{
     Audio, ContactEvents, ContactSample, ContactSummary, Episode, Impact, JointLog, JointSample,
-    SustainedContact, Timing,
+    LATE_STRIKE_S, SustainedContact, Timing,
 };
 pub use primitive::{Movej, SpeedjRow, Trajectory, trajectory};
 pub use robot::{JOINT_NAMES, JointVector, RobotLimits, UR10_CB3};

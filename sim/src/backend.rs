@@ -65,7 +65,22 @@ struct LooseParts {
     hinges: Vec<(usize, f64)>,
     /// The rope's first ball joint (qpos address) and the body it hangs from.
     rope: Option<(usize, usize)>,
+    /// Every loose degree of freedom (dof address) with the time constant, s, at which a
+    /// reset's settling takes its speed away ([`SETTLE_RELEASE_S`]), if it is damped.
+    settle_dofs: Vec<(usize, Option<f64>)>,
 }
+
+/// How long before the end of a reset's settling its extra damping of the loose parts is
+/// released, s. The real robot's reset waits 1-3 s at home (FACTS.md) before the next program,
+/// and what hangs or lies loose in the tool has come to rest by then; simulating those seconds
+/// would cost as much as the episode, so the loose parts are settled for the configured
+/// `settle_seconds` with about critical damping added, then released. Without it the
+/// swatter's shaft (its own damping ratio is 0.02) still swung when an episode started, so the
+/// start latency moved its strike by milliseconds and its level by up to 7 dB.
+pub const SETTLE_RELEASE_S: f64 = 0.1;
+/// The longest a reset settles, s: past `settle_seconds` it goes on until every settled loose
+/// part has been still for [`STILL_SECONDS`], but no longer than this.
+pub const SETTLE_MAX_S: f64 = 2.0;
 
 struct LoadedScene {
     task: TaskId,
@@ -169,15 +184,41 @@ impl SimBackend {
                 .id_to_name(MjtObjBase::mjOBJ_BODY, body)
                 .unwrap_or_default();
             let adr = model.jnt_qposadr()[id] as usize;
-            if body_name.starts_with("rattle_bead") {
+            let dof = model.jnt_dofadr()[id] as usize;
+            // Settling time constants: jingles rest on their stops within 3 mm (10 ms); the
+            // swatter's first bending mode is near 4 Hz (omega 26 rad/s: 20 ms); the rope-ball
+            // pendulum's is sqrt(g / 0.3 m) = 5.7 rad/s (90 ms).
+            let damping: Option<f64> = if body_name.starts_with("rattle_bead") {
+                // Beads have no spring to swing on: they come to rest by sliding down the
+                // shell's gently tilted floor (0.5 m/s^2 at home) into a corner, which damping
+                // would only slow (at 10 ms they crept 2 mm in the whole settle and slid on
+                // once released, striking before the program started). Nor is the settle
+                // prolonged for them: without bead-bead contacts, beads given the time all
+                // gather in one corner and strike as one.
                 loose.slides.push((adr, 0.004));
+                continue;
             } else if body_name.starts_with("tambourine_jingle") {
                 loose.slides.push((adr, 0.0005));
+                Some(0.01)
             } else if name.starts_with("swatter_bend") {
                 loose.hinges.push((adr, 0.0005));
-            } else if name == "rope_j0" {
-                loose.rope = Some((adr, model.body_parentid()[body] as usize));
-            }
+                Some(0.02)
+            } else if name.starts_with("rope_j") {
+                if name == "rope_j0" {
+                    loose.rope = Some((adr, model.body_parentid()[body] as usize));
+                }
+                Some(0.09)
+            } else {
+                continue;
+            };
+            let dofs = match model.jnt_type()[id] {
+                MjtJoint::mjJNT_BALL => 3,
+                MjtJoint::mjJNT_FREE => 6,
+                _ => 1,
+            };
+            loose
+                .settle_dofs
+                .extend((dof..dof + dofs).map(|d| (d, damping)));
         }
         if task.tool == Tool::RopeBall && loose.rope.is_none() {
             return Err(SimError::Scene(
@@ -330,10 +371,12 @@ impl RobotBackend for SimBackend {
 
     fn summarize(&self, episode: &Episode) -> Option<aurl_gym::ContactSummary> {
         let task = episode.task;
-        episode
-            .contacts
-            .as_ref()
-            .map(|c| c.summary(|name| scene::is_sounding_body(task, name)))
+        episode.contacts.as_ref().map(|c| {
+            c.summary(
+                |name| scene::is_sounding_body(task, name),
+                episode.timing.program_end,
+            )
+        })
     }
 
     /// Places the arm at the task's home pose (the reset moves themselves are not simulated:
@@ -353,9 +396,30 @@ impl RobotBackend for SimBackend {
         let tilt = [rng.random_range(-0.02..0.02), rng.random_range(-0.02..0.02)];
         scene.hang_rope(tilt);
         scene.set_servo_reference(&task.home, &[0.0; 6]);
-        let steps = (settle / scene.model.opt().timestep).round() as usize;
-        for _ in 0..steps {
+        let dt = scene.model.opt().timestep;
+        let steps = (settle / dt).round() as usize;
+        let most = (SETTLE_MAX_S.max(settle) / dt).round() as usize;
+        let still_steps = (STILL_SECONDS / dt).round() as usize;
+        let damped = ((settle - SETTLE_RELEASE_S).max(0.0) / dt).round() as usize;
+        let mut still_for = 0;
+        for step in 0..most {
+            if step < damped {
+                for &(dof, tau) in &scene.loose.settle_dofs {
+                    if let Some(tau) = tau {
+                        scene.data.qvel_mut()[dof] *= (-dt / tau).exp();
+                    }
+                }
+            }
             scene.data.step();
+            let still = scene
+                .loose
+                .settle_dofs
+                .iter()
+                .all(|&(dof, _)| scene.data.qvel()[dof].abs() < STILL_SPEED);
+            still_for = if still { still_for + 1 } else { 0 };
+            if step + 1 >= steps && still_for >= still_steps {
+                break;
+            }
         }
         scene.check_stable()?;
         scene.data.set_time(0.0);

@@ -69,6 +69,8 @@ pub struct EpisodeReport {
     pub seed: u64,
     pub program_start_s: f64,
     pub program_end_s: f64,
+    /// Why the controller ended the program early (a protective stop), if it did.
+    pub fault: Option<String>,
     pub rows: usize,
     pub peak_joint_speed: [f64; 6],
     pub contacts: ContactSummary,
@@ -108,9 +110,10 @@ impl EpisodeReport {
             seed: episode.seed,
             program_start_s: episode.timing.program_start,
             program_end_s: episode.timing.program_end,
+            fault: episode.timing.fault.clone(),
             rows: episode.timing.row_ends.len(),
             peak_joint_speed: peak,
-            contacts: contacts.summary(sounding),
+            contacts: contacts.summary(sounding, episode.timing.program_end),
             strikes,
             audio: episode
                 .audio
@@ -128,9 +131,17 @@ impl EpisodeReport {
             "  program {:.3} s -> {:.3} s ({} rows), peak joint speeds {:.2?} rad/s",
             self.program_start_s, self.program_end_s, self.rows, self.peak_joint_speed
         );
+        if let Some(fault) = &self.fault {
+            println!("  ended early: {fault}");
+        }
         println!(
-            "  contacts: {} impacts, {} sustained; {} strikes on the sounding body, total impulse {:.4} N s",
-            c.impacts, c.sustained, c.strikes, c.strike_impulse
+            "  contacts: {} impacts, {} sustained; {} strikes on the sounding body ({} more than {} s after the program's end), total impulse {:.4} N s",
+            c.impacts,
+            c.sustained,
+            c.strikes,
+            c.strikes_after_end,
+            aurl_gym::LATE_STRIKE_S,
+            c.strike_impulse
         );
         match c.first_strike {
             Some(t) => println!(

@@ -11,6 +11,11 @@
   shaft; a long swing that pins the shaft ends in the UR's protective stop, as on the robot. The
   board spans the strike positions of base speeds -0.5 ... 0.5 rad/s (y from +0.10 to -0.36 m).
   Board: 0.45 m (x) x 0.60 m (y) x 12 mm; plywood, 600 kg/m^3.
+  Its contacts are critically damped (solref damping ratio 1), as the swatter's are: MuJoCo mixes
+  the two geoms' solref, and with the board at 0.5 the pair was underdamped (0.75), so a shaft
+  pressed on the board after the arm had stopped kept lifting off and striking again every
+  20-40 ms until the clip ended (in 7 of 100 random actions, six of them with more than 100
+  strikes; none since, `cargo run --release --example fidelity -- 100 swatting`).
 -->
 <mujoco model="swatting">
   <compiler angle="radian"/>
@@ -20,7 +25,7 @@
     <geom name="table" type="box" pos="-0.8 -0.18 -0.60" size="0.35 0.45 0.298" contype="0" conaffinity="0" rgba="0.55 0.45 0.35 1"/>
     <body name="swat_board" pos="-0.80 -0.18 -0.256">
       <geom name="swat_board" type="box" size="0.225 0.30 0.006" contype="1" conaffinity="0" condim="3"
-            friction="0.5 0.005 0.0001" solref="0.004 0.5" solimp="0.95 0.99 0.001" density="600" rgba="0.8 0.65 0.45 1"/>
+            friction="0.5 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" density="600" rgba="0.8 0.65 0.45 1"/>
       <site name="mic_board_left" pos="0 0.28 0.006" size="0.008" rgba="0.1 0.9 0.1 1"/>
       <site name="mic_board_right" pos="0 -0.28 0.006" size="0.008" rgba="0.1 0.9 0.1 1"/>
     </body>
