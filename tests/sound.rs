@@ -50,7 +50,7 @@ fn every_task_records_its_microphones_and_its_strikes_ring() {
 /// and the paper's envelope-DTW distance between repeats is well below that between actions:
 /// on average at most 0.75 of it, and between-action distances at least 1.5 standard
 /// deviations of the repeats' above their mean (the paper's normalised DTW). Seen here: ratios
-/// 0.20 (striking vertically) to 0.65 (rattling), normalised 2.0 to 5.5; the paper's real
+/// 0.17 (striking vertically) to 0.64 (rattling), normalised 2.3 to 7.7; the paper's real
 /// random pairs sit at 3.4 to 8.3, so the simulated rattle and swatter vary more between
 /// repeats than the real ones did (see BENCHMARKS.md).
 #[test]
