@@ -134,9 +134,10 @@ fn main() {
                 // over bands and frames of the 50 ms after the first strike.
                 let f = extractor.extract(audio).expect("features");
                 let [_, mels, frames] = extractor.shape();
-                let hop_s = 160.0 / 11_025.0;
+                let preset = extractor.preset();
+                let hop_s = preset.stft.hop as f64 / f64::from(preset.rate);
                 let start = (i.onset / hop_s) as usize;
-                let end = (start + 4).min(frames);
+                let end = (start + (0.05 / hop_s).ceil() as usize).min(frames);
                 let energy = |c: usize| -> f64 {
                     (0..mels)
                         .flat_map(|m| (start..end).map(move |t| (m, t)))

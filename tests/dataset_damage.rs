@@ -128,45 +128,50 @@ fn no_command_panics(dir: &Path, what: &str) {
 
 #[test]
 fn edited_metadata_is_refused_naming_the_field() {
-    let cases: [(&str, Value, &str); 9] = [
+    // (case, field edited, its new value, what the error must say)
+    let cases: [(&str, &str, Value, &str); 9] = [
         (
             "shard-count-zero",
+            "shard",
             json!({"index": 0, "count": 0}),
             "shard 0/0",
         ),
         (
             "shard-index-beyond",
+            "shard",
             json!({"index": 5, "count": 2}),
             "shard 5/2",
         ),
         (
             "repeats-huge",
+            "repeats",
             json!(9_223_372_036_854_775_808u64),
             "repeats = 9223372036854775808",
         ),
         (
             "actions-huge",
+            "actions",
             json!(1_000_000_000_000_000u64),
             "actions = 1000000000000000",
         ),
-        ("sample-rate-zero", json!(0), "sample_rate = 0"),
-        ("clip-zero", json!(0), "clip_samples = 0"),
-        ("task-unknown", json!("juggling"), "juggling"),
-        ("microphones-none", json!([]), "microphones = 0"),
-        ("version", json!(7), "version 7"),
+        (
+            "sample-rate-zero",
+            "sample_rate",
+            json!(0),
+            "sample_rate = 0",
+        ),
+        ("clip-zero", "clip_samples", json!(0), "clip_samples = 0"),
+        ("task-unknown", "task", json!("juggling"), "juggling"),
+        (
+            "microphones-none",
+            "microphones",
+            json!([]),
+            "microphones = 0",
+        ),
+        ("version", "version", json!(7), "version 7"),
     ];
-    for (name, value, needle) in cases {
+    for (name, field, value, needle) in cases {
         let dir = copy(name);
-        let field = match name {
-            n if n.starts_with("shard") => "shard",
-            n if n.starts_with("repeats") => "repeats",
-            n if n.starts_with("actions") => "actions",
-            n if n.starts_with("sample-rate") => "sample_rate",
-            n if n.starts_with("clip") => "clip_samples",
-            n if n.starts_with("task") => "task",
-            n if n.starts_with("microphones") => "microphones",
-            _ => "version",
-        };
         edit_json(&dir.join("dataset.json"), |m| m[field] = value.clone());
         assert_fails_naming(&verify(&dir), name, &["dataset.json", needle]);
         no_command_panics(&dir, name);

@@ -23,6 +23,16 @@ pub enum WavFormat {
     F32,
 }
 
+impl WavFormat {
+    /// Bytes of one sample of one channel.
+    pub fn bytes_per_sample(self) -> usize {
+        match self {
+            WavFormat::Pcm16 => 2,
+            WavFormat::F32 => 4,
+        }
+    }
+}
+
 impl std::str::FromStr for WavFormat {
     type Err = String;
 
@@ -137,10 +147,7 @@ pub fn encode_wav(audio: &Audio, format: WavFormat) -> Result<Vec<u8>, String> {
     {
         return Err(format!("channel {i} holds a non-finite sample"));
     }
-    let width = match format {
-        WavFormat::Pcm16 => 2,
-        WavFormat::F32 => 4,
-    };
+    let width = format.bytes_per_sample();
     let data_bytes = len
         .checked_mul(audio.channels.len() * width)
         .and_then(|n| u32::try_from(n).ok())
@@ -194,11 +201,7 @@ pub fn wav_file_bytes(channels: usize, frames: usize, format: WavFormat) -> u64 
         channels: vec![Vec::new(); channels],
     };
     let header = encode_wav(&empty, format).map_or(0, |b| b.len() as u64);
-    let width = match format {
-        WavFormat::Pcm16 => 2,
-        WavFormat::F32 => 4,
-    };
-    header + frames as u64 * channels as u64 * width
+    header + frames as u64 * channels as u64 * format.bytes_per_sample() as u64
 }
 
 /// Writes `audio` to `path` (encode, write, then rename).
@@ -222,10 +225,7 @@ pub struct WavInfo {
 
 impl WavInfo {
     fn bytes_per_sample(&self) -> usize {
-        match self.format {
-            WavFormat::Pcm16 => 2,
-            WavFormat::F32 => 4,
-        }
+        self.format.bytes_per_sample()
     }
 }
 

@@ -38,20 +38,25 @@ fn main() -> Result<()> {
         }
         "test" => {
             provision_mujoco(&root)?;
-            match provision_test_python(&root) {
-                Ok(python) => {
-                    // SAFETY: set before any thread of this process exists.
-                    unsafe { std::env::set_var("AURL_PYTHON", python) };
-                }
+            let python = match provision_test_python(&root) {
+                Ok(python) => Some(python),
                 // CI must run every test; elsewhere those tests say loudly that they skip.
                 Err(e) if std::env::var_os("CI").is_some() => return Err(e),
-                Err(e) => eprintln!(
-                    "warning: {e:#}\nwarning: the tests that need Python's numpy and soundfile will be skipped"
-                ),
-            }
+                Err(e) => {
+                    eprintln!(
+                        "warning: {e:#}\nwarning: the tests that need Python's numpy and soundfile will be skipped"
+                    );
+                    None
+                }
+            };
             let mut cargo_args = vec!["test", "--workspace"];
             cargo_args.extend(rest.iter().map(String::as_str));
-            cargo(&root, &cargo_args)
+            let env: Vec<(&str, &Path)> = python
+                .as_deref()
+                .map(|p| ("AURL_PYTHON", p))
+                .into_iter()
+                .collect();
+            cargo_with_env(&root, &cargo_args, &env)
         }
         "lint" => {
             provision_mujoco(&root)?;
@@ -87,9 +92,14 @@ fn workspace_root() -> PathBuf {
 }
 
 fn cargo(root: &Path, args: &[&str]) -> Result<()> {
+    cargo_with_env(root, args, &[])
+}
+
+fn cargo_with_env(root: &Path, args: &[&str], env: &[(&str, &Path)]) -> Result<()> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let status = Command::new(&cargo)
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(root)
         .status()
         .with_context(|| format!("could not run {cargo}"))?;

@@ -37,7 +37,7 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
     }
     let base = read_metadata(&Layout::new(first))?;
     let count = base.shard.count();
-    let mut seen: Vec<Option<PathBuf>> = vec![None; count];
+    let mut seen: Vec<Option<(PathBuf, Metadata)>> = vec![None; count];
     for source in sources {
         let layout = Layout::new(source);
         let metadata = read_metadata(&layout)?;
@@ -56,14 +56,11 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
                 ),
             ));
         }
-        if let Some(other) = seen[metadata.shard.index()].replace(source.clone()) {
+        let index = metadata.shard.index();
+        if let Some((other, _)) = seen[index].replace((source.clone(), metadata)) {
             return Err(invalid(
                 source,
-                format!(
-                    "shard {}/{count} again (also {})",
-                    metadata.shard.index(),
-                    other.display()
-                ),
+                format!("shard {index}/{count} again (also {})", other.display()),
             ));
         }
         let report = verify_locked(source)?;
@@ -105,18 +102,17 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
         command: command.to_string(),
         ..base
     };
-    // Where each episode comes from, and what it must be.
-    let mut origin: BTreeMap<usize, (PathBuf, Metadata, Record)> = BTreeMap::new();
-    for source in seen.into_iter().flatten() {
-        let layout = Layout::new(&source);
-        let shard_meta = read_metadata(&layout)?;
-        for episode in episode_ids(&shard_meta) {
-            let row = read_record(&layout.record(episode))?;
-            origin.insert(episode, (source.clone(), shard_meta.clone(), row));
+    // Where each episode comes from (the shard's directory), and its row.
+    let mut origin: BTreeMap<usize, (&Path, Record)> = BTreeMap::new();
+    let shards: Vec<(PathBuf, Metadata)> = seen.into_iter().flatten().collect();
+    for (source, shard_meta) in &shards {
+        let layout = Layout::new(source);
+        for episode in episode_ids(shard_meta) {
+            origin.insert(episode, (source, read_record(&layout.record(episode))?));
         }
     }
     let planned = |episode: usize| {
-        let row = &origin[&episode].2;
+        let row = &origin[&episode].1;
         Planned {
             action: row.action.clone(),
             seed: row.seed,
@@ -124,9 +120,10 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
     };
     let resume = open_for_writing(&out, &metadata, &planned)?;
     for episode in resume.todo {
-        let (source, shard_meta, row) = &origin[&episode];
+        let (source, row) = &origin[&episode];
         let from = Layout::new(source);
-        let bytes = read_episode_wav(&from, shard_meta, row).map_err(|why| {
+        // Every shard's WAVs have the whole collection's size (their metadata agree).
+        let bytes = read_episode_wav(&from, &metadata, row).map_err(|why| {
             invalid(
                 &from.audio(episode),
                 format!("{why} (it changed since it was verified)"),

@@ -148,6 +148,26 @@ impl std::str::FromStr for Shard {
     }
 }
 
+/// Serde for a type that checks itself as it is parsed: its derived impls (`remote = "Self"`
+/// makes them inherent functions) wrapped so that deserializing runs its `check()`.
+macro_rules! checked_serde {
+    ($t:ty) => {
+        impl Serialize for $t {
+            fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                <$t>::serialize(self, s)
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $t {
+            fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let value = <$t>::deserialize(d)?;
+                value.check().map_err(serde::de::Error::custom)?;
+                Ok(value)
+            }
+        }
+    };
+}
+
 /// `dataset.json`. Parsing checks every count against [`limits`] and the task against the
 /// known tasks, so that a reader can plan from it without further checks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -178,19 +198,7 @@ pub struct Metadata {
     pub command: String,
 }
 
-impl Serialize for Metadata {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        Metadata::serialize(self, s)
-    }
-}
-
-impl<'de> Deserialize<'de> for Metadata {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let metadata = Metadata::deserialize(d)?;
-        metadata.check().map_err(serde::de::Error::custom)?;
-        Ok(metadata)
-    }
-}
+checked_serde!(Metadata);
 
 impl Metadata {
     /// The checks every parsed metadata passes (a freshly planned one too, before it is
@@ -225,6 +233,11 @@ impl Metadata {
         )?;
         within("clip_samples", self.clip_samples, 1, MAX_CLIP_SAMPLES)?;
         Ok(())
+    }
+
+    /// Episode `episode`'s action id and repeat.
+    pub fn place(&self, episode: usize) -> (usize, usize) {
+        (episode / self.repeats, episode % self.repeats)
     }
 
     /// The unique actions this directory holds (its shard's), in order.
@@ -339,19 +352,7 @@ pub struct Record {
     pub source: Option<Source>,
 }
 
-impl Serialize for Record {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        Record::serialize(self, s)
-    }
-}
-
-impl<'de> Deserialize<'de> for Record {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let record = Record::deserialize(d)?;
-        record.check().map_err(serde::de::Error::custom)?;
-        Ok(record)
-    }
-}
+checked_serde!(Record);
 
 impl Record {
     /// The checks every parsed row passes; those that need the metadata (ids against the
@@ -458,12 +459,6 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     format!("{:x}", Sha256::digest(bytes))
 }
 
-/// SHA-256 of a file, hex.
-pub fn sha256_file(path: &Path) -> Result<String, DatasetError> {
-    let bytes = std::fs::read(path).map_err(io_error(path))?;
-    Ok(sha256_hex(&bytes))
-}
-
 /// Reads a text file of at most `max_bytes`, so that a file grown by accident or malice is an
 /// error, not an allocation of its size.
 pub(crate) fn read_text(path: &Path, max_bytes: u64) -> Result<String, DatasetError> {
@@ -480,9 +475,12 @@ pub(crate) fn read_text(path: &Path, max_bytes: u64) -> Result<String, DatasetEr
 
 pub fn read_metadata(layout: &Layout) -> Result<Metadata, DatasetError> {
     let path = layout.metadata();
-    let text = read_text(&path, limits::MAX_METADATA_BYTES)?;
-    serde_json::from_str(&text)
-        .map_err(|e| invalid(&path, format!("not a dataset description: {e}")))
+    parse_metadata(&path, &read_text(&path, limits::MAX_METADATA_BYTES)?)
+}
+
+/// Parses the text of `dataset.json` read from `path`.
+pub(crate) fn parse_metadata(path: &Path, text: &str) -> Result<Metadata, DatasetError> {
+    serde_json::from_str(text).map_err(|e| invalid(path, format!("not a dataset description: {e}")))
 }
 
 pub fn read_record(path: &Path) -> Result<Record, DatasetError> {
@@ -490,16 +488,23 @@ pub fn read_record(path: &Path) -> Result<Record, DatasetError> {
     serde_json::from_str(&text).map_err(|e| invalid(path, format!("not a manifest row: {e}")))
 }
 
+/// The text of a complete dataset's manifest, bounded by the size the dataset `metadata`
+/// describes can have.
+pub(crate) fn read_manifest_text(
+    layout: &Layout,
+    metadata: &Metadata,
+) -> Result<String, DatasetError> {
+    read_text(
+        &layout.manifest(),
+        limits::max_manifest_bytes(episode_ids(metadata).count()),
+    )
+}
+
 /// The rows of a complete dataset's manifest, in its order (each row checked as it is parsed;
 /// the order and count against the metadata are [`verify`]'s).
-pub fn read_manifest(layout: &Layout) -> Result<Vec<Record>, DatasetError> {
-    let path = layout.manifest();
-    let metadata = read_metadata(layout)?;
-    let text = read_text(
-        &path,
-        limits::max_manifest_bytes(episode_ids(&metadata).count()),
-    )?;
-    parse_manifest(&text).map_err(|reason| invalid(&path, reason))
+pub fn read_manifest(layout: &Layout, metadata: &Metadata) -> Result<Vec<Record>, DatasetError> {
+    parse_manifest(&read_manifest_text(layout, metadata)?)
+        .map_err(|reason| invalid(&layout.manifest(), reason))
 }
 
 /// Parses a manifest's text: one row per line.
@@ -551,10 +556,10 @@ pub(crate) fn read_episode_wav(
         ));
     }
     let bytes = std::fs::read(&wav).map_err(|e| e.to_string())?;
-    if sha256_hex(&bytes) != record.sha256 {
+    let sum = sha256_hex(&bytes);
+    if sum != record.sha256 {
         return Err(format!(
-            "checksum {} differs from its row's {}",
-            sha256_hex(&bytes),
+            "checksum {sum} differs from its row's {}",
             record.sha256
         ));
     }
@@ -631,9 +636,8 @@ pub fn open_for_writing(
             }
             Ok(record) => {
                 let plan = planned(episode);
-                let place = (episode / metadata.repeats, episode % metadata.repeats);
                 if record.episode != episode
-                    || (record.action_id, record.repeat) != place
+                    || (record.action_id, record.repeat) != metadata.place(episode)
                     || !same_action(&record.action, &plan.action)
                     || record.seed != plan.seed
                 {

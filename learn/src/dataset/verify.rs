@@ -3,8 +3,8 @@
 //! order, each of them the plan's (action, repeat and seed), with a WAV that is the row's.
 
 use super::{
-    DatasetLock, IMPORTED_BACKEND, KNOWN_BACKENDS, Layout, Metadata, Record, episode_ids, limits,
-    read_episode_wav, read_metadata, read_record, read_split, read_text, same_action,
+    DatasetLock, IMPORTED_BACKEND, KNOWN_BACKENDS, Layout, Metadata, Record, episode_ids,
+    read_episode_wav, read_manifest_text, read_metadata, read_record, read_split, same_action,
 };
 use crate::collect::{draw_actions, episode_seed};
 use serde::Serialize;
@@ -115,7 +115,7 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
             }
         };
         let before = report.problems.len();
-        let (action_id, repeat) = (episode / metadata.repeats, episode % metadata.repeats);
+        let (action_id, repeat) = metadata.place(episode);
         if record.episode != episode || record.action_id != action_id || record.repeat != repeat {
             report.problems.push(format!(
                 "{name}: says episode {} (action {}, repeat {}); its place is episode {episode} (action {action_id}, repeat {repeat})",
@@ -170,7 +170,7 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
         }
         records.insert(episode, record);
     }
-    check_manifest(&layout, &ids, &records, &mut report.problems);
+    check_manifest(&layout, &metadata, &ids, &records, &mut report.problems);
     if layout.split().exists() {
         match read_split(&layout) {
             Err(e) => report.problems.push(e.to_string()),
@@ -188,10 +188,8 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().to_string();
             let belongs = name
-                .strip_suffix(".wav")
-                .or_else(|| name.strip_suffix(".json"))
-                .filter(|stem| stem.len() >= 6 && stem.bytes().all(|b| b.is_ascii_digit()))
-                .and_then(|stem| stem.parse::<usize>().ok())
+                .split_once('.')
+                .and_then(|(stem, _)| stem.parse::<usize>().ok())
                 .is_some_and(|e| {
                     ids.binary_search(&e).is_ok()
                         && [Layout::audio_name(e), Layout::record_name(e)]
@@ -228,13 +226,14 @@ fn check_wav(layout: &Layout, metadata: &Metadata, record: &Record, problems: &m
 /// The manifest: one line per planned episode, in order, each equal to its row file.
 fn check_manifest(
     layout: &Layout,
+    metadata: &Metadata,
     ids: &[usize],
     records: &BTreeMap<usize, Record>,
     problems: &mut Vec<String>,
 ) {
     let manifest = layout.manifest();
     let name = manifest.display();
-    let text = match read_text(&manifest, limits::max_manifest_bytes(ids.len())) {
+    let text = match read_manifest_text(layout, metadata) {
         Ok(t) => t,
         Err(e) => {
             problems.push(format!(

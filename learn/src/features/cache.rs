@@ -10,8 +10,8 @@
 use super::stats::{ChannelStats, Moments, channel_stats, clip_moments};
 use super::{Extractor, FeatureError, Preset};
 use crate::dataset::{
-    DatasetLock, Layout, Metadata, Record, episode_ids, limits, read_episode_wav, read_manifest,
-    read_metadata, remove_partials, write_atomic,
+    DatasetLock, Layout, Metadata, Record, episode_ids, limits, parse_manifest, parse_metadata,
+    read_episode_wav, read_manifest_text, read_text, remove_partials, write_atomic,
 };
 use crate::workers::for_each_parallel;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
@@ -84,18 +84,23 @@ pub fn cache_path(dir: &Path, preset: &Preset) -> PathBuf {
 /// checksum), so that any change to the data changes it.
 pub fn fingerprint(dir: &Path) -> Result<String, FeatureError> {
     let layout = Layout::new(dir);
+    let path = layout.metadata();
+    let metadata_text = read_text(&path, limits::MAX_METADATA_BYTES)?;
+    let metadata = parse_metadata(&path, &metadata_text)?;
+    Ok(fingerprint_of(
+        &metadata_text,
+        &read_manifest_text(&layout, &metadata)?,
+    ))
+}
+
+/// [`fingerprint`] of the two files' texts.
+fn fingerprint_of(metadata: &str, manifest: &str) -> String {
     let mut hash = Sha256::new();
-    for path in [layout.metadata(), layout.manifest()] {
-        let bytes = std::fs::read(&path).map_err(|e| {
-            FeatureError::Input(format!(
-                "{}: {e} (features need a complete dataset)",
-                path.display()
-            ))
-        })?;
-        hash.update((bytes.len() as u64).to_le_bytes());
-        hash.update(&bytes);
+    for text in [metadata, manifest] {
+        hash.update((text.len() as u64).to_le_bytes());
+        hash.update(text.as_bytes());
     }
-    Ok(format!("{:x}", hash.finalize()))
+    format!("{:x}", hash.finalize())
 }
 
 /// The cache of `dir`'s features by `preset`: the file if it matches the dataset and preset,
@@ -115,9 +120,8 @@ pub fn load_or_build(
         // reuse, training) go on meanwhile.
         let _reader = DatasetLock::shared(dir)?;
         let input = Input::read(dir, preset)?;
-        let print = fingerprint(dir)?;
         if path.exists() {
-            match read_cache(&path, preset, &print).and_then(|c| input.agrees(c, jobs)) {
+            match read_cache(&path, preset, &input.print).and_then(|c| input.agrees(c, jobs)) {
                 Ok(cache) => return Ok((cache, CacheStatus::Reused)),
                 Err(reason) => {
                     tracing::warn!("{}: {reason}; rebuilding it", path.display());
@@ -129,13 +133,12 @@ pub fn load_or_build(
     let _writer = DatasetLock::exclusive(dir, &format!("aurl features --preset {}", preset.name))?;
     // Read again under the writer's lock: the dataset may have changed in between.
     let input = Input::read(dir, preset)?;
-    let print = fingerprint(dir)?;
     let cache = input.build(jobs, progress)?;
     let folder = path.parent().expect("the cache lives in a folder");
     std::fs::create_dir_all(folder)
         .map_err(|e| FeatureError::Input(format!("{}: {e}", folder.display())))?;
     remove_partials(folder)?;
-    write_cache(&path, &cache, &print)?;
+    write_cache(&path, &cache, &input.print)?;
     Ok((cache, status))
 }
 
@@ -150,21 +153,27 @@ pub fn build(
 }
 
 /// What features are computed from: a complete dataset's metadata and rows, checked against
-/// each other, and the extractor for its task and rate.
+/// each other, its [`fingerprint`] (of the very texts parsed), and the extractor for its task
+/// and rate.
 struct Input {
     layout: Layout,
     metadata: Metadata,
     rows: Vec<Record>,
+    print: String,
     extractor: Extractor,
 }
 
 impl Input {
     fn read(dir: &Path, preset: &Preset) -> Result<Input, FeatureError> {
         let layout = Layout::new(dir);
-        let metadata = read_metadata(&layout)?;
+        let path = layout.metadata();
+        let metadata_text = read_text(&path, limits::MAX_METADATA_BYTES)?;
+        let metadata = parse_metadata(&path, &metadata_text)?;
         let spec = metadata.spec().map_err(FeatureError::Input)?;
-        let rows = read_manifest(&layout)?;
+        let manifest_text = read_manifest_text(&layout, &metadata)?;
         let manifest = layout.manifest();
+        let rows = parse_manifest(&manifest_text)
+            .map_err(|reason| FeatureError::Input(format!("{}: {reason}", manifest.display())))?;
         if rows.is_empty() {
             return Err(FeatureError::Input(format!(
                 "{}: lists no episodes",
@@ -182,6 +191,7 @@ impl Input {
         }
         let extractor = Extractor::new(preset, &spec, metadata.sample_rate);
         Ok(Input {
+            print: fingerprint_of(&metadata_text, &manifest_text),
             layout,
             metadata,
             rows,
