@@ -123,7 +123,7 @@ fn friction(c: &mut Criterion) {
         let track = (0..steps)
             .map(|k| {
                 let t = 0.5 + k as f64 * contacts.timestep;
-                (t, 0.4, 0.3, [-1.05 + 0.3 * (t - 0.5), -0.1, -0.024])
+                (t, 0.4, 0.3, [-0.95 + 0.3 * (t - 0.5), -0.1, -0.024])
             })
             .collect();
         let events = ContactEvents {

@@ -7,6 +7,9 @@
 //!
 //!     cargo run --release --example fidelity -- [ACTIONS] [TASK...]
 //!
+//! With `AURL_ASSETS=DIR` it reads a copy of `assets/ur10_urdf/` instead of the embedded one,
+//! for trying a change of a work cell or a tool before rebuilding.
+//!
 //! Every figure of the fidelity issue's closing note and the README's strike table comes from
 //! this example.
 
@@ -14,6 +17,7 @@ use aurl_gym::LATE_STRIKE_S as LATE_AFTER_END_S;
 use aurl_gym::{Episode, Impact, RobotBackend, TaskId, TaskSpec, trajectory};
 use aurl_learn::features::{Extractor, Preset};
 use aurl_learn::similarity::{audio_distance, normalised};
+use aurl_sim::assets::Assets;
 use aurl_sim::scene::is_sounding_body;
 use aurl_sim::{SimBackend, SimConfig};
 use rand::SeedableRng;
@@ -75,7 +79,10 @@ fn main() {
             named
         }
     };
+    let assets =
+        std::env::var_os("AURL_ASSETS").map_or(Assets::Embedded, |d| Assets::Dir(d.into()));
     let mut backend = SimBackend::new(SimConfig {
+        assets,
         keep_contact_samples: false,
         ..SimConfig::default()
     });
@@ -127,25 +134,13 @@ fn main() {
                     })
                     .count();
             }
-            if task == TaskId::Swatting
-                && let (Some(i), Some(audio)) = (s.first(), e.audio.as_ref())
+            if let (Some(i), Some(audio)) = (s.first(), e.audio.as_ref())
+                && spec.channels() == 2
             {
-                // The microphones' level difference in the paper's mel features, dB, averaged
-                // over bands and frames of the 50 ms after the first strike.
-                let f = extractor.extract(audio).expect("features");
-                let [_, mels, frames] = extractor.shape();
-                let preset = extractor.preset();
-                let hop_s = preset.stft.hop as f64 / f64::from(preset.rate);
-                let start = (i.onset / hop_s) as usize;
-                let end = (start + (0.05 / hop_s).ceil() as usize).min(frames);
-                let energy = |c: usize| -> f64 {
-                    (0..mels)
-                        .flat_map(|m| (start..end).map(move |t| (m, t)))
-                        .map(|(m, t)| f64::from(f[c * mels * frames + m * frames + t]))
-                        .sum()
-                };
-                let db = 10.0 * (energy(0).max(1e-20) / energy(1).max(1e-20)).log10();
-                place_level.push((action[0], i.position[1], db));
+                place_level.push((
+                    distance_difference(&backend, &spec, i),
+                    level_difference(&extractor, audio, i.onset),
+                ));
             }
         }
         let n = actions as f64;
@@ -180,54 +175,149 @@ fn main() {
             println!("bead strikes within 0.2 ms and 1 mm of another: {together}/{bead_strikes}");
         }
         if !place_level.is_empty() {
-            place_level.sort_by(|a, b| a.1.total_cmp(&b.1));
-            let dbs: Vec<f64> = place_level.iter().map(|p| p.2).collect();
-            let (lo, hi) = dbs
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
-                    (l.min(v), h.max(v))
-                });
-            let rho = spearman(&place_level.iter().map(|p| p.1).collect::<Vec<_>>(), &dbs);
+            let (dr, dbs): (Vec<f64>, Vec<f64>) = place_level.iter().copied().unzip();
+            let mut sorted = dbs.clone();
+            sorted.sort_by(f64::total_cmp);
             println!(
-                "first strike's y vs left/right mel level difference: {lo:.1} .. {hi:.1} dB, Spearman {rho:.2} over {} strikes",
+                "first strike's distance difference to the microphones vs their mel level difference: p10 {:.1} p90 {:.1} dB, Spearman {:.2} over {} strikes",
+                percentile(&sorted, 0.1),
+                percentile(&sorted, 0.9),
+                spearman(&dr, &dbs),
                 dbs.len()
             );
         }
         // The paper's normalised distance of random pairs: 10 actions x 5 repeats.
         let mut rng = ChaCha8Rng::seed_from_u64(3000 + task as u64);
-        let clips: Vec<Vec<aurl_gym::Audio>> = (0..10)
+        let episodes: Vec<Vec<Episode>> = (0..10)
             .map(|_| {
                 let action = spec.sample_action(&mut rng);
                 (0..5)
-                    .map(|r| {
-                        run(&mut backend, &spec, &action, 20_000 + r)
-                            .audio
-                            .expect("sound")
-                    })
+                    .map(|r| run(&mut backend, &spec, &action, 20_000 + r))
                     .collect()
             })
+            .collect();
+        if spec.channels() == 2 {
+            let spreads: Vec<f64> = episodes
+                .iter()
+                .filter_map(|repeats| {
+                    let dbs: Vec<f64> = repeats
+                        .iter()
+                        .filter_map(|e| {
+                            let first = strikes(&spec, e).first().copied()?;
+                            let audio = e.audio.as_ref()?;
+                            Some(level_difference(&extractor, audio, first.onset))
+                        })
+                        .collect();
+                    (dbs.len() > 1).then(|| std_dev(&dbs))
+                })
+                .collect();
+            println!(
+                "the level difference's standard deviation over 5 repeats: mean {:.2} dB over {} actions",
+                spreads.iter().sum::<f64>() / spreads.len().max(1) as f64,
+                spreads.len()
+            );
+        }
+        if task == TaskId::Swatting {
+            base_sweep(&mut backend, &spec, &extractor);
+        }
+        let clips: Vec<Vec<&aurl_gym::Audio>> = episodes
+            .iter()
+            .map(|r| r.iter().map(|e| e.audio.as_ref().expect("sound")).collect())
             .collect();
         let mut repeats = Vec::new();
         for a in &clips {
             for r in 0..5 {
                 for s in r + 1..5 {
-                    repeats.push(audio_distance(&a[r], &a[s], &spec).expect("distance"));
+                    repeats.push(audio_distance(a[r], a[s], &spec).expect("distance"));
                 }
             }
         }
         let mean = repeats.iter().sum::<f64>() / repeats.len() as f64;
-        let std =
-            (repeats.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / repeats.len() as f64).sqrt();
+        let std = std_dev(&repeats);
         let mut random = Vec::new();
         for i in 0..10 {
             for j in i + 1..10 {
-                let d = audio_distance(&clips[i][0], &clips[j][1], &spec).expect("distance");
+                let d = audio_distance(clips[i][0], clips[j][1], &spec).expect("distance");
                 random.push(normalised(d, mean, std));
             }
         }
         println!(
             "normalised distance of random pairs (10 actions x 5 repeats): {:.2}\n",
             random.iter().sum::<f64>() / random.len() as f64
+        );
+    }
+}
+
+fn std_dev(values: &[f64]) -> f64 {
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt()
+}
+
+/// The first microphone's level over the second's in the paper's mel features, dB: each band's
+/// energy over the 50 ms after `onset`, as a ratio in dB, averaged over the bands (a learner
+/// standardises each band, so a quiet band's cue counts as much as a loud one's).
+fn level_difference(extractor: &Extractor, audio: &aurl_gym::Audio, onset: f64) -> f64 {
+    let f = extractor.extract(audio).expect("features");
+    let [_, mels, frames] = extractor.shape();
+    let preset = extractor.preset();
+    let hop_s = preset.stft.hop as f64 / f64::from(preset.rate);
+    let start = ((onset / hop_s) as usize).min(frames - 1);
+    let end = (start + (0.05 / hop_s).ceil() as usize).min(frames);
+    let energy = |c: usize, m: usize| -> f64 {
+        (start..end)
+            .map(|t| f64::from(f[c * mels * frames + m * frames + t]))
+            .sum()
+    };
+    (0..mels)
+        .map(|m| 10.0 * (energy(0, m).max(1e-30) / energy(1, m).max(1e-30)).log10())
+        .sum::<f64>()
+        / mels as f64
+}
+
+/// How much farther the strike is from the first microphone than from the second, m.
+fn distance_difference(backend: &SimBackend, spec: &TaskSpec, strike: &Impact) -> f64 {
+    let (model, data) = (
+        backend.model().expect("loaded"),
+        backend.data().expect("loaded"),
+    );
+    let distance = |site: &str| {
+        let id = model
+            .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_SITE, site)
+            .expect("a microphone site");
+        let p = data.site_xpos()[id];
+        (0..3)
+            .map(|k| (p[k] - strike.position[k]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    distance(&spec.microphones[0]) - distance(&spec.microphones[1])
+}
+
+/// Swatting over a sweep of base speeds (shoulder 1.4 rad/s, acceleration 3.2 rad/s^2), 5 repeats
+/// each: where the first strike lands and the microphones' level difference there.
+fn base_sweep(backend: &mut SimBackend, spec: &TaskSpec, extractor: &Extractor) {
+    println!(
+        "base speed sweep: base rad/s, strike y m, level difference dB (mean, sd of 5 repeats)"
+    );
+    for k in 0..=10 {
+        let base = -0.5 + 0.1 * k as f64;
+        let (mut ys, mut dbs) = (Vec::new(), Vec::new());
+        for r in 0..5 {
+            let e = run(backend, spec, &[base, 1.4, 3.2], 30_000 + r);
+            if let (Some(i), Some(audio)) = (strikes(spec, &e).first(), e.audio.as_ref()) {
+                ys.push(i.position[1]);
+                dbs.push(level_difference(extractor, audio, i.onset));
+            }
+        }
+        if ys.is_empty() {
+            println!("  {base:5.2}  no strike");
+            continue;
+        }
+        println!(
+            "  {base:5.2}  {:6.3}  {:6.2} {:5.2}",
+            ys.iter().sum::<f64>() / ys.len() as f64,
+            dbs.iter().sum::<f64>() / dbs.len() as f64,
+            std_dev(&dbs)
         );
     }
 }

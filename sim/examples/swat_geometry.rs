@@ -1,6 +1,7 @@
 //! Where the fly swatter is over the swing's shoulder travel, with the shaft straight: the
-//! heights of the flange, the grip's end and the blade's tip above the swatting board, for
-//! placing the board (assets/ur10_urdf/cells/swatting.xml says how it was placed).
+//! height above the swatting board's top and the distance along x of the flange, of the rigid
+//! grip's end and of the blade's tip, for placing the board and the swatter's mount
+//! (assets/ur10_urdf/cells/swatting.xml says how they were placed).
 //!
 //!     cargo run --release -p aurl-sim --example swat_geometry [ASSETS_DIR]
 
@@ -23,9 +24,15 @@ fn main() {
     let flange = id(MjtObjBase::mjOBJ_BODY, "swatter");
     let shoulder = model.jnt_qposadr()[id(MjtObjBase::mjOBJ_JOINT, JOINT_NAMES[1])] as usize;
     data.forward();
-    let top = data.geom_xpos()[board][2] + model.geom_size()[board][2];
-    println!("board top z = {top:.3} m; heights above it, m (travel in rad):");
-    println!("travel  flange  grip_end  blade_tip  tip_x  tip_y");
+    let (centre, half) = (data.geom_xpos()[board], model.geom_size()[board]);
+    let top = centre[2] + half[2];
+    println!(
+        "board top z = {top:.3} m, x from {:.3} to {:.3} m; per point its height above the top \
+         and its x, m (travel in rad)",
+        centre[0] - half[0],
+        centre[0] + half[0]
+    );
+    println!("travel  flange (z, x)    grip end (z, x)   blade tip (z, x, y)");
     for k in 0..=12 {
         let travel = 0.1 * k as f64;
         for (j, &q) in spec.home.iter().enumerate() {
@@ -36,12 +43,16 @@ fn main() {
         data.qpos_mut()[shoulder] = spec.home[1] + travel;
         data.forward();
         let (f, g, t) = (
-            data.xpos()[flange][2] - top,
-            data.xpos()[grip][2] - top,
+            data.xpos()[flange],
+            data.xpos()[grip],
             data.site_xpos()[tip],
         );
         println!(
-            "{travel:5.1}  {f:6.3}  {g:8.3}  {:9.3}  {:5.2}  {:5.2}",
+            "{travel:5.1}  {:6.3} {:6.3}    {:6.3} {:6.3}    {:6.3} {:6.3} {:6.3}",
+            f[2] - top,
+            f[0],
+            g[2] - top,
+            g[0],
             t[2] - top,
             t[0],
             t[1]

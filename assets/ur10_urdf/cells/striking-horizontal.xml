@@ -5,11 +5,15 @@
   encode where on the top the ball and rope landed or dragged.
 
   World frame: origin at the robot's base, z up. The box stands just beyond the ball's rest
-  position (its near edge 0.17 m out from the hanging ball, its top at the ball's height): the
-  primitive's back-swing throws the ball up and out, and it comes down on the top, strikes,
-  bounces and drags, before the arm's return leaves it hanging free again. The rope holds the
-  ball within 0.36 m of the flange, which the primitive only raises, so a box under the ball's
-  rest position would never be reached.
+  position (its near edge 0.07 m out from the hanging ball's centre, 35 mm from its surface, its
+  top at the ball's height): the primitive's back-swing throws the ball up and out, and it comes
+  down on the top, strikes, bounces and drags, before the arm's return leaves it hanging free
+  again. The rope holds the ball within 0.36 m of the flange, which the primitive only raises,
+  so a box under the ball's rest position would never be reached. With the near edge 0.17 m
+  out, the short back-swings (a slow shoulder) never reached the top: 16 of 60 random actions
+  were silent; 2 of 150 are since, and 7 of 150 have the ball, left swinging after the arm's
+  stop, come back onto the edge more than 0.5 s later
+  (`cargo run --release --example fidelity -- 150 striking-horizontal`).
   Box: 0.60 m (x) x 0.60 m (y) x 0.30 m, plywood top (600 kg/m^3), 9 mm walls.
 -->
 <mujoco model="striking-horizontal">
@@ -23,11 +27,11 @@
   <worldbody>
     <geom name="floor" type="plane" pos="0 0 -0.9" size="3 3 0.1" contype="1" conaffinity="0" rgba="0.5 0.5 0.5 1"/>
     <geom name="stand" type="box" pos="0 0 -0.45" size="0.15 0.15 0.45" contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>
-    <geom name="box_table" type="box" pos="-1.05 -0.10 -0.61" size="0.35 0.35 0.29" contype="0" conaffinity="0" rgba="0.45 0.4 0.35 1"/>
-    <body name="box_top" pos="-1.05 -0.10 -0.03">
+    <geom name="box_table" type="box" pos="-0.95 -0.10 -0.61" size="0.35 0.35 0.29" contype="0" conaffinity="0" rgba="0.45 0.4 0.35 1"/>
+    <body name="box_top" pos="-0.95 -0.10 -0.03">
       <geom name="box_top" class="box_wall" size="0.30 0.30 0.006" rgba="0.85 0.7 0.5 1"/>
     </body>
-    <body name="box_sides" pos="-1.05 -0.10 -0.186">
+    <body name="box_sides" pos="-0.95 -0.10 -0.186">
       <geom name="box_front" class="box_wall" pos="-0.2955 0 0" size="0.0045 0.30 0.15"/>
       <geom name="box_back" class="box_wall" pos="0.2955 0 0" size="0.0045 0.30 0.15"/>
       <geom name="box_left" class="box_wall" pos="0 0.2955 0" size="0.291 0.0045 0.15"/>

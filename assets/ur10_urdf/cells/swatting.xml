@@ -5,11 +5,19 @@
   ratio encode where the blade landed.
 
   World frame: origin at the robot's base, z up. The robot stands on a stand; the board's top is
-  0.25 m below the base. The shoulder's travel (1.125 v^2 / a) ranges from 0.4 to 1.15 rad
-  over the action space: the board is high enough that the shortest swings still reach it with
-  the blade (98 % of random actions strike) and low enough that the longest ones only bend the
-  shaft; a long swing that pins the shaft ends in the UR's protective stop, as on the robot. The
-  board spans the strike positions of base speeds -0.5 ... 0.5 rad/s (y from +0.10 to -0.36 m).
+  0.235 m below the base. The shoulder's travel (1.125 v^2 / a) ranges from 0.4 to 1.15 rad
+  over the action space. Where the board lies decides what touches it
+  (`cargo run --release -p aurl-sim --example swat_geometry`): the blade's tip comes down on it
+  at x = -0.95 m after 0.5 rad of travel with the shaft straight (earlier as the shaft whips),
+  while the rigid grip's end, moving toward the robot as it descends, is past the board's near
+  edge (x = -0.675 m) from 0.3 rad on, 0.35 m above the board's top. So nothing rigid can be
+  pressed on the board however long the swing: the shaft folds and the blade slides. With the
+  near edge at -0.575 m (before) the grip's end came down on the board after 0.85 rad, and
+  8 of 100 random actions pinned it there into a protective stop, with sustained forces of
+  250-360 N; none of 400 do since (`cargo run --release --example fidelity -- 400 swatting`).
+  The height is the highest that keeps the shortest swings sounding: 2 of 400 random actions
+  are silent, 10 with the top 6 mm lower. The board spans the strike positions of base speeds
+  -0.5 ... 0.5 rad/s (y from +0.10 to -0.36 m).
   Board: 0.45 m (x) x 0.60 m (y) x 12 mm; plywood, 600 kg/m^3.
   Its contacts are critically damped (solref damping ratio 1), as the swatter's are: MuJoCo mixes
   the two geoms' solref, and with the board at 0.5 the pair was underdamped (0.75), so a shaft
@@ -22,8 +30,8 @@
   <worldbody>
     <geom name="floor" type="plane" pos="0 0 -0.9" size="3 3 0.1" contype="1" conaffinity="0" rgba="0.5 0.5 0.5 1"/>
     <geom name="stand" type="box" pos="0 0 -0.45" size="0.15 0.15 0.45" contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>
-    <geom name="table" type="box" pos="-0.8 -0.18 -0.60" size="0.35 0.45 0.298" contype="0" conaffinity="0" rgba="0.55 0.45 0.35 1"/>
-    <body name="swat_board" pos="-0.80 -0.18 -0.256">
+    <geom name="table" type="box" pos="-0.9 -0.135 -0.5735" size="0.35 0.45 0.3265" contype="0" conaffinity="0" rgba="0.55 0.45 0.35 1"/>
+    <body name="swat_board" pos="-0.90 -0.135 -0.241">
       <geom name="swat_board" type="box" size="0.225 0.30 0.006" contype="1" conaffinity="0" condim="3"
             friction="0.5 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" density="600" rgba="0.8 0.65 0.45 1"/>
       <site name="mic_board_left" pos="0 0.28 0.006" size="0.008" rgba="0.1 0.9 0.1 1"/>

@@ -5,10 +5,18 @@
 
   Frame: the flange (tool0), z out of the flange. The tambourine is clamped by its rim with its
   head facing out of the flange: its axis (local x of tambourine_frame), and so the jingles'
-  pins, run along the flange's z, which is horizontal at the shaking home pose, and the mount
-  turns it about z so that it hangs below the flange. The elbow's swing has a component of
-  about 0.6 along the pins: at every reversal the jingles slide and clash. (With the pins
-  vertical they would never lift: the primitive's accelerations stay below g.)
+  pins, run near the flange's z, and the mount turns it about z so that it hangs below the
+  flange. The jingles clash at every reversal of the swing only where the swing's acceleration
+  along the pins (a r cos, r = 0.66 m from the elbow) beats gravity's (g sin of the pins' tilt),
+  and the pins tilt with the elbow by its travel, up to v^2 / a = 0.3 rad over the action space.
+  So the mount tilts the tambourine 0.23 rad about the elbow's axis, to pins level 0.1 rad into
+  the swing (0.10 up at home, 0.20 down at 0.3 rad), with 0.86 of the swing along them
+  (`cargo run --release -p aurl-sim --example shake_geometry`). With the pins along the flange
+  they pointed 0.13 down at home and 0.42 at 0.3 rad, with 0.72 of the swing along them: in 18
+  of 100 random actions, the large slow swings, every jingle lay on its lower stop for the
+  whole clip; none of 200 are silent since (`cargo run --release --example fidelity -- 200
+  shaking`). A real tambourine's jingles also rattle across their pins, which these slides
+  cannot; pins vertical would never lift (the primitive's accelerations stay below g).
   Collision classes: 4 = slot stops (frame), touched by jingles (conaffinity 4); 8 = jingles,
   touching each other. Jingles: 45 mm brass discs (about 6 g), each pair's cupped discs colliding
   as 3 mm square plates (box-box is MuJoCo's cheap pair; a thinner plate lets a fast disc pass
@@ -34,7 +42,7 @@
   <worldbody>
     <body name="tambourine_mount" euler="0 0 2.435">
       <geom name="tambourine_clamp" type="box" pos="0 0 0.012" size="0.015 0.015 0.012" contype="0" conaffinity="0" density="1200" rgba="0.3 0.3 0.3 1"/>
-      <body name="tambourine_frame" pos="-0.124 0 0.03" euler="0 -1.5708 0">
+      <body name="tambourine_frame" pos="-0.124 0 0.03" euler="0 -1.3408 0">
         <!-- The ring, in the local y-z plane: 12 staves around a 0.10 m radius. -->
         <geom class="tamb_ring" pos="0 0.1000 0.0000" euler="0 0 0"/>
         <geom class="tamb_ring" pos="0 0.0866 0.0500" euler="0.5236 0 0"/>

@@ -93,6 +93,8 @@ enum Shape {
         orders: Vec<(u32, u32)>,
         /// Mass per area, kg/m^2.
         areal_mass: f64,
+        /// Total loss factor: the material's and the mounting's.
+        loss_factor: f64,
     },
     Modes {
         weights: Vec<f64>,
@@ -302,6 +304,7 @@ impl SoundModel {
                     thickness_m,
                     axes,
                     max_frequency_hz,
+                    mounting_loss_factor,
                 } => {
                     if bodies.len() != 1 {
                         return Err(sound_error(format!(
@@ -323,13 +326,19 @@ impl SoundModel {
                         mat.density_kg_m3,
                         *thickness_m,
                     );
+                    if !(*mounting_loss_factor >= 0.0 && mounting_loss_factor.is_finite()) {
+                        return Err(sound_error(format!(
+                            "{what}: mounting_loss_factor must be 0 or more, not {mounting_loss_factor}"
+                        )));
+                    }
+                    let loss_factor = mat.loss_factor + mounting_loss_factor;
                     let max = max_frequency_hz.min(0.45 * sample_rate);
                     let found = plate_modes(kappa, *size_m, max);
                     let modes = found
                         .iter()
                         .map(|&(_, _, f)| Mode {
                             frequency_hz: f,
-                            loss_factor: mat.loss_factor,
+                            loss_factor,
                         })
                         .collect();
                     let shape = Shape::Plate {
@@ -338,6 +347,7 @@ impl SoundModel {
                         axes,
                         orders: found.iter().map(|&(m, n, _)| (m, n)).collect(),
                         areal_mass: mat.density_kg_m3 * thickness_m,
+                        loss_factor,
                     };
                     (modes, shape)
                 }
@@ -793,6 +803,7 @@ impl SoundModel {
             kappa,
             size,
             areal_mass,
+            loss_factor,
             ..
         } = &s.shape
         else {
@@ -808,7 +819,7 @@ impl SoundModel {
                 // spreads as sqrt(2 / (pi k r)), k = w / c_phase; loss exp(-pi f eta t).
                 let k = 2.0 * PI * f / (group / 2.0);
                 let spreading = (2.0 / (PI * k * r.max(NEAR_FIELD))).sqrt().min(1.0);
-                let loss = (-PI * f * s.material.loss_factor * delay).exp();
+                let loss = (-PI * f * loss_factor * delay).exp();
                 let direct = spreading * loss / (8.0 * kappa * areal_mass);
                 let gains = mic
                     .audible

@@ -89,6 +89,12 @@ pub enum StructureKind {
         axes: [String; 2],
         /// Highest mode kept, Hz.
         max_frequency_hz: f64,
+        /// What the plate loses to what holds it (the table it lies on, the walls it is glued
+        /// to), added to its material's internal loss factor: a built-in plate's total loss is
+        /// the sum of its internal, radiation and boundary losses, and a board lying on a table
+        /// loses far more to the table than to its own wood.
+        #[serde(default)]
+        mounting_loss_factor: f64,
     },
     /// Modes given by their measured frequencies (no geometry): small parts whose shape the
     /// microphone does not resolve.

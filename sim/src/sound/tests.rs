@@ -33,6 +33,7 @@ fn params() -> SoundParams {
                 thickness_m: 0.012,
                 axes: ["x".into(), "y".into()],
                 max_frequency_hz: 6000.0,
+                mounting_loss_factor: 0.0,
             },
             contact_radius_m: None,
             coupling: 0.0,
@@ -235,11 +236,30 @@ fn tone(x: &[f32], f: f64, t0: f64, len: f64) -> f64 {
     (re * re + im * im).sqrt()
 }
 
+fn with_mounting_loss(loss: f64) -> SoundModel {
+    let mut p = params();
+    if let StructureKind::Plate {
+        mounting_loss_factor,
+        ..
+    } = &mut p.task.structures[0].kind
+    {
+        *mounting_loss_factor = loss;
+    }
+    SoundModel::new(&scene(), p, FS).unwrap()
+}
+
+/// A plate's modes decay by its material's loss factor plus its mounting's.
 #[test]
 fn plate_modes_ring_at_the_analytic_frequencies_and_decay_by_the_loss_factor() {
-    let model = model();
+    let all = [(1, 1), (1, 2), (1, 3), (1, 4)];
+    modes_ring_and_decay(&with_mounting_loss(0.0), 0.0, &all);
+    // Broader, the higher modes' peaks overlap their neighbours' (4.6 % apart): the two lowest.
+    modes_ring_and_decay(&with_mounting_loss(0.02), 0.02, &all[..2]);
+}
+
+fn modes_ring_and_decay(model: &SoundModel, mounting: f64, orders: &[(u32, u32)]) {
     let v = velocity(
-        &model,
+        model,
         &events(vec![strike(0.0, 0.07, 0.11, 0.05, 2.0)], vec![]),
     );
     let plywood = &model.params.materials["plywood"];
@@ -251,7 +271,7 @@ fn plate_modes_ring_at_the_analytic_frequencies_and_decay_by_the_loss_factor() {
     );
     // Both microphones sit on the board's centre line x = 0, a nodal line of every mode with an
     // even m: the odd ones.
-    for (m, n) in [(1, 1), (1, 2), (1, 3), (1, 4)] {
+    for &(m, n) in orders {
         let analytic = modal::plate_mode_frequency(kappa, [0.45, 0.60], m, n);
         // The spectrum's peak near the analytic frequency, searched over +-3 % (the next mode
         // here is 4.6 % away).
@@ -264,7 +284,7 @@ fn plate_modes_ring_at_the_analytic_frequencies_and_decay_by_the_loss_factor() {
             "mode ({m},{n}): peak at {peak_at} Hz, analytic {analytic} Hz"
         );
         // Amplitude decays as exp(-pi f eta t): compare two windows e^2 apart.
-        let expected = PI * analytic * plywood.loss_factor;
+        let expected = PI * analytic * (plywood.loss_factor + mounting);
         let apart = 2.0 / expected;
         let (early, late) = (
             tone(&v[0], analytic, 0.03, 0.1),
@@ -273,7 +293,7 @@ fn plate_modes_ring_at_the_analytic_frequencies_and_decay_by_the_loss_factor() {
         let decay = (early / late).ln() / apart;
         assert!(
             (decay / expected - 1.0).abs() < 0.05,
-            "mode ({m},{n}): decay {decay} /s, loss factor gives {expected} /s"
+            "mode ({m},{n}), mounting loss {mounting}: decay {decay} /s, loss factor gives {expected} /s"
         );
     }
 }
@@ -408,6 +428,16 @@ fn parameter_errors_name_what_is_wrong() {
     );
     let err = bad.unwrap_err().to_string();
     assert!(err.contains("thickness"), "{err}");
+    let mut p = params();
+    if let StructureKind::Plate {
+        mounting_loss_factor,
+        ..
+    } = &mut p.task.structures[0].kind
+    {
+        *mounting_loss_factor = -0.1;
+    }
+    let err = SoundModel::new(&scene(), p, FS).err().unwrap().to_string();
+    assert!(err.contains("mounting_loss_factor"), "{err}");
 }
 
 #[test]
