@@ -190,13 +190,12 @@ impl SimBackend {
             // pendulum's is sqrt(g / 0.3 m) = 5.7 rad/s (90 ms).
             let damping: Option<f64> = if body_name.starts_with("rattle_bead") {
                 // Beads have no spring to swing on: they come to rest by sliding down the
-                // shell's gently tilted floor (0.5 m/s^2 at home) into a corner, which damping
-                // would only slow (at 10 ms they crept 2 mm in the whole settle and slid on
-                // once released, striking before the program started). Nor is the settle
-                // prolonged for them: without bead-bead contacts, beads given the time all
-                // gather in one corner and strike as one.
+                // shell's gently tilted floor (0.5 m/s^2 at home) and packing against the walls
+                // and each other, which damping would only slow (at 10 ms they crept 2 mm in
+                // the whole settle and slid on once released, striking before the program
+                // started). So they are not damped, but the settle lasts until they are still.
                 loose.slides.push((adr, 0.004));
-                continue;
+                None
             } else if body_name.starts_with("tambourine_jingle") {
                 loose.slides.push((adr, 0.0005));
                 Some(0.01)

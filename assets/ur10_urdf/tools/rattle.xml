@@ -3,11 +3,14 @@
   inside. The bead-shell collisions are the sound.
 
   Frame: the flange (tool0), z out of the flange. Collision classes (contype/conaffinity bits):
-  2 = the shell's inner walls, which only the beads (conaffinity 2) touch; bead-bead contacts
-  are off (they add many contacts for little sound, see NOTES-mujoco.md). Bead contacts are
-  frictionless (condim 1): a real bead rolls, and rolling costs it almost nothing, while a bead
-  on slide joints cannot roll, so sliding friction would glue it to the floor of the shell at the
-  primitive's accelerations (below 0.4 g sideways).
+  2 = the shell's inner walls, touched by the beads (conaffinity 2); 4 = the beads, which touch
+  each other too (conaffinity 2 | 4). Without bead-bead contacts the beads passed through each
+  other, gathered where the shell's floor is lowest and struck together: over 50 random actions
+  1032 of 2707 bead strikes coincided with another's within 0.2 ms and 1 mm, none of 1736 do
+  since (`cargo run --release --example fidelity -- 50 rattling`). Bead contacts are frictionless
+  (condim 1): a real bead rolls, on the shell and on its neighbours, and rolling costs it almost
+  nothing, while a bead on slide joints cannot roll, so sliding friction would glue it to the
+  floor of the shell at the primitive's accelerations (below 0.4 g sideways).
   Sizes: handle 0.10 m x 0.012 m radius; head 0.07 x 0.07 x 0.06 m outside, walls 4 mm ABS
   (1050 kg/m^3); beads: 8 polypropylene balls of 5 mm radius (0.5 g each).
 -->
@@ -22,7 +25,7 @@
       <geom type="box" contype="0" conaffinity="0" density="1050" rgba="0.95 0.75 0.2 0.35"/>
     </default>
     <default class="rattle_bead">
-      <geom type="sphere" size="0.005" mass="0.0005" contype="0" conaffinity="2" condim="1"
+      <geom type="sphere" size="0.005" mass="0.0005" contype="4" conaffinity="6" condim="1"
             friction="0.4 0.005 0.0001" solref="0.004 0.8" solimp="0.95 0.99 0.001" rgba="0.9 0.2 0.2 1"/>
       <joint type="slide" damping="0.0005" armature="0"/>
     </default>

@@ -434,6 +434,20 @@ impl SoundModel {
             .collect();
         let mut body_chatters = vec![false; nbody];
         if let Some(c) = &params.task.chatter {
+            let fractions_ok = c.impulse_fraction[0] >= 0.0
+                && c.impulse_fraction[0] <= c.impulse_fraction[1]
+                && c.impulse_fraction[1] <= 1.0;
+            let nonnegative = |v: f64| v >= 0.0 && v.is_finite();
+            if !(nonnegative(c.extra_events_per_impact)
+                && nonnegative(c.spread_s)
+                && c.place_spread_m.is_none_or(nonnegative)
+                && fractions_ok)
+            {
+                return Err(sound_error(format!(
+                    "chatter: extra_events_per_impact, spread_s and place_spread_m must be 0 or more and impulse_fraction an ordered range within [0, 1]; got {}, {}, {:?}, {:?}",
+                    c.extra_events_per_impact, c.spread_s, c.place_spread_m, c.impulse_fraction
+                )));
+            }
             for b in bodies_matching(&c.bodies, "chatter")? {
                 body_chatters[b] = true;
             }
@@ -569,14 +583,16 @@ impl SoundModel {
             // e <= 1; the rest of what the recorder integrated over its window is the quasi-static
             // load of a body coming to rest or pressing, which the piezo does not hear.
             let impulse = impact.impulse.min(2.0 * mass * speed);
-            // A drawn collision (`random_place`) lands anywhere on the structure.
-            let mut push = |onset: f64, impulse: f64, speed: f64, random_place: bool| {
+            // A hit lands at the impact's place moved by `offset` (in each body's frame), or,
+            // without one, anywhere on the structure.
+            let mut push = |onset: f64, impulse: f64, speed: f64, offset: Option<[f64; 3]>| {
                 for &(body, local, _) in &sides {
                     for &s in &self.body_structures[body] {
                         hits.push(Hit {
                             structure: s,
                             body,
-                            local: (!random_place).then_some(local),
+                            local: offset
+                                .map(|d| [local[0] + d[0], local[1] + d[1], local[2] + d[2]]),
                             onset,
                             impulse,
                             tau: tau(speed),
@@ -584,7 +600,7 @@ impl SoundModel {
                     }
                 }
             };
-            push(impact.onset, impulse, speed, false);
+            push(impact.onset, impulse, speed, Some([0.0; 3]));
             let chatters = self.body_chatters[sides[0].0] || self.body_chatters[sides[0].2];
             if let Some(c) = chatter.filter(|_| chatters) {
                 let count = Poisson::new(c.extra_events_per_impact.max(1e-9))
@@ -597,11 +613,15 @@ impl SoundModel {
                         c.impulse_fraction[1].max(c.impulse_fraction[0] + 1e-9),
                     );
                     let fraction = rng.random_range(lo..hi);
+                    let offset = c.place_spread_m.map(|r| {
+                        let mut d = || rng.random_range(-r..=r);
+                        [d(), d(), d()]
+                    });
                     push(
                         impact.onset + delay,
                         impulse * fraction,
                         speed * fraction,
-                        true,
+                        offset,
                     );
                 }
             }

@@ -152,6 +152,11 @@ pub struct Chatter {
     pub spread_s: f64,
     /// Range of their impulse as a fraction of the impact's.
     pub impulse_fraction: [f64; 2],
+    /// They land within this distance of the impact's place along each axis, m: the parts
+    /// they stand for travel with the simulated one (a bead cluster). Absent: anywhere on the
+    /// struck structure.
+    #[serde(default)]
+    pub place_spread_m: Option<f64>,
 }
 
 /// Friction noise of sustained sliding contacts on `structures`.
