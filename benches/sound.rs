@@ -66,6 +66,7 @@ fn scaling(c: &mut Criterion) {
                     impulse: 0.05,
                     approach_speed: 2.0,
                     peak_force: 0.0,
+                    effective_mass: 0.04,
                     position: [0.0; 3],
                     normal: [1.0, 0.0, 0.0],
                     local1: [0.006, y, 0.1],

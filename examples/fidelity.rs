@@ -46,28 +46,6 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-/// The lighter of the two bodies' masses that can move (a static body's is infinite): the
-/// most momentum an impact of approach speed v can exchange is (1 + e) m* v <= 2 m v.
-fn light_mass(backend: &SimBackend, e: &Episode, i: &Impact) -> f64 {
-    let model = backend.model().expect("loaded");
-    let contacts = e.contacts.as_ref().expect("simulated");
-    let mass = |body: u16| {
-        let name = &contacts.bodies[body as usize];
-        let id = (0..model.nbody() as usize)
-            .find(|&b| {
-                model.id_to_name(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, b)
-                    == Some(name.as_str())
-            })
-            .expect("a body of the model");
-        if model.body_weldid()[id] == 0 {
-            f64::INFINITY
-        } else {
-            model.body_mass()[id]
-        }
-    };
-    mass(i.body1).min(mass(i.body2))
-}
-
 fn main() {
     let mut args = std::env::args().skip(1);
     let actions: usize = args.next().map_or(100, |a| a.parse().expect("ACTIONS"));
@@ -108,9 +86,10 @@ fn main() {
                     .any(|i| i.onset > e.timing.program_end + LATE_AFTER_END_S),
             );
             for i in &s {
-                let m = light_mass(&backend, &e, i);
-                if m.is_finite() && i.approach_speed > 0.0 {
-                    ratios.push(i.impulse / (2.0 * m * i.approach_speed));
+                // The most momentum an impact of approach speed v can exchange is
+                // (1 + e) m* v <= 2 m* v, m* the mass it met.
+                if i.effective_mass.is_finite() && i.approach_speed > 0.0 {
+                    ratios.push(i.impulse / (2.0 * i.effective_mass * i.approach_speed));
                 }
                 speeds.push(i.approach_speed);
             }
@@ -154,7 +133,7 @@ fn main() {
         ratios.sort_by(f64::total_cmp);
         speeds.sort_by(f64::total_cmp);
         println!(
-            "strikes {}: impulse / (2 m v) p50 {:.2} p90 {:.2} max {:.2}, {} above 1; approach speed p10 {:.2} p50 {:.2} p90 {:.2} m/s",
+            "strikes {}: impulse / (2 m* v) p50 {:.2} p90 {:.2} max {:.2}, {} above 1; approach speed p10 {:.2} p50 {:.2} p90 {:.2} m/s",
             speeds.len(),
             percentile(&ratios, 0.5),
             percentile(&ratios, 0.9),
@@ -290,7 +269,7 @@ fn distance_difference(backend: &SimBackend, spec: &TaskSpec, strike: &Impact) -
             .sum::<f64>()
             .sqrt()
     };
-    distance(&spec.microphones[0]) - distance(&spec.microphones[1])
+    distance(spec.microphones[0]) - distance(spec.microphones[1])
 }
 
 /// Swatting over a sweep of base speeds (shoulder 1.4 rad/s, acceleration 3.2 rad/s^2), 5 repeats

@@ -22,8 +22,8 @@ fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<aurl_gym::Impact> {
 }
 
 /// 50 random actions per task: each runs without a non-finite state or MuJoCo warning
-/// (`execute` fails on either), and the strike rate of each contact task is what the cells
-/// were placed for.
+/// (`execute` fails on either), and at most one is silent: the cells were placed, and the tools
+/// mounted, so that every task's random actions sound (README gives the fractions).
 #[test]
 fn fifty_random_actions_per_task_are_stable_and_strike() {
     let mut backend = SimBackend::new(SimConfig {
@@ -48,13 +48,8 @@ fn fifty_random_actions_per_task_are_stable_and_strike() {
                 struck += 1;
             }
         }
-        let needed = match task {
-            TaskId::Swatting => 48,           // >= 95 %
-            TaskId::StrikingHorizontal => 35, // most of the space (README gives the fractions)
-            TaskId::StrikingVertical => 40,
-            TaskId::Rattling => 45,
-            TaskId::Shaking => 40,
-        };
+        // At most 2 % of random actions silent: one of 50.
+        let needed = 49;
         eprintln!("{task}: {struck}/50 random actions struck");
         assert!(
             struck >= needed,

@@ -104,6 +104,10 @@ pub struct Impact {
     pub approach_speed: f64,
     /// Largest normal force seen during the impact, N.
     pub peak_force: f64,
+    /// The mass the impact met along its normal, kg: what the two bodies, and everything they
+    /// drag along (a blade's shaft, a bead's shell), weigh to a push there. An impact can
+    /// exchange at most (1 + e) of it times the approach speed.
+    pub effective_mass: f64,
     /// Where it hit, world frame, m.
     pub position: [f64; 3],
     pub normal: [f64; 3],

@@ -4,13 +4,17 @@
 //!
 //! Contacts are matched across steps by geom pair. A pair that appears with an approach speed
 //! of at least [`IMPACT_MIN_SPEED`] starts an impact whose impulse integrates the normal force
-//! over [`IMPACT_WINDOW`] (or until the pair separates); whatever remains of a run of at least
-//! [`SUSTAINED_MIN_STEPS`] steps is a sustained contact.
+//! over its compression and restitution: until the approach has stopped
+//! ([`COMPRESSED_FRACTION`]) and the force has stopped falling, the pair separates, or
+//! [`IMPACT_WINDOW`] has passed. What the pair carries after that is the load of a body at
+//! rest or pressed (a shaft bent onto the board, a ball held by its taut rope), not momentum the
+//! impact exchanged: counted in the impact, it made impulses of 5-40 times the 2 m v bound.
+//! Whatever remains of a run of at least [`SUSTAINED_MIN_STEPS`] steps is a sustained contact.
 
 use aurl_gym::{ContactEvents, ContactSample, Impact, SustainedContact};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
-use nalgebra::Vector3;
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Vector3};
 use std::collections::HashMap;
 
 /// Slowest approach that counts as a strike, m/s. Gentler touches start sustained contacts.
@@ -19,6 +23,9 @@ pub const IMPACT_MIN_SPEED: f64 = 0.05;
 /// stiffest contact's duration here (2-3 solref time constants of 4-10 ms), short enough that a
 /// body coming to rest adds little of its weight to the impulse.
 pub const IMPACT_WINDOW: f64 = 0.02;
+/// The compression is over once the approach speed has fallen below this fraction of the
+/// onset's: a critically damped contact comes to rest without its approach ever reversing.
+pub const COMPRESSED_FRACTION: f64 = 0.1;
 /// Shortest run of steps, after any impact, kept as a sustained contact.
 pub const SUSTAINED_MIN_STEPS: usize = 5;
 /// Steps a pair may vanish and still be the same contact: box-box contacts flicker while one
@@ -69,10 +76,21 @@ impl PairStep {
     }
 }
 
+/// An impact still taking force.
+#[derive(Clone, Debug)]
+struct OpenImpact {
+    impact: Impact,
+    /// When [`IMPACT_WINDOW`] ends, s.
+    window_end: f64,
+    /// The approach has stopped: the force falls as the bodies part or come to rest.
+    restituting: bool,
+    last_force: f64,
+}
+
 #[derive(Clone, Debug)]
 struct Run {
     last_step: u64,
-    impact: Option<(Impact, f64)>,
+    impact: Option<OpenImpact>,
     sustained: SustainedContact,
 }
 
@@ -102,6 +120,43 @@ fn point_velocity<M: ModelType>(
         Vector3::new(v[3], v[4], v[5]),
     );
     linear + angular.cross(&(point - Vector3::from(data.geom_xpos()[geom])))
+}
+
+/// The mass an impact at `point` along `normal` between `body1` and `body2` meets, kg:
+/// 1 / (n^T J M^-1 J^T n), J the difference of the bodies' point Jacobians, over every degree of
+/// freedom of the scene, so that a blade on its hinges or a bead in its shell weighs what the
+/// parts it drags along add. Infinite where neither body can move. `inertia` caches the
+/// factorised mass matrix for the step.
+fn effective_mass<M: ModelType>(
+    data: &MjData<M>,
+    inertia: &mut Option<Option<Cholesky<f64, Dyn>>>,
+    bodies: (u16, u16),
+    point: [f64; 3],
+    normal: [f64; 3],
+) -> f64 {
+    let nv = data.qvel().len();
+    let factor = inertia.get_or_insert_with(|| {
+        let mut dense = vec![0.0; nv * nv];
+        data.full_m(&mut dense).ok()?;
+        Cholesky::new(DMatrix::from_row_slice(nv, nv, &dense))
+    });
+    let Some(factor) = factor else {
+        return f64::INFINITY;
+    };
+    let (j1, _) = data.jac(true, false, &point, bodies.0 as usize);
+    let (j2, _) = data.jac(true, false, &point, bodies.1 as usize);
+    // Rows x, y, z of each 3 x nv Jacobian, row-major.
+    let along = DVector::from_fn(nv, |k, _| {
+        (0..3)
+            .map(|r| normal[r] * (j2[r * nv + k] - j1[r * nv + k]))
+            .sum::<f64>()
+    });
+    let inverse = along.dot(&factor.solve(&along));
+    if inverse > 0.0 {
+        1.0 / inverse
+    } else {
+        f64::INFINITY
+    }
 }
 
 impl ContactRecorder {
@@ -205,6 +260,7 @@ impl ContactRecorder {
         }
         let dt = self.events.timestep;
         let step = self.step;
+        let mut inertia = None;
         // Taken out and put back so that its allocation is reused step after step.
         let mut pairs = std::mem::take(&mut self.pairs);
         for (key, p) in pairs.drain() {
@@ -212,7 +268,7 @@ impl ContactRecorder {
                 .open
                 .get(&key)
                 .is_some_and(|r| r.last_step + 1 + MAX_GAP_STEPS >= step);
-            let new_impact = |p: &PairStep| {
+            let mut new_impact = |p: &PairStep| {
                 (p.approach >= IMPACT_MIN_SPEED).then(|| {
                     let lead = (p.depth / p.approach).clamp(0.0, dt);
                     let position = p.position();
@@ -229,12 +285,24 @@ impl ContactRecorder {
                         impulse: 0.0,
                         approach_speed: p.approach,
                         peak_force: 0.0,
+                        effective_mass: effective_mass(
+                            data,
+                            &mut inertia,
+                            (p.body1, p.body2),
+                            position,
+                            p.normal,
+                        ),
                         position,
                         normal: p.normal,
                         local1: local(p.body1),
                         local2: local(p.body2),
                     };
-                    (impact, t - lead + IMPACT_WINDOW)
+                    OpenImpact {
+                        impact,
+                        window_end: t - lead + IMPACT_WINDOW,
+                        restituting: false,
+                        last_force: 0.0,
+                    }
                 })
             };
             if continuing {
@@ -268,14 +336,18 @@ impl ContactRecorder {
             let run = self.open.get_mut(&key).expect("inserted above");
             run.last_step = step;
             let mut in_impact = false;
-            if let Some((impact, window_end)) = &mut run.impact {
-                if t < *window_end {
-                    impact.impulse += p.force * dt;
-                    impact.peak_force = impact.peak_force.max(p.force);
-                    in_impact = true;
+            if let Some(open) = &mut run.impact {
+                let over = t >= open.window_end || (open.restituting && p.force >= open.last_force);
+                if over {
+                    let done = run.impact.take().expect("checked");
+                    self.events.impacts.push(done.impact);
                 } else {
-                    let (done, _) = run.impact.take().expect("checked");
-                    self.events.impacts.push(done);
+                    open.impact.impulse += p.force * dt;
+                    open.impact.peak_force = open.impact.peak_force.max(p.force);
+                    open.restituting |=
+                        p.approach < COMPRESSED_FRACTION * open.impact.approach_speed;
+                    open.last_force = p.force;
+                    in_impact = true;
                 }
             }
             if !in_impact {
@@ -305,8 +377,8 @@ impl ContactRecorder {
     }
 
     fn close(&mut self, run: Run) {
-        if let Some((impact, _)) = run.impact {
-            self.events.impacts.push(impact);
+        if let Some(open) = run.impact {
+            self.events.impacts.push(open.impact);
         }
         if run.sustained.track.len() >= SUSTAINED_MIN_STEPS {
             self.events.sustained.push(run.sustained);
@@ -380,6 +452,12 @@ mod tests {
             "impulse {}",
             impact.impulse
         );
+        // Struck straight below its centre, a free ball meets its own mass.
+        assert!(
+            (impact.effective_mass - 0.05).abs() < 1e-6,
+            "effective mass {}",
+            impact.effective_mass
+        );
         assert_eq!(events.bodies[impact.body1 as usize], "world");
         assert_eq!(events.bodies[impact.body2 as usize], "ball");
         assert!(impact.normal[2] > 0.99);
@@ -400,6 +478,34 @@ mod tests {
             rest.mean_normal_force()
         );
         assert!(rest.mean_slip_speed() < 1e-3);
+    }
+
+    /// A thin rod of mass m on a hinge at one end, falling onto a block under its tip: the tip
+    /// meets I / d^2 = m / 3 (L / d)^2, d the tip's lever arm, not the rod's mass.
+    #[test]
+    fn a_hinged_rod_struck_at_its_tip_weighs_a_third_of_its_mass() {
+        let xml = r#"<mujoco><option timestep="0.0005"/>
+            <worldbody><geom name="block" type="box" pos="0.3 0 0.01" size="0.02 0.02 0.01"/>
+            <body name="rod" pos="0 0 0.05"><joint type="hinge" axis="0 1 0"/>
+            <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.001" mass="0.03"/></body>
+            </worldbody></mujoco>"#;
+        let model = MjModel::from_xml_string(xml).unwrap();
+        let mut data = MjData::new(&model);
+        let mut rec = ContactRecorder::new(&model);
+        for _ in 0..1000 {
+            let t = data.time();
+            data.step();
+            rec.record(&data, t);
+        }
+        let events = rec.finish();
+        let impact = events.impacts.first().expect("the tip strikes the block");
+        let lever = impact.position[0];
+        let expected = 0.03 / 3.0 * (0.3 / lever).powi(2);
+        assert!(
+            (impact.effective_mass / expected - 1.0).abs() < 0.03,
+            "effective mass {} vs {expected} (lever {lever})",
+            impact.effective_mass
+        );
     }
 
     /// A box pushed sideways over a plane slides: a sustained contact whose slip speed is the

@@ -4,7 +4,15 @@
 
   The rope is a chain of capsules joined by ball joints rather than MuJoCo's cable plugin: the
   chain needs no plugin library at run time, its six segments cost little, and bending
-  stiffness is negligible for a braided cord anyway. Rope-rope contacts are off (contype 0);
+  stiffness is negligible for a braided cord anyway. A chain of rigid links is as stiff pushed
+  along its length as pulled, and a cord is not: it only pulls. So the ball hangs from the last
+  segment on a slide along the rope with a one-sided limit, free to come up toward the rope's
+  end (the cord slackens) and held at the rope's length. Without it the box pushing the ball
+  back along a taut rope met the arm's inertia through the chain, and the ball's impulse on the
+  box was up to 40 times the 2 m v that a 40 g ball can exchange (p90 6.2 on the box top, 1.6
+  on the vertical board); since, against the 2 m* v of the mass each strike met, p90 1.05 and
+  0.66 (`cargo run --release --example fidelity -- 100 striking-horizontal
+  striking-vertical`). Rope-rope contacts are off (contype 0);
   rope and ball touch only the work cell (conaffinity 1).
   Sizes: 6 segments of 50 mm, 3 mm radius braided cord (about 4 g each); the ball is a 70 mm
   foam ball of 40 g, made soft by its contact parameters (a 10 ms time constant gives a
@@ -33,6 +41,9 @@
       <body name="rope4" pos="0 0 -0.05"><joint name="rope_j4" class="rope_joint"/><geom class="rope_segment"/>
       <body name="rope5" pos="0 0 -0.05"><joint name="rope_j5" class="rope_joint"/><geom class="rope_segment"/>
         <body name="ball" pos="0 0 -0.085">
+          <!-- The rope's slack: the ball may come up to 5 cm toward the rope's end, never go
+               farther than the rope's length (the limit). See the head comment. -->
+          <joint name="rope_j6" type="slide" axis="0 0 1" range="0 0.05" limited="true" damping="0.0004" armature="0"/>
           <geom name="ball" type="sphere" size="0.035" mass="0.04" contype="0" conaffinity="1" condim="3"
                 friction="0.8 0.005 0.0001" solref="0.01 0.6" solimp="0.9 0.99 0.002" rgba="0.9 0.3 0.1 1"/>
         </body>

@@ -202,8 +202,6 @@ pub struct SoundModel {
     body_structures: Vec<Vec<usize>>,
     /// Plane-strain modulus and radius of each body that strikes without ringing.
     body_striker: Vec<Option<(f64, f64)>>,
-    /// Mass of each body, kg (infinite for the work cell's).
-    body_mass: Vec<f64>,
     body_chatters: Vec<bool>,
     /// Pose of each body at the model's reference state: position and row-major rotation.
     body_pose: Vec<([f64; 3], [f64; 9])>,
@@ -423,15 +421,6 @@ impl SoundModel {
                 body_striker[b] = Some((mat.plane_modulus(), st.radius_m));
             }
         }
-        let body_mass = (0..nbody)
-            .map(|b| {
-                if is_static[b] {
-                    f64::INFINITY
-                } else {
-                    model.body_mass()[b].max(1e-6)
-                }
-            })
-            .collect();
         let mut body_chatters = vec![false; nbody];
         if let Some(c) = &params.task.chatter {
             let fractions_ok = c.impulse_fraction[0] >= 0.0
@@ -516,7 +505,6 @@ impl SoundModel {
             body_names,
             body_structures,
             body_striker,
-            body_mass,
             body_chatters,
             body_pose,
             mics,
@@ -573,7 +561,9 @@ impl SoundModel {
             };
             let modulus = reduced(c1.0, c2.0);
             let radius = reduced(c1.1, c2.1);
-            let mass = reduced(self.body_mass[sides[0].0], self.body_mass[sides[0].2]);
+            // The mass the impact met, the struck part's and what it drags along; the Hertz
+            // pulse's length and the momentum it can carry follow from it.
+            let mass = impact.effective_mass;
             let speed = impact.approach_speed.max(1e-3);
             if !(impact.impulse > 0.0 && mass.is_finite() && radius.is_finite()) {
                 continue;
@@ -1094,6 +1084,13 @@ fn check_finite(events: &ContactEvents) -> Result<(), SimError> {
             .find(|(_, v)| !v.is_finite())
         {
             return Err(sound_error(format!("impact {i}: {name} is {value}")));
+        }
+        // Infinite where nothing can move; never NaN, zero or negative.
+        if impact.effective_mass.is_nan() || impact.effective_mass <= 0.0 {
+            return Err(sound_error(format!(
+                "impact {i}: effective_mass is {}",
+                impact.effective_mass
+            )));
         }
     }
     for (i, contact) in events.sustained.iter().enumerate() {

@@ -91,6 +91,7 @@ fn strike(onset: f64, x: f64, y: f64, impulse: f64, speed: f64) -> Impact {
         impulse,
         approach_speed: speed,
         peak_force: 0.0,
+        effective_mass: 0.04,
         position: [x, y, 0.006],
         normal: [0.0, 0.0, 1.0],
         local1: [x, y, 0.006],
@@ -456,6 +457,23 @@ fn non_finite_events_are_refused_by_name() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("impact 1") && err.contains("impulse"), "{err}");
+    for mass in [f64::NAN, 0.0, -0.04] {
+        let mut bad = strike(0.1, 0.0, 0.1, 0.05, 2.0);
+        bad.effective_mass = mass;
+        let err = model
+            .mic_velocity(
+                &events(vec![bad], vec![]),
+                &JointLog::default(),
+                SAMPLES,
+                &mut rng,
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("impact 0") && err.contains("effective_mass"),
+            "{err}"
+        );
+    }
     let mut slide = drag(0.5, 0.2);
     slide.track[3].1 = f64::INFINITY;
     let err = model
