@@ -198,6 +198,7 @@ fn main() {
         }
         if task == TaskId::Swatting {
             base_sweep(&mut backend, &spec, &extractor);
+            shoulder_sweep(&mut backend, &spec);
         }
         let clips: Vec<Vec<&aurl_gym::Audio>> = episodes
             .iter()
@@ -297,6 +298,38 @@ fn base_sweep(backend: &mut SimBackend, spec: &TaskSpec, extractor: &Extractor) 
             ys.iter().sum::<f64>() / ys.len() as f64,
             dbs.iter().sum::<f64>() / dbs.len() as f64,
             std_dev(&dbs)
+        );
+    }
+}
+
+/// Swatting over a sweep of shoulder speeds (base 0, acceleration 3.5 rad/s^2), 3 repeats each:
+/// the first strike's approach speed, and the shoulder's speed when it came against the speed
+/// it had reached (below it: the blade met the board during the stop's deceleration).
+fn shoulder_sweep(backend: &mut SimBackend, spec: &TaskSpec) {
+    println!(
+        "shoulder speed sweep: shoulder rad/s, first strike's approach speed m/s (mean, sd of 3), shoulder speed then rad/s"
+    );
+    for k in 0..=8 {
+        let shoulder = 1.2 + 0.05 * k as f64;
+        let (mut speeds, mut at) = (Vec::new(), Vec::new());
+        for r in 0..3 {
+            let e = run(backend, spec, &[0.0, shoulder, 3.5], 40_000 + r);
+            if let Some(i) = strikes(spec, &e).first() {
+                speeds.push(i.approach_speed);
+                if let Some(sample) = e.joints.samples.iter().find(|s| s.t >= i.onset) {
+                    at.push(sample.qd[1]);
+                }
+            }
+        }
+        if speeds.is_empty() {
+            println!("  {shoulder:4.2}  no strike");
+            continue;
+        }
+        println!(
+            "  {shoulder:4.2}  {:5.2} {:5.2}  {:5.2}",
+            speeds.iter().sum::<f64>() / speeds.len() as f64,
+            std_dev(&speeds),
+            at.iter().sum::<f64>() / at.len().max(1) as f64
         );
     }
 }

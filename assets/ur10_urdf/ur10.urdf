@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   UR10 (CB3), written from Universal Robots' published kinematics and dynamics
-  (reference/FACTS.md): DH d1 0.1273, a2 -0.612, a3 -0.5723, d4 0.163941, d5 0.1157, d6 0.0922 m;
+  (UR's published DH parameters): DH d1 0.1273, a2 -0.612, a3 -0.5723, d4 0.163941, d5 0.1157, d6 0.0922 m;
   link masses 7.1, 12.7, 4.27, 2.0, 2.0, 0.365 kg; joint limits +-360 deg; speed limits
   120 deg/s (base, shoulder) and 180 deg/s (others); torque limits 330, 330, 150, 56, 56, 56 N m.
 

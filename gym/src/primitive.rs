@@ -2,7 +2,7 @@
 //!
 //! This is the one definition, used by the simulator and by the real robot. A program is
 //! `speedj(row, a)` for each row, each returning once its target speed is reached, then
-//! `stopj(0.8 a)` (reference/FACTS.md).
+//! `stopj(0.8 a)`, as the authors' collection code does.
 
 use crate::robot::JointVector;
 use crate::space::SpaceError;

@@ -34,7 +34,7 @@ const TWO_PI: f64 = 2.0 * std::f64::consts::PI;
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 /// The UR10 of the paper, a CB3: +-360 deg, 120 deg/s base and shoulder, 180 deg/s the others,
-/// 330/330/150/56/56/56 N m, 125 Hz (reference/FACTS.md).
+/// 330/330/150/56/56/56 N m, 125 Hz (UR's CB3 specifications).
 pub const UR10_CB3: RobotLimits = RobotLimits {
     position: [TWO_PI; 6],
     speed: [

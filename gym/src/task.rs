@@ -1,4 +1,4 @@
-//! The five dynamic tasks of AuRL, as data (reference/FACTS.md).
+//! The five dynamic tasks of AuRL, as data (the paper and its authors' code).
 
 use crate::primitive::Movej;
 use crate::robot::JointVector;

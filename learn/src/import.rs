@@ -4,7 +4,7 @@
 //! The AuRL layout is a directory per task holding one folder per sample (named by time and
 //! the collector's git hash), each with `audio-clip.wav` (16-bit PCM at 44.1 kHz, as many
 //! channels as the sound card recorded) and `params.pt` (the action, a 1-D tensor saved with
-//! `torch.save`, in the order of FACTS.md), beside files this importer ignores (`video.mp4`).
+//! `torch.save`, in the authors' order), beside files this importer ignores (`video.mp4`).
 //! The layout does not say which task it is, so the caller does.
 //!
 //! As the reference code does, samples are taken in the sorted order of their folder names,

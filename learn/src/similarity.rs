@@ -2,14 +2,14 @@
 //! zero-padded to equal length; per microphone the amplitude envelope (the signed maximum over
 //! windows of the task's frame and hop); the DTW distance between the envelopes (the square root
 //! of the summed squared differences along the optimal warping path, no band); averaged over
-//! microphones (FACTS.md, "Metrics"). Lower is more similar. The normalised form divides the
+//! microphones (the paper's metric). Lower is more similar. The normalised form divides the
 //! distance's offset from the mean distance between repeats of one action by their spread.
 
 use crate::features::{ResampleError, resample};
 use aurl_gym::{Audio, TaskSpec};
 use thiserror::Error;
 
-/// The rate both clips are compared at, Hz (FACTS.md).
+/// The rate both clips are compared at, Hz (the paper's).
 pub const METRIC_RATE: u32 = 11_000;
 
 #[derive(Debug, Error)]

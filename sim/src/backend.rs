@@ -71,7 +71,7 @@ struct LooseParts {
 }
 
 /// How long before the end of a reset's settling its extra damping of the loose parts is
-/// released, s. The real robot's reset waits 1-3 s at home (FACTS.md) before the next program,
+/// released, s. The real robot's reset waits 1-3 s at home (the authors' collection code) before the next program,
 /// and what hangs or lies loose in the tool has come to rest by then; simulating those seconds
 /// would cost as much as the episode, so the loose parts are settled for the configured
 /// `settle_seconds` with about critical damping added, then released. Without it the

@@ -1,6 +1,6 @@
 //! A model of the UR controller's joint-space motion commands at its control rate.
 //!
-//! Semantics follow URScript (reference/FACTS.md, NOTES-rtde.md):
+//! Semantics follow URScript and the UR controller's documentation:
 //! - `speedj(qd, a)`: every joint's target speed moves to `qd`; the joint with the largest
 //!   change accelerates at `a` and the others are scaled so that all arrive together; without a
 //!   time argument the command returns once the target speed is reached.

@@ -11,7 +11,7 @@ use std::time::Instant;
 pub struct FeaturesArgs {
     /// The dataset directory.
     dir: PathBuf,
-    /// Which recipe: `paper` or `reference-code` (FACTS.md).
+    /// Which recipe: `paper` or `reference-code` (the authors' code's).
     #[arg(long, default_value = "paper", value_parser = clap::builder::PossibleValuesParser::new(PRESETS))]
     preset: String,
     /// Parallel workers.

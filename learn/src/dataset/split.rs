@@ -84,7 +84,7 @@ pub fn read_split(layout: &Layout) -> Result<Split, DatasetError> {
 }
 
 /// Splits the dataset's unique actions into `test_actions` for testing and the rest for
-/// training, shuffled reproducibly from `seed` (FACTS.md: 200 of 1000, seed 42), and saves the
+/// training, shuffled reproducibly from `seed` (as the authors' code: 200 of 1000, seed 42), and saves the
 /// split beside the data as `split.json`, under the directory's lock.
 pub fn split(dir: &Path, test_actions: usize, seed: u64) -> Result<Split, DatasetError> {
     use rand::SeedableRng;

@@ -1,5 +1,5 @@
 //! Audio features: a recording in, a `microphones x mels x frames` mel spectrogram out, by one
-//! of two named presets (FACTS.md), never a mix:
+//! of two named presets (the paper's and its authors' code's), never a mix:
 //!
 //! - `paper`: clip or zero-pad to 4 s, resample to 11 kHz, STFT window 400 hop 160, 16 HTK mel
 //!   bands at the signal's rate, power 2.

@@ -1,5 +1,5 @@
 //! Per-channel mean and standard deviation of features, over episodes, mel bands and frames
-//! (FACTS.md), accumulated in one streaming pass: each clip's moments (count, mean, sum of
+//! (as the authors' code computes them), accumulated in one streaming pass: each clip's moments (count, mean, sum of
 //! squared deviations) are computed exactly from the clip, and clips are combined with Chan et
 //! al.'s pairwise update, in f64. Any subset's statistics (all episodes for pretraining, the
 //! train split for the probe) come from merging its clips' moments.

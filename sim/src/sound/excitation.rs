@@ -114,7 +114,7 @@ mod tests {
 
     #[test]
     fn hertz_duration_matches_the_scaling_laws() {
-        // A 0.5 g polypropylene bead on ABS at 0.3 m/s: about 0.1 ms (NOTES-sound: 0.1-0.5 ms).
+        // A 0.5 g polypropylene bead on ABS at 0.3 m/s: about 0.1 ms (typical Hertz contacts last 0.1-0.5 ms).
         let e = reduced(
             1.5e9 / (1.0 - 0.42f64.powi(2)),
             2.3e9 / (1.0 - 0.35f64.powi(2)),

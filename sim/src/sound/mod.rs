@@ -46,6 +46,9 @@ use std::f64::consts::PI;
 const EDGE_INSET: f64 = 0.02;
 /// Nearer than this, the bending wave's spreading is that of the drive point itself, m.
 const NEAR_FIELD: f64 = 0.01;
+/// Where on the friction profile a drag starting at plate point (u, v) begins reading, per
+/// metre of v, m: longer than any plate side, so that the plate's rows read different stretches.
+const PROFILE_ROW_M: f64 = 7.0;
 /// Length of the pieces a sliding contact is cut into, each with its own place, s.
 const FRICTION_CHUNK: f64 = 0.05;
 /// A synthesized part below this level is silence, dB re full scale: 14 dB under the 16-bit
@@ -744,7 +747,7 @@ impl SoundModel {
                 }
             }
         }
-        self.friction(events, samples, rng, &mut out, &mut plate_drives);
+        self.friction(events, samples, &mut out, &mut plate_drives);
         for ((structure, listener), mut drives) in plate_drives {
             drives.sort_by_key(|d| d.0);
             let views: Vec<Drive> = drives
@@ -855,7 +858,7 @@ impl SoundModel {
         &self,
         events: &ContactEvents,
         samples: usize,
-        rng: &mut ChaCha8Rng,
+
         out: &mut [Vec<f32>],
         plate_drives: &mut PlateDrives,
     ) {
@@ -878,7 +881,16 @@ impl SoundModel {
             }
             let s = &self.structures[index];
             let pose = &self.body_pose[s.body];
-            let mut x = rng.random_range(0.0..1000.0);
+            // The board's roughness is the board's, not the episode's: a drag that starts at
+            // the same place reads the same stretch of the profile, so that repeats of a drag
+            // sound alike. The start (u, v) picks the stretch, rows of the profile
+            // PROFILE_ROW_M apart per metre of v (a random start made each repeat's friction
+            // noise a fresh draw).
+            let mut x = contact
+                .track
+                .first()
+                .and_then(|e| s.plate_point(to_body_frame(pose, e.3), 0.0))
+                .map_or(0.0, |([u, v], _)| u + PROFILE_ROW_M * v);
             let chunk_steps = ((FRICTION_CHUNK / dt).round() as usize).max(1);
             for chunk in contact.track.chunks(chunk_steps) {
                 let first = ((chunk[0].0 * fs).round() as usize).min(samples);

@@ -54,7 +54,7 @@ pub fn plate_modes(kappa: f64, size: [f64; 2], max_hz: f64) -> Vec<(u32, u32, f6
 }
 
 /// Bending-wave group speed on a plate at `frequency`, m/s: twice the phase speed
-/// sqrt(kappa w) (NOTES-sound).
+/// sqrt(kappa w) (thin-plate theory).
 pub fn bending_group_speed(kappa: f64, frequency: f64) -> f64 {
     2.0 * (kappa * 2.0 * PI * frequency).sqrt()
 }
@@ -236,14 +236,14 @@ mod tests {
 
     #[test]
     fn plate_modes_follow_the_analytic_formula() {
-        // NOTES-sound's plywood: E 8 GPa, rho 600, nu 0.3, 12 mm.
+        // Plywood (textbook estimates): E 8 GPa, rho 600, nu 0.3, 12 mm.
         let kappa = plate_kappa(8e9, 0.3, 600.0, 0.012);
         let modes = plate_modes(kappa, [0.45, 0.6], 2000.0);
         assert_eq!((modes[0].0, modes[0].1), (1, 1));
         assert!((modes[0].2 - 160.8).abs() < 0.5, "{}", modes[0].2);
         assert!(modes.windows(2).all(|w| w[0].2 <= w[1].2));
         assert!(modes.iter().all(|m| m.2 <= 2000.0));
-        // The group speed at 1 kHz: ~580 m/s (NOTES-sound).
+        // The group speed at 1 kHz: ~580 m/s (thin-plate theory).
         assert!((bending_group_speed(kappa, 1000.0) - 577.0).abs() < 5.0);
     }
 }
