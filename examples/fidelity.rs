@@ -233,25 +233,12 @@ fn std_dev(values: &[f64]) -> f64 {
     (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64).sqrt()
 }
 
-/// The first microphone's level over the second's in the paper's mel features, dB: each band's
-/// energy over the 50 ms after `onset`, as a ratio in dB, averaged over the bands (a learner
-/// standardises each band, so a quiet band's cue counts as much as a loud one's).
+/// The first microphone's level over the second's in the paper's mel features over the 50 ms
+/// after `onset`, dB.
 fn level_difference(extractor: &Extractor, audio: &aurl_gym::Audio, onset: f64) -> f64 {
-    let f = extractor.extract(audio).expect("features");
-    let [_, mels, frames] = extractor.shape();
-    let preset = extractor.preset();
-    let hop_s = preset.stft.hop as f64 / f64::from(preset.rate);
-    let start = ((onset / hop_s) as usize).min(frames - 1);
-    let end = (start + (0.05 / hop_s).ceil() as usize).min(frames);
-    let energy = |c: usize, m: usize| -> f64 {
-        (start..end)
-            .map(|t| f64::from(f[c * mels * frames + m * frames + t]))
-            .sum()
-    };
-    (0..mels)
-        .map(|m| 10.0 * (energy(0, m).max(1e-30) / energy(1, m).max(1e-30)).log10())
-        .sum::<f64>()
-        / mels as f64
+    extractor
+        .level_difference_db(audio, onset, 0.05)
+        .expect("a two-microphone clip")
 }
 
 /// How much farther the strike is from the first microphone than from the second, m.

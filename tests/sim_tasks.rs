@@ -22,8 +22,9 @@ fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<aurl_gym::Impact> {
 }
 
 /// 50 random actions per task: each runs without a non-finite state or MuJoCo warning
-/// (`execute` fails on either), and at most one is silent: the cells were placed, and the tools
-/// mounted, so that every task's random actions sound (README gives the fractions).
+/// (`execute` fails on either), none ends in a protective stop, the swatter never goes on
+/// striking after the arm has stopped, and at most one is silent: the cells were placed, and
+/// the tools mounted, so that every task's random actions sound (README gives the fractions).
 #[test]
 fn fifty_random_actions_per_task_are_stable_and_strike() {
     let mut backend = SimBackend::new(SimConfig {
@@ -44,7 +45,20 @@ fn fifty_random_actions_per_task_are_stable_and_strike() {
                     .chain(&s.qd)
                     .all(|v| v.is_finite()))
             );
-            if !strikes(&spec, &episode).is_empty() {
+            assert!(
+                episode.timing.fault.is_none(),
+                "{task}, action {action:?}: {:?}",
+                episode.timing.fault
+            );
+            let s = strikes(&spec, &episode);
+            if task == TaskId::Swatting {
+                let end = episode.timing.program_end + aurl_gym::LATE_STRIKE_S;
+                assert!(
+                    s.iter().all(|i| i.onset <= end),
+                    "swatting, action {action:?}: strikes after {end} s"
+                );
+            }
+            if !s.is_empty() {
                 struck += 1;
             }
         }

@@ -4,6 +4,7 @@
 mod common;
 
 use aurl_gym::{Audio, Episode, TaskId};
+use aurl_learn::features::{Extractor, Preset};
 use aurl_learn::similarity::{audio_distance, normalised};
 use aurl_sim::scene::is_sounding_body;
 use aurl_sim::{SimBackend, SimConfig};
@@ -193,4 +194,53 @@ fn the_swat_position_moves_the_time_difference_monotonically() {
         );
         last = (first.position[1], tdoa);
     }
+}
+
+/// Swatting, over a sweep of base speeds: the two microphones' level difference in the paper's
+/// mel features over the 50 ms after the first strike falls as the strike moves from the left
+/// microphone's end of the board to the right's, each step by several times what two repeats
+/// differ, and by more than 6 dB over the sweep. Seen here: +6.8 dB at base -0.5 rad/s to
+/// -4.9 dB at +0.5, repeats within 0.2 dB.
+#[test]
+fn the_swat_position_moves_the_mel_level_difference_monotonically() {
+    let spec = TaskId::Swatting.spec();
+    let extractor = Extractor::new(&Preset::paper(), &spec, 44_100);
+    let mut backend = SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    });
+    let mut levels = Vec::new();
+    for k in 0..6 {
+        let base = -0.5 + 0.2 * f64::from(k);
+        let repeats: Vec<f64> = (0..2)
+            .map(|seed| {
+                let episode = run(&mut backend, &spec, &[base, 1.4, 3.2], 30 + seed);
+                let first = episode
+                    .contacts
+                    .as_ref()
+                    .unwrap()
+                    .strikes(|b| is_sounding_body(spec.id, b))
+                    .next()
+                    .copied()
+                    .expect("every swat strikes");
+                extractor
+                    .level_difference_db(audio(&episode), first.onset, 0.05)
+                    .unwrap()
+            })
+            .collect();
+        println!("base {base:+.1}: left - right {repeats:.2?} dB");
+        levels.push(repeats);
+    }
+    let spread = levels
+        .iter()
+        .map(|r| (r[0] - r[1]).abs())
+        .fold(0.0, f64::max);
+    let means: Vec<f64> = levels.iter().map(|r| mean(r)).collect();
+    for pair in means.windows(2) {
+        assert!(
+            pair[0] - pair[1] > 3.0 * spread.max(0.05),
+            "the level difference must fall by several repeat spreads ({spread:.2} dB): {means:.2?}"
+        );
+    }
+    assert!(means[0] - means[5] > 6.0, "{means:.2?}");
 }

@@ -14,6 +14,7 @@
 //! code's but not equal to it.
 
 pub mod cache;
+mod level;
 pub mod mel;
 pub mod resample;
 pub mod stats;
