@@ -22,7 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for task in TaskId::ALL {
         let spec = task.spec();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(77);
-        let mut peaks = Vec::new();
+        let mut peaks: Vec<(f64, Vec<f64>, usize)> = Vec::new();
         let mut sound: Option<SoundModel> = None;
         for k in 0..episodes {
             let action = spec.sample_action(&mut rng);
@@ -50,20 +50,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 sound.sensor_chain()?.apply(analog);
                 peak = analog.iter().fold(peak, |m, x| m.max(x.abs()));
             }
-            peaks.push(20.0 * f64::from(peak).max(1e-12).log10());
+            peaks.push((20.0 * f64::from(peak).max(1e-12).log10(), action, k));
         }
-        peaks.sort_by(f64::total_cmp);
+        peaks.sort_by(|a, b| a.0.total_cmp(&b.0));
         let full_scale = sound
             .expect("at least one episode")
             .params()
             .sensor
             .full_scale_velocity_m_s;
-        let loudest = peaks[peaks.len() - 1];
+        let (loudest, action, seed) = &peaks[peaks.len() - 1];
         println!(
-            "{:<20} peaks dBFS: min {:6.1}  median {:6.1}  max {:6.1}   full_scale_velocity_m_s {full_scale} -> {:.3} for 6 dB headroom",
+            "{:<20} peaks dBFS: min {:6.1}  median {:6.1}  max {:6.1}   full_scale_velocity_m_s {full_scale} -> {:.3} for 6 dB headroom; the loudest: action {action:.3?}, seed {seed}",
             spec.name,
-            peaks[0],
-            peaks[peaks.len() / 2],
+            peaks[0].0,
+            peaks[peaks.len() / 2].0,
             loudest,
             full_scale * 10f64.powf((loudest + 6.0) / 20.0)
         );

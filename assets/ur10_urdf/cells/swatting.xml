@@ -10,14 +10,14 @@
   (`cargo run --release -p aurl-sim --example swat_geometry`): the blade's tip comes down on it
   at x = -0.95 m after 0.5 rad of travel with the shaft straight (earlier as the shaft whips),
   while the rigid grip's end, moving toward the robot as it descends, is past the board's near
-  edge (x = -0.675 m) from 0.3 rad on, 0.35 m above the board's top. So nothing rigid can be
+  edge (x = -0.675 m) from 0.3 rad on, 0.33 m above the board's top. So nothing rigid can be
   pressed on the board however long the swing: the shaft folds and the blade slides. With the
   near edge at -0.575 m (before) the grip's end came down on the board after 0.85 rad, and
   8 of 100 random actions pinned it there into a protective stop, with sustained forces of
   250-360 N; none of 400 do since (`cargo run --release --example fidelity -- 400 swatting`).
-  The height is the highest that keeps the shortest swings sounding: 2 of 400 random actions
-  are silent, 10 with the top 6 mm lower. The board spans the strike positions of base speeds
-  -0.5 ... 0.5 rad/s (y from +0.10 to -0.36 m).
+  The height keeps the shortest swings sounding: 2 of 400 random actions are silent, 10 with
+  the top 15 mm lower. The board is centred on the strike positions of base speeds
+  -0.5 ... 0.5 rad/s (y from +0.01 to -0.29 m), its microphones 0.28 m either side.
   Board: 0.45 m (x) x 0.60 m (y) x 12 mm; plywood, 600 kg/m^3.
   Its contacts are critically damped (solref damping ratio 1), as the swatter's are: MuJoCo mixes
   the two geoms' solref, and with the board at 0.5 the pair was underdamped (0.75), so a shaft

@@ -48,12 +48,16 @@
               <body name="swatter_shaft4" pos="0 0 0.05">
                 <joint name="swatter_bend4" class="swatter_hinge"/>
                 <geom class="swatter_shaft" fromto="0 0 0 0 0 0.05"/>
-                <body name="swatter_blade" pos="0 0 0.05">
-                  <joint name="swatter_bend5" class="swatter_hinge"/>
-                  <geom name="swatter_blade" type="box" pos="0 0 0.055" size="0.00075 0.05 0.055" mass="0.015"
+                <!-- The blade's frame is at its centre, where the sound model's plate is centred
+                     (sound/swatting.toml); its hinge is at its root, 55 mm below. With the frame
+                     at the root, strikes at the root rang the plate's centre, 26 dB louder than
+                     its middle did. -->
+                <body name="swatter_blade" pos="0 0 0.105">
+                  <joint name="swatter_bend5" class="swatter_hinge" pos="0 0 -0.055"/>
+                  <geom name="swatter_blade" type="box" size="0.00075 0.05 0.055" mass="0.015"
                         contype="0" conaffinity="1" condim="3" friction="0.5 0.005 0.0001" solref="0.004 1"
                         solimp="0.95 0.99 0.001" rgba="0.1 0.7 0.3 1"/>
-                  <site name="swatter_tip" pos="0 0 0.11" size="0.004"/>
+                  <site name="swatter_tip" pos="0 0 0.055" size="0.004"/>
                 </body>
               </body>
             </body>
