@@ -50,7 +50,7 @@
                 <geom class="swatter_shaft" fromto="0 0 0 0 0 0.05"/>
                 <!-- The blade's frame is at its centre, where the sound model's plate is centred
                      (sound/swatting.toml); its hinge is at its root, 55 mm below. With the frame
-                     at the root, strikes at the root rang the plate's centre, 26 dB louder than
+                     at the root, strikes at the root rang the plate's centre, 25 dB louder than
                      its middle did. -->
                 <body name="swatter_blade" pos="0 0 0.105">
                   <joint name="swatter_bend5" class="swatter_hinge" pos="0 0 -0.055"/>
