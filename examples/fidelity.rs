@@ -200,6 +200,9 @@ fn main() {
             base_sweep(&mut backend, &spec, &extractor);
             shoulder_sweep(&mut backend, &spec);
         }
+        if matches!(task, TaskId::StrikingHorizontal | TaskId::StrikingVertical) {
+            place_sweeps(&mut backend, &spec, &extractor);
+        }
         let clips: Vec<Vec<&aurl_gym::Audio>> = episodes
             .iter()
             .map(|r| r.iter().map(|e| e.audio.as_ref().expect("sound")).collect())
@@ -317,6 +320,64 @@ fn shoulder_sweep(backend: &mut SimBackend, spec: &TaskSpec) {
             speeds.iter().sum::<f64>() / speeds.len() as f64,
             std_dev(&speeds),
             at.iter().sum::<f64>() / at.len().max(1) as f64
+        );
+    }
+}
+
+/// The striking tasks, each continuous action dimension swept over 7 values with the others at
+/// the middle of the space, 3 repeats each: how far the first strike's place moves (its
+/// distance difference to the microphones), how the level difference follows it (Spearman over
+/// the 7 means), and the smallest step between neighbouring means against the largest spread
+/// of one value's repeats.
+fn place_sweeps(backend: &mut SimBackend, spec: &TaskSpec, extractor: &Extractor) {
+    println!(
+        "place sweeps: dimension, distance difference range m, level difference range dB, Spearman, smallest step / largest repeat spread dB"
+    );
+    let space = &spec.action_space;
+    for d in (0..space.dim()).filter(|&d| !space.integer[d]) {
+        let (mut places, mut levels, mut spread) = (Vec::new(), Vec::new(), 0.0f64);
+        for k in 0..7 {
+            let mut action = space.center();
+            action[d] = space.low[d] + (space.high[d] - space.low[d]) * k as f64 / 6.0;
+            let (mut dr, mut db) = (Vec::new(), Vec::new());
+            for r in 0..3 {
+                let e = run(backend, spec, &action, 50_000 + r);
+                if let (Some(i), Some(audio)) = (strikes(spec, &e).first(), e.audio.as_ref()) {
+                    dr.push(distance_difference(backend, spec, i));
+                    db.push(level_difference(extractor, audio, i.onset));
+                }
+            }
+            if db.len() == 3 {
+                places.push(dr.iter().sum::<f64>() / 3.0);
+                levels.push(db.iter().sum::<f64>() / 3.0);
+                spread = spread.max(
+                    db.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v))
+                        - db.iter().fold(f64::INFINITY, |m, &v| m.min(v)),
+                );
+            }
+        }
+        if places.len() < 3 {
+            println!("  {}: fewer than 3 values strike", space.names[d]);
+            continue;
+        }
+        let range = |v: &[f64]| {
+            v.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x))
+                - v.iter().fold(f64::INFINITY, |m, &x| m.min(x))
+        };
+        let mut order: Vec<usize> = (0..places.len()).collect();
+        order.sort_by(|&a, &b| places[a].total_cmp(&places[b]));
+        let step = order
+            .windows(2)
+            .map(|w| (levels[w[1]] - levels[w[0]]).abs())
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "  {:<14} {:5.3}  {:5.2}  {:5.2}  {:5.2} / {:4.2}",
+            space.names[d],
+            range(&places),
+            range(&levels),
+            spearman(&places, &levels),
+            step,
+            spread
         );
     }
 }

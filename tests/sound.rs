@@ -244,3 +244,76 @@ fn the_swat_position_moves_the_mel_level_difference_monotonically() {
     }
     assert!(means[0] - means[5] > 6.0, "{means:.2?}");
 }
+
+/// Striking horizontally, over a sweep of the shoulder's speed (the other dimensions at the
+/// middle of the space), two repeats each: where the ball first lands on the box top moves, and
+/// the two microphones' mel level difference falls as the landing's distance difference to
+/// them grows, over more than 3 dB and several times what landings at one place differ. (A
+/// repeat may land elsewhere than its twin: each landing is its own point.) Seen here: 4.2 dB
+/// over 0.23 m, landings at one place within 0.4 dB.
+#[test]
+fn the_ball_s_landing_place_moves_the_box_s_level_difference_monotonically() {
+    let spec = TaskId::StrikingHorizontal.spec();
+    let extractor = Extractor::new(&Preset::paper(), &spec, 44_100);
+    let mut backend = SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    });
+    let space = &spec.action_space;
+    let shoulder = spec.action_index("shoulder_vel").unwrap();
+    let mut points = Vec::new();
+    for k in 0..7 {
+        let mut action = space.center();
+        action[shoulder] =
+            space.low[shoulder] + (space.high[shoulder] - space.low[shoulder]) * f64::from(k) / 6.0;
+        for seed in 0..2 {
+            let episode = run(&mut backend, &spec, &action, 50 + seed);
+            let first = episode
+                .contacts
+                .as_ref()
+                .unwrap()
+                .strikes(|b| is_sounding_body(spec.id, b))
+                .next()
+                .copied()
+                .expect("every swing of the sweep strikes");
+            let (model, data) = (backend.model().unwrap(), backend.data().unwrap());
+            let distance = |site: &str| {
+                let id = model
+                    .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_SITE, site)
+                    .unwrap();
+                let p = data.site_xpos()[id];
+                (0..3)
+                    .map(|i| (p[i] - first.position[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            let place = distance(spec.microphones[0]) - distance(spec.microphones[1]);
+            let level = extractor
+                .level_difference_db(audio(&episode), first.onset, 0.05)
+                .unwrap();
+            println!(
+                "shoulder {:+.2}, seed {seed}: distance difference {place:+.3} m, level difference {level:+.2} dB",
+                action[shoulder]
+            );
+            points.push((place, level));
+        }
+    }
+    let (mut spread, mut range) = (0.0f64, 0.0f64);
+    for a in &points {
+        for b in &points {
+            range = range.max(a.1 - b.1);
+            if (b.0 - a.0).abs() <= 0.01 {
+                spread = spread.max((a.1 - b.1).abs());
+            } else if b.0 > a.0 + 0.02 {
+                assert!(
+                    b.1 < a.1,
+                    "farther from the first microphone must be quieter there: {a:.3?} then {b:.3?}"
+                );
+            }
+        }
+    }
+    assert!(
+        range > 3.0 && range > 3.0 * spread,
+        "range {range:.2} dB, landings at one place within {spread:.2} dB"
+    );
+}
