@@ -19,6 +19,24 @@ fn audio(episode: &Episode) -> &Audio {
         .expect("the simulator synthesizes sound")
 }
 
+/// A simulator keeping the grouped contact events only, not every step's contact samples.
+fn events_only_backend() -> SimBackend {
+    SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    })
+}
+
+/// The episode's first strike on a sounding body.
+fn first_strike(spec: &aurl_gym::TaskSpec, episode: &Episode) -> Option<aurl_gym::Impact> {
+    episode
+        .contacts
+        .as_ref()?
+        .strikes(|b| is_sounding_body(spec.id, b))
+        .next()
+        .copied()
+}
+
 fn mean(x: &[f64]) -> f64 {
     x.iter().sum::<f64>() / x.len() as f64
 }
@@ -168,11 +186,7 @@ fn the_swat_position_moves_the_time_difference_monotonically() {
     for k in 0..6 {
         let base = -0.5 + 0.2 * f64::from(k);
         let episode = run(&mut backend, &spec, &[base, 1.3, 3.5], 3);
-        let contacts = episode.contacts.as_ref().unwrap();
-        let first = contacts
-            .strikes(|b| is_sounding_body(spec.id, b))
-            .next()
-            .expect("every swat strikes");
+        let first = first_strike(&spec, &episode).expect("every swat strikes");
         let audio = audio(&episode);
         let (left, right) = (
             arrival(&audio.channels[0], first.onset),
@@ -205,24 +219,14 @@ fn the_swat_position_moves_the_time_difference_monotonically() {
 fn the_swat_position_moves_the_mel_level_difference_monotonically() {
     let spec = TaskId::Swatting.spec();
     let extractor = Extractor::new(&Preset::paper(), &spec, 44_100);
-    let mut backend = SimBackend::new(SimConfig {
-        keep_contact_samples: false,
-        ..SimConfig::default()
-    });
+    let mut backend = events_only_backend();
     let mut levels = Vec::new();
     for k in 0..6 {
         let base = -0.5 + 0.2 * f64::from(k);
         let repeats: Vec<f64> = (0..2)
             .map(|seed| {
                 let episode = run(&mut backend, &spec, &[base, 1.4, 3.2], 30 + seed);
-                let first = episode
-                    .contacts
-                    .as_ref()
-                    .unwrap()
-                    .strikes(|b| is_sounding_body(spec.id, b))
-                    .next()
-                    .copied()
-                    .expect("every swat strikes");
+                let first = first_strike(&spec, &episode).expect("every swat strikes");
                 extractor
                     .level_difference_db(audio(&episode), first.onset, 0.05)
                     .unwrap()
@@ -255,10 +259,7 @@ fn the_swat_position_moves_the_mel_level_difference_monotonically() {
 fn the_ball_s_landing_place_moves_the_box_s_level_difference_monotonically() {
     let spec = TaskId::StrikingHorizontal.spec();
     let extractor = Extractor::new(&Preset::paper(), &spec, 44_100);
-    let mut backend = SimBackend::new(SimConfig {
-        keep_contact_samples: false,
-        ..SimConfig::default()
-    });
+    let mut backend = events_only_backend();
     let space = &spec.action_space;
     let shoulder = spec.action_index("shoulder_vel").unwrap();
     let mut points = Vec::new();
@@ -268,14 +269,7 @@ fn the_ball_s_landing_place_moves_the_box_s_level_difference_monotonically() {
             space.low[shoulder] + (space.high[shoulder] - space.low[shoulder]) * f64::from(k) / 6.0;
         for seed in 0..2 {
             let episode = run(&mut backend, &spec, &action, 50 + seed);
-            let first = episode
-                .contacts
-                .as_ref()
-                .unwrap()
-                .strikes(|b| is_sounding_body(spec.id, b))
-                .next()
-                .copied()
-                .expect("every swing of the sweep strikes");
+            let first = first_strike(&spec, &episode).expect("every swing of the sweep strikes");
             let (model, data) = (backend.model().unwrap(), backend.data().unwrap());
             let distance = |site: &str| {
                 let id = model

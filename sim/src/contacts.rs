@@ -413,6 +413,19 @@ impl ContactRecorder {
 mod tests {
     use super::*;
 
+    /// The contact events of `steps` physics steps of the scene `xml`, from its initial state.
+    fn record_steps(xml: &str, steps: usize) -> ContactEvents {
+        let model = MjModel::from_xml_string(xml).unwrap();
+        let mut data = MjData::new(&model);
+        let mut rec = ContactRecorder::new(&model);
+        for _ in 0..steps {
+            let t = data.time();
+            data.step();
+            rec.record(&data, t);
+        }
+        rec.finish()
+    }
+
     /// A 50 g ball dropped from rest onto a plane: one impact whose impulse is m (1 + e) v at most
     /// and at least m v, arriving at the free-fall time; then it rests (a sustained contact
     /// pressing with its weight).
@@ -422,15 +435,7 @@ mod tests {
             <worldbody><geom name="floor" type="plane" size="1 1 0.1"/>
             <body name="ball" pos="0 0 0.2"><freejoint/>
             <geom name="ball" type="sphere" size="0.02" mass="0.05" solref="0.005 1"/></body></worldbody></mujoco>"#;
-        let model = MjModel::from_xml_string(xml).unwrap();
-        let mut data = MjData::new(&model);
-        let mut rec = ContactRecorder::new(&model);
-        for _ in 0..1000 {
-            let t = data.time();
-            data.step();
-            rec.record(&data, t);
-        }
-        let events = rec.finish();
+        let events = record_steps(xml, 1000);
         assert_eq!(events.impacts.len(), 1, "{:?}", events.impacts);
         let impact = events.impacts[0];
         let g: f64 = 9.81;
@@ -489,15 +494,7 @@ mod tests {
             <body name="rod" pos="0 0 0.05"><joint type="hinge" axis="0 1 0"/>
             <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.001" mass="0.03"/></body>
             </worldbody></mujoco>"#;
-        let model = MjModel::from_xml_string(xml).unwrap();
-        let mut data = MjData::new(&model);
-        let mut rec = ContactRecorder::new(&model);
-        for _ in 0..1000 {
-            let t = data.time();
-            data.step();
-            rec.record(&data, t);
-        }
-        let events = rec.finish();
+        let events = record_steps(xml, 1000);
         let impact = events.impacts.first().expect("the tip strikes the block");
         let lever = impact.position[0];
         let expected = 0.03 / 3.0 * (0.3 / lever).powi(2);
