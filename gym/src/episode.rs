@@ -179,8 +179,8 @@ pub struct Timing {
     pub program_end: f64,
     /// Length of the recording.
     pub duration: f64,
-    /// Why the controller stopped the program early (a protective stop), if it did.
-    pub fault: Option<String>,
+    /// Why the program stopped early, if it did.
+    pub fault: Option<crate::ur::Fault>,
 }
 
 /// Everything one executed trajectory produced.

@@ -6,6 +6,8 @@
 //!   motion primitives, shared by the simulator and the real robot.
 //! - [`RobotBackend`] and [`Episode`]: what a backend (simulated or real) does with a trajectory.
 //! - [`Env`]: gymnasium's reset/step shape over any backend.
+//! - [`ur`]: the UR controller's motion semantics, its force stop, the faults that end an
+//!   episode, and the URScript a motion becomes, shared by every backend.
 //! - [`wav`]: [`Audio`] to and from WAV files, atomically.
 //!
 //! This crate depends on nothing else of aurl; the arrows point into it.
@@ -17,6 +19,7 @@ pub mod primitive;
 pub mod robot;
 pub mod space;
 pub mod task;
+pub mod ur;
 pub mod wav;
 
 pub use backend::RobotBackend;
@@ -29,6 +32,7 @@ pub use primitive::{Movej, SpeedjRow, Trajectory, trajectory};
 pub use robot::{JOINT_NAMES, JointVector, RobotLimits, UR10_CB3};
 pub use space::{Space, SpaceError};
 pub use task::{TaskId, TaskSpec, Tool, UnknownTask};
+pub use ur::Fault;
 pub use wav::{
     WavError, WavFormat, WavInfo, decode_wav, encode_wav, probe_wav, read_wav, wav_file_bytes,
     write_atomic, write_wav,

@@ -9,10 +9,10 @@
 use crate::SimError;
 use crate::assets::Assets;
 use crate::contacts::ContactRecorder;
-use crate::controller::{Segment, UrController, program};
 use crate::scene::{self, Physics};
 use crate::sound::SoundModel;
 use crate::sound::params::SoundParams;
+use aurl_gym::ur::{ForceMonitor, Segment, UR_DEFAULT_FORCE_LIMIT, UrController, program};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, SAMPLE_RATE, TaskId,
     TaskSpec, Timing, Tool, Trajectory, UR10_CB3,
@@ -101,12 +101,6 @@ pub struct SimBackend {
     scene: Option<LoadedScene>,
     episode: Option<(u64, ChaCha8Rng)>,
 }
-
-/// The UR's default safety force limit, N: a sustained push on the work cell beyond it makes the
-/// controller stop the program (a protective stop), as the real robot's collision detection does.
-pub const PROTECTIVE_STOP_FORCE: f64 = 150.0;
-/// How long the push must last, s (three controller ticks: an impact's brief peak does not count).
-const PROTECTIVE_STOP_SECONDS: f64 = 0.024;
 
 /// Largest speed of any degree of freedom still counted as at rest, rad/s or m/s.
 const STILL_SPEED: f64 = 2e-3;
@@ -476,7 +470,8 @@ impl RobotBackend for SimBackend {
         let mut tick_start = 0.0;
         let mut still_since: Option<f64> = None;
         let mut program_done = false;
-        let mut push_since: Option<f64> = None;
+        // The UR's collision detection: a sustained push on the work cell stops the program.
+        let mut force_monitor = ForceMonitor::new(UR_DEFAULT_FORCE_LIMIT);
         let mut tick_force = 0.0;
         scene.recorder.clear();
         let mut step = 0;
@@ -512,17 +507,12 @@ impl RobotBackend for SimBackend {
                 let mut fault = report.fault;
                 let mean_force = tick_force / steps_per_tick as f64;
                 tick_force = 0.0;
-                if loaded && timing.fault.is_none() && mean_force > PROTECTIVE_STOP_FORCE {
-                    let since = *push_since.get_or_insert(t);
-                    if t - since >= PROTECTIVE_STOP_SECONDS {
+                if loaded && timing.fault.is_none() && fault.is_none() {
+                    if let Some(stop) = force_monitor.tick(t, mean_force) {
                         // The arm brakes where it is, which also ends the push.
                         controller.protective_stop(Some(q));
-                        fault = Some(format!(
-                            "protective stop: the tool pushed on the work cell with {mean_force:.0} N (limit {PROTECTIVE_STOP_FORCE} N)"
-                        ));
+                        fault = Some(stop);
                     }
-                } else {
-                    push_since = None;
                 }
                 if let Some(fault) = fault {
                     tracing::debug!("{}: {fault}", spec.name);

@@ -1,14 +1,13 @@
 //! aurl-sim: the MuJoCo backend of aurl.
 //!
-//! The UR10 (URDF) carries the task's tool (MJCF) in the task's work cell; a model of the UR
-//! controller turns the motion primitives' `speedj` rows into joint references at 125 Hz;
+//! The UR10 (URDF) carries the task's tool (MJCF) in the task's work cell; the UR controller model
+//! (`aurl_gym::ur`) turns the motion primitives' `speedj` rows into joint references at 125 Hz;
 //! MuJoCo steps the scene; every contact is recorded and grouped into impacts and sustained
 //! contacts, and the sound model ([`sound`]) turns them into contact-microphone audio.
 
 pub mod assets;
 pub mod backend;
 pub mod contacts;
-pub mod controller;
 pub mod scene;
 pub mod sound;
 

@@ -70,7 +70,7 @@ pub struct EpisodeReport {
     pub program_start_s: f64,
     pub program_end_s: f64,
     /// Why the controller ended the program early (a protective stop), if it did.
-    pub fault: Option<String>,
+    pub fault: Option<aurl_gym::Fault>,
     pub rows: usize,
     pub peak_joint_speed: [f64; 6],
     pub contacts: ContactSummary,

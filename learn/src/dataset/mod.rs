@@ -342,7 +342,9 @@ pub struct Record {
     /// say), and why it stopped early, if it did.
     pub program_start_s: Option<f64>,
     pub program_end_s: Option<f64>,
-    pub fault: Option<String>,
+    /// Earlier versions wrote it as text; such rows read as [`aurl_gym::Fault::Controller`].
+    #[serde(default, deserialize_with = "aurl_gym::ur::deserialize_optional_fault")]
+    pub fault: Option<aurl_gym::Fault>,
     /// Peak level per microphone, dB re full scale (-200 for digital silence: JSON has no
     /// infinity).
     pub peak_dbfs: Vec<f64>,

@@ -13,7 +13,9 @@
 //! are clamped to the speed limits; a target that would leave a joint's position range stops the
 //! program with a protective stop, as the robot does.
 
-use aurl_gym::{JointVector, Movej, RobotLimits, Trajectory};
+use crate::primitive::{Movej, Trajectory};
+use crate::robot::{JointVector, RobotLimits};
+use crate::ur::fault::Fault;
 use std::collections::VecDeque;
 
 /// One command of a URScript program.
@@ -66,7 +68,7 @@ pub struct TickReport {
     /// Index (in load order) of a command that completed at the end of this tick.
     pub finished: Option<usize>,
     /// Set when the controller stopped the program.
-    pub fault: Option<String>,
+    pub fault: Option<Fault>,
 }
 
 #[derive(Clone, Debug)]
@@ -274,7 +276,7 @@ impl UrController {
         self.qd = [0.0; 6];
     }
 
-    fn fault(&mut self, why: String) -> TickReport {
+    fn fault(&mut self, why: Fault) -> TickReport {
         self.protective_stop(None);
         TickReport {
             finished: None,
@@ -350,9 +352,11 @@ impl UrController {
             }
         }
         if let Some((j, v)) = self.limits.position_violation(&q_end) {
-            let report = self.fault(format!(
-                "protective stop: joint {j} target {v:.3} rad is outside its position limit"
-            ));
+            let report = self.fault(Fault::JointLimit {
+                joint: j,
+                target_rad: v,
+                limit_rad: self.limits.position[j],
+            });
             let hold = Segment {
                 q0,
                 qd0: [0.0; 6],
@@ -377,7 +381,7 @@ impl UrController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use aurl_gym::UR10_CB3;
+    use crate::robot::UR10_CB3;
 
     fn run(c: &mut UrController, max_ticks: usize) -> Vec<(usize, usize)> {
         let mut finished = Vec::new();
@@ -415,8 +419,8 @@ mod tests {
 
     #[test]
     fn rattling_program_reverses_and_stops() {
-        let spec = aurl_gym::TaskId::Rattling.spec();
-        let t = aurl_gym::trajectory(&spec, &[0.8, 8.0, 3.0]).unwrap();
+        let spec = crate::task::TaskId::Rattling.spec();
+        let t = crate::primitive::trajectory(&spec, &[0.8, 8.0, 3.0]).unwrap();
         let mut c = UrController::new(UR10_CB3, spec.home);
         c.load(program(&t));
         let finished = run(&mut c, 10_000);
@@ -470,7 +474,10 @@ mod tests {
                 break;
             }
         }
-        assert!(fault.unwrap().contains("joint 0"));
+        assert!(
+            matches!(fault, Some(Fault::JointLimit { joint: 0, .. })),
+            "{fault:?}"
+        );
         assert!(c.is_idle());
         assert!(c.q()[0] <= UR10_CB3.position[0]);
     }
@@ -497,8 +504,8 @@ mod tests {
 
     #[test]
     fn segments_are_continuous() {
-        let spec = aurl_gym::TaskId::StrikingHorizontal.spec();
-        let t = aurl_gym::trajectory(&spec, &[-0.5, 1.5, 1.2, 3.8, 5.0, 4.0, 6.0]).unwrap();
+        let spec = crate::task::TaskId::StrikingHorizontal.spec();
+        let t = crate::primitive::trajectory(&spec, &[-0.5, 1.5, 1.2, 3.8, 5.0, 4.0, 6.0]).unwrap();
         let mut c = UrController::new(UR10_CB3, spec.home);
         c.load(program(&t));
         let mut last: Option<(JointVector, JointVector)> = None;
