@@ -109,7 +109,7 @@ mod tests {
             Fault::JointLimit {
                 joint: 0,
                 target_rad: 6.29,
-                limit_rad: 6.283,
+                limit_rad: std::f64::consts::TAU,
             },
             Fault::EmergencyStop {
                 detail: "the teach pendant's button".into(),
