@@ -507,12 +507,14 @@ impl RobotBackend for SimBackend {
                 let mut fault = report.fault;
                 let mean_force = tick_force / steps_per_tick as f64;
                 tick_force = 0.0;
-                if loaded && timing.fault.is_none() && fault.is_none() {
-                    if let Some(stop) = force_monitor.tick(t, mean_force) {
-                        // The arm brakes where it is, which also ends the push.
-                        controller.protective_stop(Some(q));
-                        fault = Some(stop);
-                    }
+                if loaded
+                    && timing.fault.is_none()
+                    && fault.is_none()
+                    && let Some(stop) = force_monitor.tick(t, mean_force)
+                {
+                    // The arm brakes where it is, which also ends the push.
+                    controller.protective_stop(Some(q));
+                    fault = Some(stop);
                 }
                 if let Some(fault) = fault {
                     tracing::debug!("{}: {fault}", spec.name);
