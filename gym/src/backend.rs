@@ -3,15 +3,32 @@
 use crate::episode::{ContactSummary, Episode};
 use crate::primitive::Trajectory;
 use crate::task::TaskSpec;
+use crate::ur::Fault;
+
+/// A backend's error, as the collector and the rollouts need it: its message and source, and
+/// whether it is the robot stopping (a fault: no episode was recorded, and what stopped it
+/// matters) rather than the software failing.
+pub trait BackendFailure: std::error::Error + Send + Sync + 'static {
+    /// The fault that stopped the robot, where this error is one (an emergency stop, a lost
+    /// connection, the watchdog). A protective stop the backend recorded an episode through is
+    /// the episode's `timing.fault` instead.
+    fn fault(&self) -> Option<&Fault> {
+        None
+    }
+}
 
 /// A robot that can be reset for a task and made to execute a trajectory while its microphones
 /// record. The simulator and the real UR10 implement it; collection, training and evaluation
 /// use only this.
 pub trait RobotBackend {
-    type Error: std::error::Error + Send + Sync + 'static;
+    type Error: BackendFailure;
 
     /// A short name for datasets and logs ("mujoco", "ur10-rtde").
     fn name(&self) -> &str;
+
+    /// The rate its microphones record at, Hz: every episode's audio has it, and a dataset
+    /// says it, so that a recording is never labelled with another rate.
+    fn sample_rate(&self) -> u32;
 
     /// Brings the scene to the task's home pose, ready for an episode. `seed` fixes everything
     /// random about the episode that follows (initial state of loose parts, timing jitter,
@@ -21,11 +38,16 @@ pub trait RobotBackend {
     /// Runs the trajectory from the pose of the last reset and records the episode.
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Episode, Self::Error>;
 
-    /// What a dataset records about how its episodes were made (settings, model versions,
-    /// parameter hashes); JSON so that every backend says it its own way.
-    fn describe(&self) -> serde_json::Value {
-        serde_json::Value::Null
+    /// Stops the arm now, whatever it is doing. It must work in every state (after a failed
+    /// `execute`, twice in a row, with nothing moving) and never start a motion.
+    fn stop(&mut self) -> Result<(), Self::Error> {
+        Ok(())
     }
+
+    /// What a dataset of `task` records about how its episodes are made (settings, model
+    /// versions, parameter hashes); JSON so that every backend says it its own way. It reads
+    /// the backend's configuration only: describing a backend never moves a robot.
+    fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, Self::Error>;
 
     /// The episode's contacts, summarised with the backend's own idea of which bodies sound;
     /// `None` where it records no contacts (a real robot).

@@ -22,7 +22,7 @@ pub mod task;
 pub mod ur;
 pub mod wav;
 
-pub use backend::RobotBackend;
+pub use backend::{BackendFailure, RobotBackend};
 pub use env::{Env, EnvError, Info, Observation, SAMPLE_RATE, Step, TaskEnv};
 pub use episode::{
     Audio, ContactEvents, ContactSample, ContactSummary, Episode, Impact, JointLog, JointSample,

@@ -8,7 +8,7 @@ use crate::dataset::{
     episode_ids, limits, open_for_writing, write_episode, write_manifest,
 };
 use crate::workers::for_each_parallel;
-use aurl_gym::{RobotBackend, TaskSpec, trajectory};
+use aurl_gym::{BackendFailure, RobotBackend, TaskSpec, trajectory};
 use rand::SeedableRng;
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -19,15 +19,23 @@ use thiserror::Error;
 pub enum CollectError {
     #[error(transparent)]
     Dataset(#[from] DatasetError),
-    #[error("episode {episode} (action {action_id}, repeat {repeat}): {reason}")]
+    /// The backend failed on one episode; nothing was written for it. `fault` says whether the
+    /// robot stopped (and why) rather than the software failing.
+    #[error("episode {episode} (action {action_id}, repeat {repeat}): {stage}: {source}")]
     Episode {
         episode: usize,
         action_id: usize,
         repeat: usize,
-        reason: String,
+        stage: &'static str,
+        fault: Option<aurl_gym::Fault>,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
-    #[error("backend: {0}")]
-    Backend(String),
+    #[error("backend: {source}")]
+    Backend {
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     #[error("{0}")]
     Config(String),
 }
@@ -124,30 +132,39 @@ where
     let layout = Layout::new(dir);
     let _lock = DatasetLock::exclusive(dir, &plan.command)?;
     let actions = draw_actions(&plan.spec, plan.actions, plan.seed)?;
-    let backend_error = |e: B::Error| CollectError::Backend(e.to_string());
+    let backend_error = |e: B::Error| CollectError::Backend {
+        source: Box::new(e),
+    };
     let mut backends = Vec::with_capacity(plan.jobs);
     for _ in 0..plan.jobs {
         backends.push(make_backend().map_err(backend_error)?);
     }
-    // A first reset loads the task, so that the backend can describe its settings.
-    backends[0]
-        .reset(&plan.spec, plan.seed)
-        .map_err(backend_error)?;
+    // One rate for the dataset: what the backends record.
+    let sample_rate = backends[0].sample_rate();
+    if let Some(other) = backends
+        .iter()
+        .map(|b| b.sample_rate())
+        .find(|&r| r != sample_rate)
+    {
+        return Err(CollectError::Config(format!(
+            "the backends record at {sample_rate} Hz and {other} Hz; a dataset has one rate"
+        )));
+    }
     let metadata = Metadata {
         format: FORMAT.into(),
         version: FORMAT_VERSION,
         task: plan.spec.name.into(),
         action_names: plan.spec.action_space.names.clone(),
         backend: backends[0].name().into(),
-        backend_settings: backends[0].describe(),
-        sample_rate: aurl_gym::SAMPLE_RATE,
+        backend_settings: backends[0].describe(&plan.spec).map_err(backend_error)?,
+        sample_rate,
         microphones: plan
             .spec
             .microphones
             .iter()
             .map(|m| m.to_string())
             .collect(),
-        clip_samples: (plan.spec.clip_seconds * f64::from(aurl_gym::SAMPLE_RATE)).round() as usize,
+        clip_samples: (plan.spec.clip_seconds * f64::from(sample_rate)).round() as usize,
         actions: plan.actions,
         repeats: plan.repeats,
         seed: Some(plan.seed),
@@ -190,27 +207,50 @@ fn run_episode<B: RobotBackend>(
     episode: usize,
 ) -> Result<(), CollectError> {
     let (action_id, repeat) = (episode / plan.repeats, episode % plan.repeats);
-    let fail = |reason: String| CollectError::Episode {
-        episode,
-        action_id,
-        repeat,
-        reason,
-    };
+    let fail =
+        |stage: &'static str,
+         fault: Option<aurl_gym::Fault>,
+         source: Box<dyn std::error::Error + Send + Sync>| CollectError::Episode {
+            episode,
+            action_id,
+            repeat,
+            stage,
+            fault,
+            source,
+        };
+    let refuse = |reason: String| fail("recording", None, reason.into());
     let action = &actions[action_id];
     let seed = episode_seed(plan.seed, episode);
-    let trajectory = trajectory(&plan.spec, action).map_err(|e| fail(e.to_string()))?;
+    let trajectory =
+        trajectory(&plan.spec, action).map_err(|e| fail("trajectory", None, Box::new(e)))?;
     backend
         .reset(&plan.spec, seed)
-        .map_err(|e| fail(format!("reset: {e}")))?;
-    let result = backend
-        .execute(&trajectory)
-        .map_err(|e| fail(format!("execute: {e}")))?;
+        .map_err(|e| fail("reset", e.fault().cloned(), Box::new(e)))?;
+    let result = match backend.execute(&trajectory) {
+        Ok(episode) => episode,
+        Err(e) => {
+            // Whatever went wrong, the arm is stopped before the error goes up; a failed stop
+            // is logged, the execute error is the one reported.
+            if let Err(stop) = backend.stop() {
+                tracing::error!(
+                    "episode {episode}: stopping the arm after a failed execute: {stop}"
+                );
+            }
+            return Err(fail("execute", e.fault().cloned(), Box::new(e)));
+        }
+    };
     let mut audio = result
         .audio
         .clone()
-        .ok_or_else(|| fail("the backend recorded no audio".into()))?;
+        .ok_or_else(|| refuse("the backend recorded no audio".into()))?;
+    if audio.sample_rate != metadata.sample_rate {
+        return Err(refuse(format!(
+            "recorded at {} Hz for a dataset at {} Hz: refused, never relabelled",
+            audio.sample_rate, metadata.sample_rate
+        )));
+    }
     if audio.channels.len() != metadata.microphones.len() {
-        return Err(fail(format!(
+        return Err(refuse(format!(
             "{} channels recorded for {} microphones",
             audio.channels.len(),
             metadata.microphones.len()

@@ -317,35 +317,38 @@ impl RobotBackend for SimBackend {
         "mujoco"
     }
 
-    /// The MuJoCo version, a hash of the loaded task's scene files, the physics settings, the
-    /// timing jitter and the sound model's parameters with their hash (the task-specific parts
-    /// are `null` before the first reset).
-    fn describe(&self) -> serde_json::Value {
-        let sound = self.sound().map(|s| {
-            let text = serde_json::to_string(s.params()).unwrap_or_default();
-            serde_json::json!({
+    fn sample_rate(&self) -> u32 {
+        SAMPLE_RATE
+    }
+
+    /// The MuJoCo version, a hash of the task's scene files, the physics settings, the timing
+    /// jitter and the task's sound parameters with their hash (`null` with sound off), all read
+    /// from the configuration and the assets: no scene is loaded for it.
+    fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, SimError> {
+        let sound = if self.config.sound {
+            let params = SoundParams::load(&self.config.assets, task.id)?;
+            let text = serde_json::to_string(&params).unwrap_or_default();
+            Some(serde_json::json!({
                 "params_fnv1a64": format!("{:016x}", crate::sound::fnv1a64(&text)),
-                "params": s.params(),
-            })
-        });
+                "params": params,
+            }))
+        } else {
+            None
+        };
         // The scene's descriptions, hashed: a dataset made with other robot, tool or cell files
         // is another dataset.
-        let scene = self.scene.as_ref().map(|loaded| {
-            let task = loaded.task;
-            let paths = [
-                Assets::robot_path().to_string(),
-                Assets::tool_path(task.spec().tool),
-                Assets::cell_path(task),
-            ];
-            let text: String = paths
-                .iter()
-                .map(|p| self.config.assets.read(p).unwrap_or_default())
-                .collect();
-            format!("{:016x}", crate::sound::fnv1a64(&text))
-        });
-        serde_json::json!({
+        let paths = [
+            Assets::robot_path().to_string(),
+            Assets::tool_path(task.tool),
+            Assets::cell_path(task.id),
+        ];
+        let mut text = String::new();
+        for p in &paths {
+            text.push_str(&self.config.assets.read(p)?);
+        }
+        Ok(serde_json::json!({
             "mujoco": mujoco_rs::mujoco_version(),
-            "scene_fnv1a64": scene,
+            "scene_fnv1a64": format!("{:016x}", crate::sound::fnv1a64(&text)),
             "physics": {
                 "timestep_s": self.config.physics.timestep,
                 "servo_kp": self.config.physics.servo_kp,
@@ -359,7 +362,7 @@ impl RobotBackend for SimBackend {
                 Assets::Dir(d) => d.display().to_string(),
             },
             "sound": sound,
-        })
+        }))
     }
 
     fn summarize(&self, episode: &Episode) -> Option<aurl_gym::ContactSummary> {

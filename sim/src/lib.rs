@@ -35,3 +35,7 @@ pub enum SimError {
     #[error("MuJoCo: {0}")]
     Mujoco(String),
 }
+
+/// The simulator's errors are the software's, never a robot's fault: a protective stop is
+/// recorded in the episode.
+impl aurl_gym::BackendFailure for SimError {}

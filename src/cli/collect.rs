@@ -80,7 +80,7 @@ pub fn run(args: CollectArgs) -> Result<()> {
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     println!(
-        "{}: {} episodes in {} ({} already there, {} collected in {seconds:.1} s, {:.1} episodes/s; {} ended in a protective stop)",
+        "{}: {} episodes in {} ({} already there, {} collected in {seconds:.1} s, {:.1} episodes/s; {} stopped early, their rows say why)",
         spec.name,
         summary.total,
         args.out.display(),

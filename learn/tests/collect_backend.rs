@@ -1,0 +1,204 @@
+//! The collector against a backend that is neither the simulator nor a robot: what reaches the
+//! collector when a backend fails is typed (a robot's fault stays a fault), the arm is stopped
+//! before the error goes up, nothing is written for the failed episode, and a recording at
+//! another rate than the backend declares is refused, never relabelled.
+
+use aurl_gym::{
+    Audio, BackendFailure, Episode, Fault, JointLog, RobotBackend, TaskId, TaskSpec, Timing,
+    Trajectory,
+};
+use aurl_learn::collect::{CollectError, Plan, collect};
+use aurl_learn::dataset::Shard;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+#[derive(Debug, thiserror::Error)]
+#[error("the robot stopped: {0}")]
+struct Stopped(Fault);
+
+impl BackendFailure for Stopped {
+    fn fault(&self) -> Option<&Fault> {
+        Some(&self.0)
+    }
+}
+
+/// Records silence; its `execute` number `fail_at` fails with an emergency stop.
+struct Scripted {
+    declared_rate: u32,
+    recorded_rate: u32,
+    fail_at: Option<usize>,
+    executed: usize,
+    stops: Arc<AtomicUsize>,
+    seed: u64,
+}
+
+impl RobotBackend for Scripted {
+    type Error = Stopped;
+
+    fn name(&self) -> &str {
+        "scripted"
+    }
+
+    fn sample_rate(&self) -> u32 {
+        self.declared_rate
+    }
+
+    fn reset(&mut self, _task: &TaskSpec, seed: u64) -> Result<(), Stopped> {
+        self.seed = seed;
+        Ok(())
+    }
+
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<Episode, Stopped> {
+        self.executed += 1;
+        if self.fail_at == Some(self.executed) {
+            return Err(Stopped(Fault::EmergencyStop {
+                detail: "the teach pendant's button".into(),
+            }));
+        }
+        let spec = trajectory.task.spec();
+        let samples = (spec.clip_seconds * f64::from(self.recorded_rate)) as usize;
+        Ok(Episode {
+            task: trajectory.task,
+            action: trajectory.action.clone(),
+            seed: self.seed,
+            audio: Some(Audio {
+                sample_rate: self.recorded_rate,
+                channel_names: spec.microphones.iter().map(|m| m.to_string()).collect(),
+                channels: vec![vec![0.0; samples]; spec.channels()],
+            }),
+            joints: JointLog::default(),
+            contacts: None,
+            timing: Timing {
+                program_start: 0.1,
+                program_end: 1.0,
+                duration: spec.clip_seconds,
+                ..Timing::default()
+            },
+        })
+    }
+
+    fn stop(&mut self) -> Result<(), Stopped> {
+        self.stops.fetch_add(1, Ordering::SeqCst);
+        Ok(())
+    }
+
+    fn describe(&self, _task: &TaskSpec) -> Result<serde_json::Value, Stopped> {
+        Ok(serde_json::json!({ "scripted": true }))
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "aurl-collect-backend-{}-{name}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn plan(actions: usize) -> Plan {
+    Plan {
+        spec: TaskId::Swatting.spec(),
+        actions,
+        repeats: 1,
+        seed: 3,
+        shard: Shard::new(0, 1).unwrap(),
+        jobs: 1,
+        command: "test".into(),
+    }
+}
+
+#[test]
+fn an_emergency_stop_reaches_the_collector_as_one_and_stops_the_arm() {
+    let dir = scratch("estop");
+    let stops = Arc::new(AtomicUsize::new(0));
+    let err = collect(
+        &dir,
+        &plan(4),
+        || {
+            Ok(Scripted {
+                declared_rate: 44_100,
+                recorded_rate: 44_100,
+                fail_at: Some(3),
+                executed: 0,
+                stops: stops.clone(),
+                seed: 0,
+            })
+        },
+        &|_, _| {},
+    )
+    .unwrap_err();
+    match &err {
+        CollectError::Episode {
+            episode,
+            stage,
+            fault: Some(Fault::EmergencyStop { .. }),
+            ..
+        } => {
+            assert_eq!((*episode, *stage), (2, "execute"), "{err}");
+        }
+        other => panic!("an emergency stop must arrive as one: {other}"),
+    }
+    assert!(err.to_string().contains("emergency stop"), "{err}");
+    assert_eq!(stops.load(Ordering::SeqCst), 1, "the arm is stopped once");
+    // The episodes before it are written; the stopped one is not.
+    let written = |k: usize| dir.join(format!("episodes/{k:06}.wav")).exists();
+    assert!(written(0) && written(1) && !written(2) && !written(3));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_recording_at_another_rate_than_declared_is_refused_not_relabelled() {
+    let dir = scratch("rate");
+    let err = collect(
+        &dir,
+        &plan(2),
+        || {
+            Ok(Scripted {
+                declared_rate: 44_100,
+                recorded_rate: 48_000,
+                fail_at: None,
+                executed: 0,
+                stops: Arc::new(AtomicUsize::new(0)),
+                seed: 0,
+            })
+        },
+        &|_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("48000 Hz") && err.contains("44100 Hz"),
+        "{err}"
+    );
+    assert!(!dir.join("episodes/000000.wav").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_dataset_says_the_rate_its_backend_records() {
+    let dir = scratch("48k");
+    collect(
+        &dir,
+        &plan(2),
+        || {
+            Ok(Scripted {
+                declared_rate: 48_000,
+                recorded_rate: 48_000,
+                fail_at: None,
+                executed: 0,
+                stops: Arc::new(AtomicUsize::new(0)),
+                seed: 0,
+            })
+        },
+        &|_, _| {},
+    )
+    .unwrap();
+    let metadata: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(metadata["sample_rate"], 48_000);
+    assert_eq!(metadata["clip_samples"], 4 * 48_000);
+    assert_eq!(metadata["backend_settings"]["scripted"], true);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
