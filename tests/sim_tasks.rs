@@ -249,3 +249,52 @@ fn the_gym_env_drives_the_simulator() {
     assert_eq!(env.action_space().dim(), 3);
     assert_eq!(env.observation_space().channels, 2);
 }
+
+/// The URDF agrees with the controller: at random joint angles, MuJoCo's flange (`tool0`) in
+/// the URDF's `base` frame is where UR's DH kinematics put it, in position and orientation, so
+/// that the poses RTDE reports and the model's are the same poses.
+#[test]
+fn the_urdf_s_flange_is_where_the_controller_computes_it() {
+    use aurl_gym::ur::{UR10_DH, flange_pose};
+    use mujoco_rs::prelude::*;
+    use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+    let spec = TaskId::Swatting.spec();
+    let model =
+        aurl_sim::scene::build(&spec, &aurl_sim::Assets::Embedded, &Default::default()).unwrap();
+    let mut data = MjData::new(&model);
+    let id = |kind, name: &str| model.name_to_id(kind, name).unwrap();
+    let (base, flange) = (
+        id(MjtObjBase::mjOBJ_BODY, "base"),
+        id(MjtObjBase::mjOBJ_BODY, "tool0"),
+    );
+    let pose = |data: &MjData<&MjModel>, body: usize| {
+        let m = data.xmat()[body];
+        let r = Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(&m));
+        (
+            Vector3::from(data.xpos()[body]),
+            UnitQuaternion::from_rotation_matrix(&r),
+        )
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..20 {
+        let q: [f64; 6] = std::array::from_fn(|_| rand::RngExt::random_range(&mut rng, -3.0..3.0));
+        for (j, name) in aurl_gym::JOINT_NAMES.iter().enumerate() {
+            let adr = model.jnt_qposadr()[id(MjtObjBase::mjOBJ_JOINT, name)] as usize;
+            data.qpos_mut()[adr] = q[j];
+        }
+        data.forward();
+        let ((pb, rb), (pf, rf)) = (pose(&data, base), pose(&data, flange));
+        let (position, rotation) = (rb.inverse() * (pf - pb), rb.inverse() * rf);
+        let dh = flange_pose(&UR10_DH, &q);
+        assert!(
+            (position - dh.translation.vector).norm() < 1e-6,
+            "q {q:?}: the URDF puts the flange at {position:?}, the DH kinematics at {:?}",
+            dh.translation.vector
+        );
+        assert!(
+            rotation.angle_to(&dh.rotation) < 1e-6,
+            "q {q:?}: the flange is turned {:.6} rad from the DH frame",
+            rotation.angle_to(&dh.rotation)
+        );
+    }
+}

@@ -35,6 +35,15 @@
     </collision>
   </link>
 
+  <!-- The controller's base frame, in which RTDE reports poses: base_link turned by pi about z,
+       as in Universal Robots' own descriptions. -->
+  <joint name="base_link-base_fixed_joint" type="fixed">
+    <origin xyz="0 0 0" rpy="0 0 3.141592653589793"/>
+    <parent link="base_link"/>
+    <child link="base"/>
+  </joint>
+  <link name="base"/>
+
   <joint name="shoulder_pan_joint" type="revolute">
     <parent link="base_link"/>
     <child link="shoulder_link"/>
