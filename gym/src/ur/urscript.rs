@@ -1,8 +1,9 @@
 //! The URScript programs a task's motion becomes, written once: the real backend sends them to
 //! the controller's secondary interface, the emulated controller parses the same subset, and
-//! `--dry-run` prints them. An episode is the trajectory's `speedj` rows, each returning once
-//! its target speed is reached, then its `stopj`; a reset is the task's `movej` moves. The
-//! waits after a program are the client's, not the script's.
+//! `--dry-run` prints them. An episode is, as the authors' collector sent it, a `sync()` (the
+//! program starts on a controller tick), the trajectory's `speedj` rows, each returning once its
+//! target speed is reached, then its `stopj`; a reset is the task's `movej` moves. The waits
+//! after a program are the client's, not the script's.
 
 use crate::primitive::{Movej, Trajectory};
 use crate::robot::JointVector;
@@ -36,11 +37,10 @@ fn vector(what: impl Fn() -> String, q: &JointVector) -> Result<String, ScriptEr
     Ok(format!("[{}]", items.join(", ")))
 }
 
-/// The program of one episode: a `def` named after the task, the trajectory's `speedj` rows and
-/// its `stopj`.
+/// The program of one episode: `sync()`, the trajectory's `speedj` rows and its `stopj`.
 pub fn episode_script(trajectory: &Trajectory) -> Result<String, ScriptError> {
     let mut out = format!(
-        "# aurl: {} episode, action {:?}\ndef aurl_episode():\n",
+        "# aurl: {} episode, action {:?}\ndef aurl_episode():\n  sync()\n",
         trajectory.task, trajectory.action
     );
     for (k, row) in trajectory.rows.iter().enumerate() {

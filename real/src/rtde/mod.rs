@@ -1,0 +1,34 @@
+//! The Real-Time Data Exchange protocol of Universal Robots' controllers (TCP port 30004),
+//! written to its published description: packages of a big-endian u16 size (the 3-byte header
+//! included), a u8 type and a payload; protocol versions 1 and 2; recipes of typed fields set
+//! up once and then streamed. Everything here is pure encoding and decoding, so that the
+//! client, the emulated controller and the fuzz targets share one definition, and every
+//! malformed or unexpected byte sequence is an [`RtdeError`] that says what is wrong, never a
+//! panic.
+
+mod framer;
+mod message;
+mod value;
+
+pub use framer::Framer;
+pub use message::{Level, Recipe, Reply, Request, Text, Version, frame, kind};
+pub use value::{FieldType, Value};
+
+use thiserror::Error;
+
+/// The controller's RTDE port.
+pub const RTDE_PORT: u16 = 30004;
+/// The largest package a u16 size can say, bytes.
+pub const MAX_PACKAGE: usize = u16::MAX as usize;
+
+#[derive(Debug, Error)]
+pub enum RtdeError {
+    #[error("malformed RTDE package: {0}")]
+    Malformed(String),
+    #[error("an RTDE package of unknown type {0} ({c:?})", c = char::from(*.0))]
+    UnknownPackage(u8),
+    #[error("RTDE refused field {field}: {reason}")]
+    Rejected { field: String, reason: String },
+    #[error("too large for RTDE: {0}")]
+    TooLarge(String),
+}
