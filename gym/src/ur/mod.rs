@@ -2,7 +2,8 @@
 //! all: how `speedj`, `stopj` and `movej` move the joints at the controller's rate
 //! ([`controller`]), when the controller stops a program on force ([`safety`]), why an
 //! episode stopped ([`Fault`]), where the flange is in the controller's frame
-//! ([`kinematics`]), and the URScript a task's motion becomes ([`urscript`]). The
+//! ([`kinematics`]), the checks a trajectory passes before anything moves ([`preflight`]),
+//! and the URScript a task's motion becomes ([`urscript`]). The
 //! simulator models the controller with it; a real backend checks a trajectory with it before
 //! anything moves; an emulated controller obeys it. The arm's joint order and limits are
 //! [`crate::robot`]'s.
@@ -10,11 +11,13 @@
 pub mod controller;
 pub mod fault;
 pub mod kinematics;
+pub mod preflight;
 pub mod safety;
 pub mod urscript;
 
 pub use controller::{Motion, Segment, TickReport, UrController, program};
 pub use fault::{Fault, deserialize_optional_fault};
 pub use kinematics::{DhJoint, Pose, UR10_DH, base_in_base_link, flange_pose, ur_pose};
+pub use preflight::{Preflight, Violation, Workspace, preflight};
 pub use safety::{ForceLimit, ForceMonitor, UR_DEFAULT_FORCE_LIMIT};
 pub use urscript::{ScriptError, episode_script, reset_script};
