@@ -1,0 +1,410 @@
+//! The controller's dashboard server (TCP port 29999): one text line per command, one line per
+//! reply, a greeting on connect. Commands and replies are typed here, and the replies that
+//! report the robot's state map onto the one [`Fault`] vocabulary. Clearing a safety stop is a
+//! person's decision: the only command that does it takes a [`UserConsent`], which nothing in
+//! aurl makes on its own.
+
+use aurl_gym::Fault;
+use thiserror::Error;
+
+pub const DASHBOARD_PORT: u16 = 29999;
+/// The first line the server sends.
+pub const GREETING: &str = "Connected: Universal Robots Dashboard Server";
+
+#[derive(Debug, Error, PartialEq)]
+pub enum DashboardError {
+    #[error("the dashboard server greeted with {0:?}, not {GREETING:?}: is this a UR controller?")]
+    Greeting(String),
+    #[error("dashboard: {command:?} was answered {reply:?}")]
+    Refused { command: String, reply: String },
+    #[error("dashboard: {command:?} was answered {reply:?}, which is none of its replies")]
+    Unexpected { command: String, reply: String },
+}
+
+/// A person's explicit say-so for a command that clears a safety stop. Made only where a user
+/// asked for it by name (a command-line flag), never by the software on its own.
+#[derive(Debug)]
+pub struct UserConsent(());
+
+impl UserConsent {
+    /// The user asked, in so many words.
+    pub fn given_explicitly() -> Self {
+        UserConsent(())
+    }
+}
+
+/// The commands aurl sends.
+#[derive(Debug)]
+pub enum Command {
+    PowerOn,
+    PowerOff,
+    BrakeRelease,
+    Stop,
+    RobotMode,
+    SafetyMode,
+    SafetyStatus,
+    ProgramState,
+    Running,
+    PolyscopeVersion,
+    IsInRemoteControl,
+    CloseSafetyPopup,
+    UnlockProtectiveStop(UserConsent),
+    Quit,
+}
+
+/// The robot's mode, as the dashboard names it and RTDE numbers it (`robot_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RobotMode {
+    NoController,
+    Disconnected,
+    ConfirmSafety,
+    Booting,
+    PowerOff,
+    PowerOn,
+    Idle,
+    Backdrive,
+    Running,
+    UpdatingFirmware,
+}
+
+const ROBOT_MODES: [(RobotMode, &str, i32); 10] = [
+    (RobotMode::NoController, "NO_CONTROLLER", -1),
+    (RobotMode::Disconnected, "DISCONNECTED", 0),
+    (RobotMode::ConfirmSafety, "CONFIRM_SAFETY", 1),
+    (RobotMode::Booting, "BOOTING", 2),
+    (RobotMode::PowerOff, "POWER_OFF", 3),
+    (RobotMode::PowerOn, "POWER_ON", 4),
+    (RobotMode::Idle, "IDLE", 5),
+    (RobotMode::Backdrive, "BACKDRIVE", 6),
+    (RobotMode::Running, "RUNNING", 7),
+    (RobotMode::UpdatingFirmware, "UPDATING_FIRMWARE", 8),
+];
+
+impl RobotMode {
+    pub fn from_name(name: &str) -> Option<Self> {
+        ROBOT_MODES.iter().find(|m| m.1 == name).map(|m| m.0)
+    }
+
+    /// From RTDE's `robot_mode`.
+    pub fn from_rtde(code: i32) -> Option<Self> {
+        ROBOT_MODES.iter().find(|m| m.2 == code).map(|m| m.0)
+    }
+}
+
+/// The safety system's mode, as the dashboard names it and RTDE numbers it (`safety_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SafetyMode {
+    Normal,
+    Reduced,
+    ProtectiveStop,
+    Recovery,
+    SafeguardStop,
+    SystemEmergencyStop,
+    RobotEmergencyStop,
+    Violation,
+    Fault,
+    AutomaticModeSafeguardStop,
+    SystemThreePositionEnablingStop,
+}
+
+const SAFETY_MODES: [(SafetyMode, &str, i32); 11] = [
+    (SafetyMode::Normal, "NORMAL", 1),
+    (SafetyMode::Reduced, "REDUCED", 2),
+    (SafetyMode::ProtectiveStop, "PROTECTIVE_STOP", 3),
+    (SafetyMode::Recovery, "RECOVERY", 4),
+    (SafetyMode::SafeguardStop, "SAFEGUARD_STOP", 5),
+    (SafetyMode::SystemEmergencyStop, "SYSTEM_EMERGENCY_STOP", 6),
+    (SafetyMode::RobotEmergencyStop, "ROBOT_EMERGENCY_STOP", 7),
+    (SafetyMode::Violation, "VIOLATION", 8),
+    (SafetyMode::Fault, "FAULT", 9),
+    (
+        SafetyMode::AutomaticModeSafeguardStop,
+        "AUTOMATIC_MODE_SAFEGUARD_STOP",
+        10,
+    ),
+    (
+        SafetyMode::SystemThreePositionEnablingStop,
+        "SYSTEM_THREE_POSITION_ENABLING_STOP",
+        11,
+    ),
+];
+
+impl SafetyMode {
+    pub fn from_name(name: &str) -> Option<Self> {
+        SAFETY_MODES.iter().find(|m| m.1 == name).map(|m| m.0)
+    }
+
+    /// From RTDE's `safety_mode`.
+    pub fn from_rtde(code: i32) -> Option<Self> {
+        SAFETY_MODES.iter().find(|m| m.2 == code).map(|m| m.0)
+    }
+
+    pub fn name(self) -> &'static str {
+        SAFETY_MODES
+            .iter()
+            .find(|m| m.0 == self)
+            .map_or("?", |m| m.1)
+    }
+
+    /// Why the arm may not move in this mode, as a fault; `None` where it may (normal or
+    /// reduced). An emergency stop never reads as a protective stop.
+    pub fn fault(self) -> Option<Fault> {
+        let detail = format!("safety mode {}", self.name());
+        match self {
+            SafetyMode::Normal | SafetyMode::Reduced => None,
+            SafetyMode::SystemEmergencyStop | SafetyMode::RobotEmergencyStop => {
+                Some(Fault::EmergencyStop { detail })
+            }
+            SafetyMode::ProtectiveStop => Some(Fault::Controller {
+                detail: format!("protective stop ({detail})"),
+            }),
+            _ => Some(Fault::Controller { detail }),
+        }
+    }
+}
+
+/// What a program is doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgramState {
+    Stopped,
+    Playing,
+    Paused,
+}
+
+/// A parsed reply.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reply {
+    /// The command was carried out (or started: power on and brake release take seconds).
+    Done,
+    RobotMode(RobotMode),
+    SafetyMode(SafetyMode),
+    ProgramState {
+        state: ProgramState,
+        /// `None` where no program is loaded.
+        program: Option<String>,
+    },
+    Running(bool),
+    Version(String),
+    RemoteControl(bool),
+}
+
+impl Command {
+    /// The line sent, newline included.
+    pub fn line(&self) -> &'static str {
+        match self {
+            Command::PowerOn => "power on\n",
+            Command::PowerOff => "power off\n",
+            Command::BrakeRelease => "brake release\n",
+            Command::Stop => "stop\n",
+            Command::RobotMode => "robotmode\n",
+            Command::SafetyMode => "safetymode\n",
+            Command::SafetyStatus => "safetystatus\n",
+            Command::ProgramState => "programState\n",
+            Command::Running => "running\n",
+            Command::PolyscopeVersion => "PolyscopeVersion\n",
+            Command::IsInRemoteControl => "is in remote control\n",
+            Command::CloseSafetyPopup => "close safety popup\n",
+            Command::UnlockProtectiveStop(_) => "unlock protective stop\n",
+            Command::Quit => "quit\n",
+        }
+    }
+
+    /// The reply `line` (without its newline) to this command.
+    pub fn parse_reply(&self, line: &str) -> Result<Reply, DashboardError> {
+        let line = line.trim_end_matches(['\r', '\n']);
+        let command = self.line().trim_end().to_string();
+        let refused = || DashboardError::Refused {
+            command: command.clone(),
+            reply: line.to_string(),
+        };
+        let unexpected = || DashboardError::Unexpected {
+            command: command.clone(),
+            reply: line.to_string(),
+        };
+        if line.starts_with("Failed")
+            || line.starts_with("Could not")
+            || line.contains("not allowed")
+        {
+            return Err(refused());
+        }
+        let expect = |wanted: &str| {
+            if line.eq_ignore_ascii_case(wanted) {
+                Ok(Reply::Done)
+            } else {
+                Err(unexpected())
+            }
+        };
+        let flag = |text: &str| match text {
+            "true" => Ok(true),
+            "false" => Ok(false),
+            _ => Err(unexpected()),
+        };
+        match self {
+            Command::PowerOn => expect("Powering on"),
+            Command::PowerOff => expect("Powering off"),
+            Command::BrakeRelease => expect("Brake releasing"),
+            Command::Stop => expect("Stopped"),
+            Command::CloseSafetyPopup => expect("closing safety popup"),
+            Command::UnlockProtectiveStop(_) => expect("Protective stop releasing"),
+            Command::Quit => expect("Disconnected"),
+            Command::RobotMode => line
+                .strip_prefix("Robotmode: ")
+                .and_then(RobotMode::from_name)
+                .map(Reply::RobotMode)
+                .ok_or_else(unexpected),
+            Command::SafetyMode | Command::SafetyStatus => line
+                .strip_prefix("Safetymode: ")
+                .or_else(|| line.strip_prefix("Safetystatus: "))
+                .and_then(SafetyMode::from_name)
+                .map(Reply::SafetyMode)
+                .ok_or_else(unexpected),
+            Command::ProgramState => {
+                let (state, program) = line.split_once(' ').unwrap_or((line, ""));
+                let state = match state {
+                    "STOPPED" => ProgramState::Stopped,
+                    "PLAYING" => ProgramState::Playing,
+                    "PAUSED" => ProgramState::Paused,
+                    _ => return Err(unexpected()),
+                };
+                let program =
+                    (!program.is_empty() && program != "null").then(|| program.to_string());
+                Ok(Reply::ProgramState { state, program })
+            }
+            Command::Running => line
+                .strip_prefix("Program running: ")
+                .ok_or_else(unexpected)
+                .and_then(flag)
+                .map(Reply::Running),
+            Command::IsInRemoteControl => flag(line).map(Reply::RemoteControl),
+            Command::PolyscopeVersion => {
+                if line.starts_with("URSoftware ") {
+                    Ok(Reply::Version(line.to_string()))
+                } else {
+                    Err(unexpected())
+                }
+            }
+        }
+    }
+}
+
+/// Checks the server's first line.
+pub fn check_greeting(line: &str) -> Result<(), DashboardError> {
+    let line = line.trim_end_matches(['\r', '\n']);
+    if line == GREETING {
+        Ok(())
+    } else {
+        Err(DashboardError::Greeting(line.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row by row: a command, a reply line, what it parses to.
+    #[test]
+    fn replies_parse_row_by_row() {
+        let rows: Vec<(Command, &str, Reply)> = vec![
+            (Command::PowerOn, "Powering on", Reply::Done),
+            (Command::BrakeRelease, "Brake releasing", Reply::Done),
+            (
+                Command::RobotMode,
+                "Robotmode: RUNNING",
+                Reply::RobotMode(RobotMode::Running),
+            ),
+            (
+                Command::RobotMode,
+                "Robotmode: POWER_OFF\r\n",
+                Reply::RobotMode(RobotMode::PowerOff),
+            ),
+            (
+                Command::SafetyMode,
+                "Safetymode: PROTECTIVE_STOP",
+                Reply::SafetyMode(SafetyMode::ProtectiveStop),
+            ),
+            (
+                Command::SafetyStatus,
+                "Safetystatus: ROBOT_EMERGENCY_STOP",
+                Reply::SafetyMode(SafetyMode::RobotEmergencyStop),
+            ),
+            (
+                Command::ProgramState,
+                "PLAYING aurl_episode",
+                Reply::ProgramState {
+                    state: ProgramState::Playing,
+                    program: Some("aurl_episode".into()),
+                },
+            ),
+            (
+                Command::ProgramState,
+                "STOPPED null",
+                Reply::ProgramState {
+                    state: ProgramState::Stopped,
+                    program: None,
+                },
+            ),
+            (
+                Command::Running,
+                "Program running: false",
+                Reply::Running(false),
+            ),
+            (
+                Command::IsInRemoteControl,
+                "true",
+                Reply::RemoteControl(true),
+            ),
+            (
+                Command::PolyscopeVersion,
+                "URSoftware 3.15.7.106331 (Aug 20 2021)",
+                Reply::Version("URSoftware 3.15.7.106331 (Aug 20 2021)".into()),
+            ),
+            (
+                Command::UnlockProtectiveStop(UserConsent::given_explicitly()),
+                "Protective stop releasing",
+                Reply::Done,
+            ),
+        ];
+        for (command, line, expected) in rows {
+            assert_eq!(
+                command.parse_reply(line),
+                Ok(expected),
+                "{command:?} {line:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn refusals_and_strangers_are_errors_naming_the_command() {
+        let err = Command::PowerOn
+            .parse_reply("Failed to execute: power on")
+            .unwrap_err();
+        assert!(matches!(err, DashboardError::Refused { .. }), "{err}");
+        assert!(err.to_string().contains("power on"));
+        let err = Command::RobotMode
+            .parse_reply("Robotmode: FLYING")
+            .unwrap_err();
+        assert!(matches!(err, DashboardError::Unexpected { .. }), "{err}");
+        assert!(Command::IsInRemoteControl.parse_reply("maybe").is_err());
+        assert!(check_greeting(GREETING).is_ok());
+        assert!(check_greeting("SSH-2.0-OpenSSH_8.9").is_err());
+    }
+
+    /// The dashboard's and RTDE's numbering agree, and only the two e-stops read as one.
+    #[test]
+    fn safety_modes_map_onto_faults() {
+        for (mode, name, code) in SAFETY_MODES {
+            assert_eq!(SafetyMode::from_name(name), Some(mode));
+            assert_eq!(SafetyMode::from_rtde(code), Some(mode));
+        }
+        for (mode, name, code) in ROBOT_MODES {
+            assert_eq!(RobotMode::from_name(name), Some(mode));
+            assert_eq!(RobotMode::from_rtde(code), Some(mode));
+        }
+        assert_eq!(SafetyMode::Normal.fault(), None);
+        assert_eq!(SafetyMode::Reduced.fault(), None);
+        let e = SafetyMode::RobotEmergencyStop.fault().unwrap();
+        assert!(matches!(e, Fault::EmergencyStop { .. }) && !e.is_protective_stop());
+        let p = SafetyMode::ProtectiveStop.fault().unwrap();
+        assert!(p.is_protective_stop() && !matches!(p, Fault::EmergencyStop { .. }));
+    }
+}
