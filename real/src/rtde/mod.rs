@@ -6,10 +6,12 @@
 //! malformed or unexpected byte sequence is an [`RtdeError`] that says what is wrong, never a
 //! panic.
 
+mod client;
 mod framer;
 mod message;
 mod value;
 
+pub use client::{ClientError, ControllerVersion, Received, RtdeClient};
 pub use framer::Framer;
 pub use message::{Level, Recipe, Reply, Request, Text, Version, frame, kind};
 pub use value::{FieldType, Value};
