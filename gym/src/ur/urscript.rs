@@ -8,12 +8,27 @@
 use crate::primitive::{Movej, Trajectory};
 use crate::robot::JointVector;
 use crate::task::TaskSpec;
+use crate::ur::controller::Motion;
 use thiserror::Error;
 
 #[derive(Debug, Error, PartialEq)]
 pub enum ScriptError {
     #[error("{what} is {value}: a program is made of finite numbers only")]
     NotFinite { what: String, value: f64 },
+    /// What the controller says of a program it will not run, with the line.
+    #[error("syntax_error_on_line:{line}:{text}: {why}")]
+    Syntax {
+        line: usize,
+        text: String,
+        why: String,
+    },
+}
+
+/// A program of the subset this project sends, as the controller would run it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Program {
+    pub name: String,
+    pub motions: Vec<Motion>,
 }
 
 fn number(what: impl Fn() -> String, v: f64) -> Result<String, ScriptError> {
@@ -77,11 +92,150 @@ pub fn reset_script(task: &TaskSpec) -> Result<String, ScriptError> {
     Ok(out)
 }
 
+/// Parses a program of the subset [`episode_script`] and [`reset_script`] write: `#` comments,
+/// one `def NAME():` with an indented body of `sync()`, `speedj([6], a)`, `stopj(a)` and
+/// `movej([6], a=A, v=V)`, then `end`. Anything else is refused as the controller refuses a
+/// program, by line: the emulated controller runs only what the real backend sends.
+pub fn parse(script: &str) -> Result<Program, ScriptError> {
+    let mut name = None;
+    let mut ended = false;
+    let mut motions = Vec::new();
+    let mut last = 0;
+    for (index, raw) in script.lines().enumerate() {
+        let line = index + 1;
+        last = line;
+        let text = raw.trim();
+        let syntax = |why: &str| ScriptError::Syntax {
+            line,
+            text: text.to_string(),
+            why: why.to_string(),
+        };
+        if text.is_empty() || text.starts_with('#') {
+            continue;
+        }
+        if ended {
+            return Err(syntax("a statement after the program's end"));
+        }
+        if name.is_none() {
+            let def = raw
+                .strip_prefix("def ")
+                .and_then(|r| r.strip_suffix("():"))
+                .filter(|n| {
+                    !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                });
+            name = Some(
+                def.ok_or_else(|| syntax("a program begins with def NAME(): at column 0"))?
+                    .to_string(),
+            );
+            continue;
+        }
+        if raw == "end" {
+            ended = true;
+            continue;
+        }
+        if !raw.starts_with(' ') {
+            return Err(syntax("a statement of the body is indented"));
+        }
+        let (function, args) = text
+            .strip_suffix(')')
+            .and_then(|t| t.split_once('('))
+            .ok_or_else(|| syntax("a call, f(...)"))?;
+        let number = |s: &str| -> Result<f64, ScriptError> {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| syntax(&format!("{:?} is not a number", s.trim())))
+        };
+        let vector = |s: &str| -> Result<JointVector, ScriptError> {
+            let inner = s
+                .trim()
+                .strip_prefix('[')
+                .and_then(|s| s.strip_suffix(']'))
+                .ok_or_else(|| syntax("a joint vector, [q0, ..., q5]"))?;
+            let values = inner
+                .split(',')
+                .map(number)
+                .collect::<Result<Vec<_>, _>>()?;
+            values.try_into().map_err(|v: Vec<f64>| {
+                syntax(&format!("a joint vector of {} values, not 6", v.len()))
+            })
+        };
+        // The vector, then the rest of the arguments.
+        let split_vector = |args: &str| -> Result<(JointVector, Vec<String>), ScriptError> {
+            let close = args
+                .find(']')
+                .ok_or_else(|| syntax("a joint vector, [q0, ..., q5]"))?;
+            let rest = args[close + 1..].trim();
+            let rest = rest
+                .strip_prefix(',')
+                .ok_or_else(|| syntax("arguments after the vector"))?;
+            Ok((
+                vector(&args[..=close])?,
+                rest.split(',').map(|a| a.trim().to_string()).collect(),
+            ))
+        };
+        match function {
+            "sync" if args.trim().is_empty() => {}
+            "speedj" => {
+                let (qd, rest) = split_vector(args)?;
+                let [acc] = rest.as_slice() else {
+                    return Err(syntax("speedj(qd, a): this project sends no time argument"));
+                };
+                motions.push(Motion::Speedj {
+                    qd,
+                    acc: number(acc)?,
+                });
+            }
+            "stopj" => motions.push(Motion::Stopj { acc: number(args)? }),
+            "movej" => {
+                let (q, rest) = split_vector(args)?;
+                let named = |key: &str| -> Result<f64, ScriptError> {
+                    rest.iter()
+                        .find_map(|a| a.strip_prefix(key))
+                        .ok_or_else(|| syntax(&format!("movej(q, a=..., v=...) without {key}")))
+                        .and_then(number)
+                };
+                if rest.len() != 2 {
+                    return Err(syntax("movej(q, a=..., v=...)"));
+                }
+                motions.push(Motion::Movej(Movej {
+                    q,
+                    a: named("a=")?,
+                    v: named("v=")?,
+                }));
+            }
+            other => {
+                return Err(syntax(&format!(
+                    "{other}() is not among the calls aurl sends (sync, speedj, stopj, movej)"
+                )));
+            }
+        }
+    }
+    let Some(name) = name else {
+        return Err(ScriptError::Syntax {
+            line: last,
+            text: String::new(),
+            why: "no program".into(),
+        });
+    };
+    if !ended {
+        return Err(ScriptError::Syntax {
+            line: last,
+            text: String::new(),
+            why: "the program has no end".into(),
+        });
+    }
+    Ok(Program { name, motions })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::primitive::trajectory;
     use crate::task::TaskId;
+    use crate::ur::controller::program;
+    use rand::SeedableRng;
     use std::path::PathBuf;
 
     fn expected(name: &str) -> String {
@@ -108,6 +262,84 @@ mod tests {
                 expected(&format!("{task}.reset.script")),
                 "{task}"
             );
+        }
+    }
+
+    /// What the scripts say is what the controller model runs: random actions of every task,
+    /// and every task's reset.
+    #[test]
+    fn every_script_parses_back_to_its_motions() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for task in TaskId::ALL {
+            let spec = task.spec();
+            for _ in 0..20 {
+                let t = trajectory(&spec, &spec.sample_action(&mut rng)).unwrap();
+                let parsed = parse(&episode_script(&t).unwrap()).unwrap();
+                assert_eq!(parsed.name, "aurl_episode");
+                // Six decimals: within 5e-7 of what was meant.
+                assert_eq!(parsed.motions.len(), program(&t).len());
+                for (a, b) in parsed.motions.iter().zip(program(&t)) {
+                    let close = |x: f64, y: f64| (x - y).abs() <= 5e-7;
+                    match (a, b) {
+                        (Motion::Speedj { qd, acc }, Motion::Speedj { qd: q2, acc: a2 }) => {
+                            assert!(
+                                close(*acc, a2) && qd.iter().zip(&q2).all(|(x, y)| close(*x, *y))
+                            );
+                        }
+                        (Motion::Stopj { acc }, Motion::Stopj { acc: a2 }) => {
+                            assert!(close(*acc, a2))
+                        }
+                        other => panic!("{task}: {other:?}"),
+                    }
+                }
+            }
+            let reset = parse(&reset_script(&spec).unwrap()).unwrap();
+            assert_eq!(
+                reset.motions,
+                spec.reset_moves
+                    .iter()
+                    .map(|m| Motion::Movej(*m))
+                    .collect::<Vec<_>>()
+            );
+        }
+    }
+
+    /// Row by row: programs the emulated controller refuses, and the line it names.
+    #[test]
+    fn programs_outside_the_subset_are_refused_by_line() {
+        let rows = [
+            ("def p():\n  popup(\"hi\")\nend\n", 2, "popup"),
+            (
+                "def p():\n  speedj([0, 0, 0, 0, 0, 0], 1.0, 0.5)\nend\n",
+                2,
+                "time argument",
+            ),
+            ("def p():\n  speedj([0, 0, 0], 1.0)\nend\n", 2, "3 values"),
+            ("def p():\n  stopj(fast)\nend\n", 2, "not a number"),
+            ("def p():\n  stopj(1.0)\n", 2, "no end"),
+            ("  def p():\nend\n", 1, "column 0"),
+            ("def p():\nstopj(1.0)\nend\n", 2, "indented"),
+            (
+                "def p():\n  stopj(1.0)\nend\n  stopj(1.0)\n",
+                4,
+                "after the program",
+            ),
+            (
+                "def p():\n  movej([0, 0, 0, 0, 0, 0], a=1.4)\nend\n",
+                2,
+                "movej",
+            ),
+            ("def p():\n  stopj(NaN)\nend\n", 2, "not a number"),
+        ];
+        for (script, line, why) in rows {
+            match parse(script) {
+                Err(ScriptError::Syntax {
+                    line: l, why: w, ..
+                }) => {
+                    assert!(l == line && w.contains(why), "{script:?}: line {l}, {w}");
+                }
+                other => panic!("{script:?}: {other:?}"),
+            }
         }
     }
 
