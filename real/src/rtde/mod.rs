@@ -9,11 +9,13 @@
 mod client;
 mod framer;
 mod message;
+mod server;
 mod value;
 
 pub use client::{ClientError, ControllerVersion, Received, RtdeClient};
 pub use framer::Framer;
 pub use message::{Level, Recipe, Reply, Request, Text, Version, frame, kind};
+pub use server::{FieldTable, ServerConfig, ServerError, StateSource, serve};
 pub use value::{FieldType, Value};
 
 use thiserror::Error;
