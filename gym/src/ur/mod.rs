@@ -20,4 +20,4 @@ pub use fault::{Fault, deserialize_optional_fault};
 pub use kinematics::{DhJoint, Pose, UR10_DH, base_in_base_link, flange_pose, ur_pose};
 pub use preflight::{Preflight, Violation, Workspace, preflight};
 pub use safety::{ForceLimit, ForceMonitor, UR_DEFAULT_FORCE_LIMIT};
-pub use urscript::{Program, ScriptError, episode_script, parse, reset_script};
+pub use urscript::{Program, ScriptError, Watchdog, episode_script, parse, reset_script};

@@ -15,6 +15,8 @@ use thiserror::Error;
 pub enum ScriptError {
     #[error("{what} is {value}: a program is made of finite numbers only")]
     NotFinite { what: String, value: f64 },
+    #[error("a watchdog on input register {0}: external clients own registers 24-47")]
+    WatchdogRegister(u8),
     /// What the controller says of a program it will not run, with the line.
     #[error("syntax_error_on_line:{line}:{text}: {why}")]
     Syntax {
@@ -29,6 +31,34 @@ pub enum ScriptError {
 pub struct Program {
     pub name: String,
     pub motions: Vec<Motion>,
+    pub watchdog: Option<Watchdog>,
+}
+
+/// The controller stops the program when the client has not written input integer register
+/// `register` for longer than `1 / frequency_hz` s: a client that dies stops the arm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Watchdog {
+    /// 24-47, the registers of external clients.
+    pub register: u8,
+    pub frequency_hz: f64,
+}
+
+impl Watchdog {
+    /// The RTDE input field the client must keep writing.
+    pub fn field(&self) -> String {
+        format!("input_int_register_{}", self.register)
+    }
+
+    fn line(&self) -> Result<String, ScriptError> {
+        if !(24..=47).contains(&self.register) {
+            return Err(ScriptError::WatchdogRegister(self.register));
+        }
+        Ok(format!(
+            "  rtde_set_watchdog(\"{}\", {}, \"stop\")\n",
+            self.field(),
+            number(|| "the watchdog's frequency".into(), self.frequency_hz)?
+        ))
+    }
 }
 
 fn number(what: impl Fn() -> String, v: f64) -> Result<String, ScriptError> {
@@ -52,12 +82,20 @@ fn vector(what: impl Fn() -> String, q: &JointVector) -> Result<String, ScriptEr
     Ok(format!("[{}]", items.join(", ")))
 }
 
-/// The program of one episode: `sync()`, the trajectory's `speedj` rows and its `stopj`.
-pub fn episode_script(trajectory: &Trajectory) -> Result<String, ScriptError> {
+/// The program of one episode: with a watchdog, its `rtde_set_watchdog` first; then `sync()`,
+/// the trajectory's `speedj` rows and its `stopj`.
+pub fn episode_script(
+    trajectory: &Trajectory,
+    watchdog: Option<&Watchdog>,
+) -> Result<String, ScriptError> {
     let mut out = format!(
-        "# aurl: {} episode, action {:?}\ndef aurl_episode():\n  sync()\n",
+        "# aurl: {} episode, action {:?}\ndef aurl_episode():\n",
         trajectory.task, trajectory.action
     );
+    if let Some(w) = watchdog {
+        out.push_str(&w.line()?);
+    }
+    out.push_str("  sync()\n");
     for (k, row) in trajectory.rows.iter().enumerate() {
         let what = || format!("row {k}'s speed");
         out.push_str(&format!(
@@ -100,6 +138,7 @@ pub fn parse(script: &str) -> Result<Program, ScriptError> {
     let mut name = None;
     let mut ended = false;
     let mut motions = Vec::new();
+    let mut watchdog = None;
     let mut last = 0;
     for (index, raw) in script.lines().enumerate() {
         let line = index + 1;
@@ -177,6 +216,28 @@ pub fn parse(script: &str) -> Result<Program, ScriptError> {
         };
         match function {
             "sync" if args.trim().is_empty() => {}
+            "rtde_set_watchdog" => {
+                let parts: Vec<&str> = args.split(',').map(str::trim).collect();
+                let [field, frequency, "\"stop\""] = parts.as_slice() else {
+                    return Err(syntax(
+                        "rtde_set_watchdog(\"input_int_register_N\", F, \"stop\")",
+                    ));
+                };
+                let register = field
+                    .strip_prefix("\"input_int_register_")
+                    .and_then(|r| r.strip_suffix('"'))
+                    .and_then(|r| r.parse::<u8>().ok())
+                    .filter(|r| (24..=47).contains(r))
+                    .ok_or_else(|| syntax("a watchdog on input_int_register_24 ... 47"))?;
+                let frequency_hz = number(frequency)?;
+                if frequency_hz <= 0.0 {
+                    return Err(syntax("a watchdog's frequency is more than 0"));
+                }
+                watchdog = Some(Watchdog {
+                    register,
+                    frequency_hz,
+                });
+            }
             "speedj" => {
                 let (qd, rest) = split_vector(args)?;
                 let [acc] = rest.as_slice() else {
@@ -226,7 +287,11 @@ pub fn parse(script: &str) -> Result<Program, ScriptError> {
             why: "the program has no end".into(),
         });
     }
-    Ok(Program { name, motions })
+    Ok(Program {
+        name,
+        motions,
+        watchdog,
+    })
 }
 
 #[cfg(test)]
@@ -253,7 +318,7 @@ mod tests {
             let spec = task.spec();
             let t = trajectory(&spec, &spec.action_space.center()).unwrap();
             assert_eq!(
-                episode_script(&t).unwrap(),
+                episode_script(&t, None).unwrap(),
                 expected(&format!("{task}.episode.script")),
                 "{task}"
             );
@@ -274,7 +339,7 @@ mod tests {
             let spec = task.spec();
             for _ in 0..20 {
                 let t = trajectory(&spec, &spec.sample_action(&mut rng)).unwrap();
-                let parsed = parse(&episode_script(&t).unwrap()).unwrap();
+                let parsed = parse(&episode_script(&t, None).unwrap()).unwrap();
                 assert_eq!(parsed.name, "aurl_episode");
                 // Six decimals: within 5e-7 of what was meant.
                 assert_eq!(parsed.motions.len(), program(&t).len());
@@ -304,6 +369,31 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_watchdog_goes_first_and_reads_back() {
+        let spec = TaskId::Swatting.spec();
+        let t = trajectory(&spec, &spec.action_space.center()).unwrap();
+        let w = Watchdog {
+            register: 24,
+            frequency_hz: 10.0,
+        };
+        let script = episode_script(&t, Some(&w)).unwrap();
+        assert!(script.contains(
+            "def aurl_episode():\n  rtde_set_watchdog(\"input_int_register_24\", 10.000000, \"stop\")\n  sync()\n"
+        ));
+        assert_eq!(parse(&script).unwrap().watchdog, Some(w));
+        assert!(
+            episode_script(
+                &t,
+                Some(&Watchdog {
+                    register: 3,
+                    frequency_hz: 10.0
+                })
+            )
+            .is_err()
+        );
+    }
+
     /// Row by row: programs the emulated controller refuses, and the line it names.
     #[test]
     fn programs_outside_the_subset_are_refused_by_line() {
@@ -330,6 +420,16 @@ mod tests {
                 "movej",
             ),
             ("def p():\n  stopj(NaN)\nend\n", 2, "not a number"),
+            (
+                "def p():\n  rtde_set_watchdog(\"input_int_register_3\", 10, \"stop\")\nend\n",
+                2,
+                "24 ... 47",
+            ),
+            (
+                "def p():\n  rtde_set_watchdog(\"input_int_register_24\", 10, \"pause\")\nend\n",
+                2,
+                "rtde_set_watchdog",
+            ),
         ];
         for (script, line, why) in rows {
             match parse(script) {
@@ -348,14 +448,14 @@ mod tests {
         let spec = TaskId::Swatting.spec();
         let mut t = trajectory(&spec, &spec.action_space.center()).unwrap();
         t.rows[0].qd[1] = f64::NAN;
-        let err = episode_script(&t).unwrap_err().to_string();
+        let err = episode_script(&t, None).unwrap_err().to_string();
         assert!(
             err.contains("row 0's speed, joint 1") && err.contains("NaN"),
             "{err}"
         );
         t.rows[0].qd[1] = 1.0;
         t.stop_acc = f64::INFINITY;
-        let err = episode_script(&t).unwrap_err().to_string();
+        let err = episode_script(&t, None).unwrap_err().to_string();
         assert!(err.contains("stop's deceleration"), "{err}");
     }
 }
