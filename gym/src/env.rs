@@ -4,7 +4,7 @@
 //! action's motion primitive, records it and terminates. Learning code and users drive the
 //! simulator and the real robot alike through this.
 
-use crate::backend::RobotBackend;
+use crate::backend::{BackendFailure, RobotBackend};
 use crate::episode::{Audio, Episode};
 use crate::primitive::trajectory;
 use crate::robot::JointVector;
@@ -51,8 +51,13 @@ pub enum EnvError {
     Action(#[from] SpaceError),
     #[error("step() called before reset() or after the episode terminated")]
     NeedsReset,
-    #[error("backend: {0}")]
-    Backend(Box<dyn std::error::Error + Send + Sync>),
+    /// The backend failed; `fault` says whether the robot stopped, and why.
+    #[error("backend: {source}")]
+    Backend {
+        fault: Option<crate::ur::Fault>,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
 }
 
 /// Gymnasium's `Env`.
@@ -81,16 +86,18 @@ pub struct TaskEnv<B: RobotBackend> {
     reward: Option<RewardFn>,
 }
 
-/// Audio sample rate of every recording, Hz.
+/// The simulator's audio sample rate, Hz (a real backend's is its sound card's:
+/// [`RobotBackend::sample_rate`]).
 pub const SAMPLE_RATE: u32 = 44_100;
 
 impl<B: RobotBackend> TaskEnv<B> {
     /// `seed` starts the stream of episode seeds used when `reset` is given none.
     pub fn new(spec: TaskSpec, backend: B, seed: u64) -> Self {
+        let rate = backend.sample_rate();
         let observation_space = ObservationSpace {
             channels: spec.channels(),
-            sample_rate: SAMPLE_RATE,
-            max_samples: (spec.clip_seconds * f64::from(SAMPLE_RATE)).round() as usize,
+            sample_rate: rate,
+            max_samples: (spec.clip_seconds * f64::from(rate)).round() as usize,
             low: -1.0,
             high: 1.0,
         };
@@ -132,8 +139,16 @@ impl<B: RobotBackend> TaskEnv<B> {
     }
 }
 
-fn backend_error<E: std::error::Error + Send + Sync + 'static>(e: E) -> EnvError {
-    EnvError::Backend(Box::new(e))
+/// The backend's error, after stopping the arm (whatever failed, nothing keeps moving); a failed
+/// stop is logged, the first error is the one reported.
+fn stopped_after<B: RobotBackend>(backend: &mut B, e: B::Error) -> EnvError {
+    if let Err(stop) = backend.stop() {
+        tracing::error!("stopping the arm after a failed {}: {stop}", backend.name());
+    }
+    EnvError::Backend {
+        fault: e.fault().cloned(),
+        source: Box::new(e),
+    }
 }
 
 impl<B: RobotBackend> Env for TaskEnv<B> {
@@ -149,15 +164,15 @@ impl<B: RobotBackend> Env for TaskEnv<B> {
 
     fn reset(&mut self, seed: Option<u64>) -> Result<(Observation, Info), EnvError> {
         let seed = seed.unwrap_or_else(|| self.seeds.next_u64());
-        self.backend
-            .reset(&self.spec, seed)
-            .map_err(backend_error)?;
+        if let Err(e) = self.backend.reset(&self.spec, seed) {
+            return Err(stopped_after(&mut self.backend, e));
+        }
         self.current_seed = Some(seed);
         let mut info = Info::new();
         info.insert("seed".into(), seed.into());
         info.insert("task".into(), self.spec.name.into());
         let audio = Audio {
-            sample_rate: SAMPLE_RATE,
+            sample_rate: self.observation_space.sample_rate,
             channel_names: self
                 .spec
                 .microphones
@@ -178,7 +193,10 @@ impl<B: RobotBackend> Env for TaskEnv<B> {
     fn step(&mut self, action: &[f64]) -> Result<Step<Observation>, EnvError> {
         let seed = self.current_seed.ok_or(EnvError::NeedsReset)?;
         let trajectory = trajectory(&self.spec, action)?;
-        let episode = self.backend.execute(&trajectory).map_err(backend_error)?;
+        let episode = match self.backend.execute(&trajectory) {
+            Ok(episode) => episode,
+            Err(e) => return Err(stopped_after(&mut self.backend, e)),
+        };
         self.current_seed = None;
         let reward = self.reward.as_mut().map_or(0.0, |f| f(&episode));
         let mut info = Info::new();

@@ -223,21 +223,20 @@ fn run_episode<B: RobotBackend>(
     let seed = episode_seed(plan.seed, episode);
     let trajectory =
         trajectory(&plan.spec, action).map_err(|e| fail("trajectory", None, Box::new(e)))?;
-    backend
-        .reset(&plan.spec, seed)
-        .map_err(|e| fail("reset", e.fault().cloned(), Box::new(e)))?;
+    // Whatever fails, reset (moves too, on a robot) or execute, the arm is stopped before the
+    // error goes up; a failed stop is logged, the first error is the one reported.
+    let stopped = |backend: &mut B, stage: &'static str, e: B::Error| {
+        if let Err(stop) = backend.stop() {
+            tracing::error!("episode {episode}: stopping the arm after a failed {stage}: {stop}");
+        }
+        fail(stage, e.fault().cloned(), Box::new(e))
+    };
+    if let Err(e) = backend.reset(&plan.spec, seed) {
+        return Err(stopped(backend, "reset", e));
+    }
     let result = match backend.execute(&trajectory) {
         Ok(episode) => episode,
-        Err(e) => {
-            // Whatever went wrong, the arm is stopped before the error goes up; a failed stop
-            // is logged, the execute error is the one reported.
-            if let Err(stop) = backend.stop() {
-                tracing::error!(
-                    "episode {episode}: stopping the arm after a failed execute: {stop}"
-                );
-            }
-            return Err(fail("execute", e.fault().cloned(), Box::new(e)));
-        }
+        Err(e) => return Err(stopped(backend, "execute", e)),
     };
     let mut audio = result
         .audio

@@ -103,11 +103,13 @@ pub enum SafetyMode {
     RobotEmergencyStop,
     Violation,
     Fault,
+    ValidateJointId,
+    Undefined,
     AutomaticModeSafeguardStop,
     SystemThreePositionEnablingStop,
 }
 
-const SAFETY_MODES: [(SafetyMode, &str, i32); 11] = [
+const SAFETY_MODES: [(SafetyMode, &str, i32); 13] = [
     (SafetyMode::Normal, "NORMAL", 1),
     (SafetyMode::Reduced, "REDUCED", 2),
     (SafetyMode::ProtectiveStop, "PROTECTIVE_STOP", 3),
@@ -117,15 +119,17 @@ const SAFETY_MODES: [(SafetyMode, &str, i32); 11] = [
     (SafetyMode::RobotEmergencyStop, "ROBOT_EMERGENCY_STOP", 7),
     (SafetyMode::Violation, "VIOLATION", 8),
     (SafetyMode::Fault, "FAULT", 9),
+    (SafetyMode::ValidateJointId, "VALIDATE_JOINT_ID", 10),
+    (SafetyMode::Undefined, "UNDEFINED_SAFETY_MODE", 11),
     (
         SafetyMode::AutomaticModeSafeguardStop,
         "AUTOMATIC_MODE_SAFEGUARD_STOP",
-        10,
+        12,
     ),
     (
         SafetyMode::SystemThreePositionEnablingStop,
         "SYSTEM_THREE_POSITION_ENABLING_STOP",
-        11,
+        13,
     ),
 ];
 
@@ -149,16 +153,16 @@ impl SafetyMode {
     /// Why the arm may not move in this mode, as a fault; `None` where it may (normal or
     /// reduced). An emergency stop never reads as a protective stop.
     pub fn fault(self) -> Option<Fault> {
-        let detail = format!("safety mode {}", self.name());
         match self {
             SafetyMode::Normal | SafetyMode::Reduced => None,
             SafetyMode::SystemEmergencyStop | SafetyMode::RobotEmergencyStop => {
-                Some(Fault::EmergencyStop { detail })
+                Some(Fault::EmergencyStop {
+                    detail: format!("safety mode {}", self.name()),
+                })
             }
-            SafetyMode::ProtectiveStop => Some(Fault::Controller {
-                detail: format!("protective stop ({detail})"),
+            _ => Some(Fault::SafetyStop {
+                mode: self.name().to_string(),
             }),
-            _ => Some(Fault::Controller { detail }),
         }
     }
 }
@@ -221,9 +225,14 @@ impl Command {
             command: command.clone(),
             reply: line.to_string(),
         };
-        if line.starts_with("Failed")
-            || line.starts_with("Could not")
-            || line.contains("not allowed")
+        // Refusals, in the words the server uses (CB3's are lower case, e-Series' capitalised):
+        // "Failed to execute: ...", "could not understand: '...'", "Cannot unlock protective
+        // stop until 5s after occurrence", "... not allowed ...".
+        let lower = line.to_ascii_lowercase();
+        if ["failed", "could not", "cannot"]
+            .iter()
+            .any(|p| lower.starts_with(p))
+            || lower.contains("not allowed")
         {
             return Err(refused());
         }
@@ -385,17 +394,45 @@ mod tests {
             .unwrap_err();
         assert!(matches!(err, DashboardError::Unexpected { .. }), "{err}");
         assert!(Command::IsInRemoteControl.parse_reply("maybe").is_err());
+        let early = "Cannot unlock protective stop until 5s after occurrence. Always inspect cause of protective stop before unlocking";
+        let err = Command::UnlockProtectiveStop(UserConsent::given_explicitly())
+            .parse_reply(early)
+            .unwrap_err();
+        assert!(matches!(err, DashboardError::Refused { .. }), "{err}");
+        let err = Command::IsInRemoteControl
+            .parse_reply("could not understand: 'is in remote control'")
+            .unwrap_err();
+        assert!(matches!(err, DashboardError::Refused { .. }), "{err}");
         assert!(check_greeting(GREETING).is_ok());
         assert!(check_greeting("SSH-2.0-OpenSSH_8.9").is_err());
     }
 
-    /// The dashboard's and RTDE's numbering agree, and only the two e-stops read as one.
+    /// RTDE's `safety_mode` numbers, as Universal Robots lists them, and only the two e-stops
+    /// read as one.
     #[test]
     fn safety_modes_map_onto_faults() {
-        for (mode, name, code) in SAFETY_MODES {
+        let documented = [
+            (1, "NORMAL"),
+            (2, "REDUCED"),
+            (3, "PROTECTIVE_STOP"),
+            (4, "RECOVERY"),
+            (5, "SAFEGUARD_STOP"),
+            (6, "SYSTEM_EMERGENCY_STOP"),
+            (7, "ROBOT_EMERGENCY_STOP"),
+            (8, "VIOLATION"),
+            (9, "FAULT"),
+            (10, "VALIDATE_JOINT_ID"),
+            (11, "UNDEFINED_SAFETY_MODE"),
+            (12, "AUTOMATIC_MODE_SAFEGUARD_STOP"),
+            (13, "SYSTEM_THREE_POSITION_ENABLING_STOP"),
+        ];
+        for (code, name) in documented {
+            let mode = SafetyMode::from_rtde(code).unwrap_or_else(|| panic!("{code}"));
+            assert_eq!(mode.name(), name);
             assert_eq!(SafetyMode::from_name(name), Some(mode));
-            assert_eq!(SafetyMode::from_rtde(code), Some(mode));
         }
+        assert_eq!(SafetyMode::from_rtde(14), None);
+        assert_eq!(SafetyMode::from_rtde(0), None);
         for (mode, name, code) in ROBOT_MODES {
             assert_eq!(RobotMode::from_name(name), Some(mode));
             assert_eq!(RobotMode::from_rtde(code), Some(mode));
@@ -406,5 +443,7 @@ mod tests {
         assert!(matches!(e, Fault::EmergencyStop { .. }) && !e.is_protective_stop());
         let p = SafetyMode::ProtectiveStop.fault().unwrap();
         assert!(p.is_protective_stop() && !matches!(p, Fault::EmergencyStop { .. }));
+        let s = SafetyMode::SafeguardStop.fault().unwrap();
+        assert!(matches!(s, Fault::SafetyStop { .. }) && !s.is_protective_stop());
     }
 }

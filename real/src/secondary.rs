@@ -25,7 +25,8 @@ pub enum SecondaryError {
 
 /// Checks `script` and sends it; returns what the controller will run.
 pub fn send_program(stream: &mut impl Write, script: &str) -> Result<Program, SecondaryError> {
-    if script.len() > MAX_PROGRAM_BYTES {
+    // With the newline it may add: what the reader at the other end counts.
+    if script.len() + usize::from(!script.ends_with('\n')) > MAX_PROGRAM_BYTES {
         return Err(SecondaryError::TooLong);
     }
     let program = parse(script)?;

@@ -20,7 +20,7 @@ fn known_packages_byte_for_byte() {
         Request::ControllerVersion.encode(Version::V2).unwrap(),
         [0x00, 0x03, b'v']
     );
-    // Setup outputs at 125 Hz for two fields: size 3 + 8 + 21.
+    // Setup outputs at 125 Hz for two fields: size 3 + 8 + 18 ("timestamp,actual_q").
     let setup = Request::SetupOutputs {
         frequency: Some(125.0),
         names: vec!["timestamp".into(), "actual_q".into()],

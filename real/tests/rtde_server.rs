@@ -120,3 +120,43 @@ fn a_version_1_controller_streams_without_recipe_ids() {
     drop(client);
     server.join().unwrap();
 }
+
+/// A client asking for outputs at a frequency that is no frequency (0, negative, vanishing, not
+/// a number) gets an error from the session, never a crash of the emulated controller.
+#[test]
+fn a_frequency_that_is_no_frequency_ends_the_session_with_an_error() {
+    use aurl_real::rtde::{Reply, Request, frame, kind};
+    use std::io::{Read, Write};
+    for frequency in [0.0, -1.0, 1e-300, f64::NAN] {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let server = std::thread::spawn(move || {
+            let (stream, _) = listener.accept().unwrap();
+            let config = ServerConfig {
+                controller_version: (3, 15, 7, 0),
+                versions: vec![2],
+                rate_hz: 125.0,
+                fields: FieldTable::cb3(),
+            };
+            serve(stream, &config, &Arc::new(Mutex::new(Clock::default())))
+        });
+        let mut stream = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+        stream
+            .write_all(&Request::ProtocolVersion(2).encode(Version::V2).unwrap())
+            .unwrap();
+        let mut reply = [0u8; 4];
+        stream.read_exact(&mut reply).unwrap();
+        assert_eq!(
+            Reply::decode(reply[2], &reply[3..], Version::V2).unwrap(),
+            Reply::ProtocolVersion { accepted: true }
+        );
+        let mut payload = frequency.to_be_bytes().to_vec();
+        payload.extend_from_slice(b"timestamp");
+        stream
+            .write_all(&frame(kind::SETUP_OUTPUTS, &payload).unwrap())
+            .unwrap();
+        let result = server.join().expect("the server thread must not panic");
+        let err = result.expect_err("no stream at no frequency").to_string();
+        assert!(err.contains("positive number"), "{frequency}: {err}");
+    }
+}

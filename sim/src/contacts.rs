@@ -141,7 +141,25 @@ fn effective_mass<M: ModelType>(
         Cholesky::new(DMatrix::from_row_slice(nv, nv, &dense))
     });
     let Some(factor) = factor else {
-        return f64::INFINITY;
+        // Never seen: MuJoCo's mass matrix is positive definite. Should it fail, the bodies'
+        // own masses bound the impact instead, rather than a silent infinite one.
+        tracing::warn!("the mass matrix did not factorise; the impact takes the bodies' masses");
+        let m = |b: u16| {
+            let b = b as usize;
+            if data.model().body_weldid()[b] == 0 {
+                f64::INFINITY
+            } else {
+                data.model().body_mass()[b]
+            }
+        };
+        let (m1, m2) = (m(bodies.0), m(bodies.1));
+        return if m1.is_infinite() {
+            m2
+        } else if m2.is_infinite() {
+            m1
+        } else {
+            m1 * m2 / (m1 + m2)
+        };
     };
     let (j1, _) = data.jac(true, false, &point, bodies.0 as usize);
     let (j2, _) = data.jac(true, false, &point, bodies.1 as usize);

@@ -22,6 +22,9 @@ pub enum Fault {
     },
     /// An emergency stop (a button, or the safety system's own): only a person may clear it.
     EmergencyStop { detail: String },
+    /// The real controller's safety system holds the arm, in the mode it names
+    /// (`PROTECTIVE_STOP`, `SAFEGUARD_STOP`, `VIOLATION`, ...): what its dashboard or RTDE said.
+    SafetyStop { mode: String },
     /// The connection to the controller was lost during the episode.
     Disconnect { detail: String },
     /// The client stopped feeding the controller's watchdog, which stopped the arm.
@@ -34,10 +37,13 @@ pub enum Fault {
 impl Fault {
     /// A protective stop, whatever its cause: the arm met something, or a joint its range.
     pub fn is_protective_stop(&self) -> bool {
-        matches!(
-            self,
-            Fault::ProtectiveStop { .. } | Fault::JointLimit { .. }
-        ) || matches!(self, Fault::Controller { detail } if detail.starts_with("protective stop"))
+        match self {
+            Fault::ProtectiveStop { .. } | Fault::JointLimit { .. } => true,
+            Fault::SafetyStop { mode } => mode == "PROTECTIVE_STOP",
+            // As earlier versions wrote one, in words.
+            Fault::Controller { detail } => detail.starts_with("protective stop"),
+            _ => false,
+        }
     }
 }
 
@@ -57,6 +63,7 @@ impl fmt::Display for Fault {
                 "protective stop: joint {joint} target {target_rad:.3} rad is outside its position limit of +-{limit_rad:.3} rad"
             ),
             Fault::EmergencyStop { detail } => write!(f, "emergency stop: {detail}"),
+            Fault::SafetyStop { mode } => write!(f, "the safety system holds the arm: {mode}"),
             Fault::Disconnect { detail } => write!(f, "disconnected from the controller: {detail}"),
             Fault::Watchdog { detail } => {
                 write!(f, "the controller's watchdog stopped the arm: {detail}")
@@ -71,18 +78,14 @@ impl fmt::Display for Fault {
 pub fn deserialize_optional_fault<'de, D: Deserializer<'de>>(
     deserializer: D,
 ) -> Result<Option<Fault>, D::Error> {
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Written {
-        Current(Fault),
-        Text(String),
+    use serde::de::Error;
+    match Option::<serde_json::Value>::deserialize(deserializer)? {
+        None => Ok(None),
+        Some(serde_json::Value::String(detail)) => Ok(Some(Fault::Controller { detail })),
+        Some(value) => Fault::deserialize(value)
+            .map(Some)
+            .map_err(|e| D::Error::custom(format!("fault: {e}"))),
     }
-    Ok(
-        Option::<Written>::deserialize(deserializer)?.map(|w| match w {
-            Written::Current(fault) => fault,
-            Written::Text(detail) => Fault::Controller { detail },
-        }),
-    )
 }
 
 #[cfg(test)]
@@ -113,6 +116,9 @@ mod tests {
             },
             Fault::EmergencyStop {
                 detail: "the teach pendant's button".into(),
+            },
+            Fault::SafetyStop {
+                mode: "SAFEGUARD_STOP".into(),
             },
             Fault::Disconnect {
                 detail: "RTDE: connection reset".into(),

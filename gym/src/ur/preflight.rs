@@ -2,9 +2,9 @@
 //! acceleration within the arm's limits (the controller would clamp them silently; a client
 //! that asks for more than the arm does has a bug, and is refused), and the motion the
 //! controller model makes of it, tick by tick from the pose it starts at, inside every joint's
-//! range and, with a workspace, the flange inside its box. The real backend runs them on every
-//! trajectory; `--dry-run` prints them; the simulator's controller model is the same one, so a
-//! trajectory that passes here moves there as it will on the arm.
+//! range and, with a workspace, the flange inside its box. They are what the real backend is to
+//! run on every trajectory before sending it (not built yet); the simulator's controller model
+//! is the same one, so a trajectory that passes here moves there as it will on the arm.
 
 use crate::primitive::Trajectory;
 use crate::robot::{JointVector, RobotLimits};

@@ -14,7 +14,8 @@ pub struct ForceLimit {
     pub sustain_s: f64,
 }
 
-/// UR's default force limit, held for three 125 Hz controller ticks.
+/// UR's default force limit; the push must still be over it three 125 Hz ticks after the first
+/// tick over it, so the fourth tick over the limit stops the program.
 pub const UR_DEFAULT_FORCE_LIMIT: ForceLimit = ForceLimit {
     limit_n: 150.0,
     sustain_s: 0.024,
@@ -35,7 +36,8 @@ impl ForceMonitor {
         }
     }
 
-    /// The mean force over the tick that starts at `t` (s); a fault once the push has lasted.
+    /// The mean force over the controller tick that ended at `t` (s); a fault once the push has
+    /// been over the limit for `sustain_s` since the first tick over it.
     pub fn tick(&mut self, t: f64, force_n: f64) -> Option<Fault> {
         if force_n > self.limit.limit_n {
             let since = *self.push_since.get_or_insert(t);

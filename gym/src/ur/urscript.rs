@@ -1,6 +1,6 @@
-//! The URScript programs a task's motion becomes, written once: the real backend sends them to
-//! the controller's secondary interface, the emulated controller parses the same subset, and
-//! `--dry-run` prints them. An episode is, as the authors' collector sent it, a `sync()` (the
+//! The URScript programs a task's motion becomes, written once: what goes to the controller's
+//! secondary interface (`aurl_real::secondary` checks each by parsing it before it goes), and
+//! what an emulated controller parses back ([`parse`]). An episode is, as the authors' collector sent it, a `sync()` (the
 //! program starts on a controller tick), the trajectory's `speedj` rows, each returning once its
 //! target speed is reached, then its `stopj`; a reset is the task's `movej` moves. The waits
 //! after a program are the client's, not the script's.
@@ -53,6 +53,13 @@ impl Watchdog {
         if !(24..=47).contains(&self.register) {
             return Err(ScriptError::WatchdogRegister(self.register));
         }
+        // What it writes, its parser must read back: at least 1e-6 Hz, six decimals.
+        if !(self.frequency_hz.is_finite() && self.frequency_hz >= 1e-6) {
+            return Err(ScriptError::NotFinite {
+                what: "the watchdog's frequency (at least 1e-6 Hz)".into(),
+                value: self.frequency_hz,
+            });
+        }
         Ok(format!(
             "  rtde_set_watchdog(\"{}\", {}, \"stop\")\n",
             self.field(),
@@ -68,9 +75,13 @@ fn number(what: impl Fn() -> String, v: f64) -> Result<String, ScriptError> {
             value: v,
         });
     }
-    // No "-0.000000": the same motion always reads the same.
-    let v = if v == 0.0 { 0.0 } else { v };
-    Ok(format!("{v:.6}"))
+    // No "-0.000000", even for a tiny negative: the same motion always reads the same.
+    let text = format!("{v:.6}");
+    Ok(if text == "-0.000000" {
+        "0.000000".into()
+    } else {
+        text
+    })
 }
 
 fn vector(what: impl Fn() -> String, q: &JointVector) -> Result<String, ScriptError> {
@@ -131,8 +142,8 @@ pub fn reset_script(task: &TaskSpec) -> Result<String, ScriptError> {
 }
 
 /// Parses a program of the subset [`episode_script`] and [`reset_script`] write: `#` comments,
-/// one `def NAME():` with an indented body of `sync()`, `speedj([6], a)`, `stopj(a)` and
-/// `movej([6], a=A, v=V)`, then `end`. Anything else is refused as the controller refuses a
+/// one `def NAME():` with an indented body of `rtde_set_watchdog("input_int_register_N", F,
+/// "stop")`, `sync()`, `speedj([6], a)`, `stopj(a)` and `movej([6], a=A, v=V)`, then `end`. Anything else is refused as the controller refuses a
 /// program, by line: the emulated controller runs only what the real backend sends.
 pub fn parse(script: &str) -> Result<Program, ScriptError> {
     let mut name = None;
@@ -216,6 +227,7 @@ pub fn parse(script: &str) -> Result<Program, ScriptError> {
         };
         match function {
             "sync" if args.trim().is_empty() => {}
+            "sync" => return Err(syntax("sync() takes no arguments")),
             "rtde_set_watchdog" => {
                 let parts: Vec<&str> = args.split(',').map(str::trim).collect();
                 let [field, frequency, "\"stop\""] = parts.as_slice() else {
@@ -268,7 +280,7 @@ pub fn parse(script: &str) -> Result<Program, ScriptError> {
             }
             other => {
                 return Err(syntax(&format!(
-                    "{other}() is not among the calls aurl sends (sync, speedj, stopj, movej)"
+                    "{other}() is not among the calls aurl sends (rtde_set_watchdog, sync, speedj, stopj, movej)"
                 )));
             }
         }

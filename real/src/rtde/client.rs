@@ -22,6 +22,8 @@ pub enum ClientError {
     Timeout(Duration),
     #[error("RTDE: the controller refused {0}")]
     Refused(String),
+    #[error("RTDE: the controller's address resolves to nothing")]
+    NoAddress,
 }
 
 /// What the controller streams once started.
@@ -58,7 +60,7 @@ impl RtdeClient<TcpStream> {
         let addr = address
             .to_socket_addrs()?
             .next()
-            .ok_or_else(|| ClientError::Refused("an address that resolves to nothing".into()))?;
+            .ok_or(ClientError::NoAddress)?;
         let stream = TcpStream::connect_timeout(&addr, timeout)?;
         stream.set_read_timeout(Some(timeout))?;
         stream.set_nodelay(true)?;

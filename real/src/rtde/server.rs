@@ -19,6 +19,9 @@ pub enum ServerError {
     Protocol(#[from] RtdeError),
     #[error("RTDE server connection: {0}")]
     Io(#[from] std::io::Error),
+    /// The state source gave a value of another type than its field's.
+    #[error("RTDE server: the emulated state: {0}")]
+    State(String),
 }
 
 /// The fields an emulation offers, by name, with their types.
@@ -169,10 +172,17 @@ fn session<S: StateSource>(
                         })
                         .collect();
                     let id = (version == Version::V2).then_some(1u8);
+                    // At most the controller's rate; version 1 streams at it. A frequency that
+                    // is not a positive number is the client's error, not a crash.
+                    let rate = frequency.unwrap_or(config.rate_hz);
+                    if !(rate.is_finite() && rate >= 1e-3) {
+                        return Err(RtdeError::Malformed(format!(
+                            "outputs asked at {rate} Hz; a frequency is a positive number"
+                        ))
+                        .into());
+                    }
                     if let Ok(recipe) = Recipe::from_reply(id, &names, &types) {
-                        // At most the controller's rate; version 1 streams at it.
-                        let rate = frequency.map_or(config.rate_hz, |f| f.min(config.rate_hz));
-                        outputs = Some((recipe, rate));
+                        outputs = Some((recipe, rate.min(config.rate_hz)));
                     }
                     send(
                         &mut stream,
@@ -239,7 +249,9 @@ fn session<S: StateSource>(
                     .map(|(name, _)| s.output(name, t))
                     .collect()
             };
-            let payload = recipe.encode(&values)?;
+            let payload = recipe
+                .encode(&values)
+                .map_err(|e| ServerError::State(e.to_string()))?;
             send(
                 &mut stream,
                 Reply::Data {
