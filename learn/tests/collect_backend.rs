@@ -88,6 +88,24 @@ impl RobotBackend for Scripted {
     }
 }
 
+impl Scripted {
+    fn new(
+        declared_rate: u32,
+        recorded_rate: u32,
+        fail_at: Option<usize>,
+        stops: Arc<AtomicUsize>,
+    ) -> Self {
+        Scripted {
+            declared_rate,
+            recorded_rate,
+            fail_at,
+            executed: 0,
+            stops,
+            seed: 0,
+        }
+    }
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!(
         "aurl-collect-backend-{}-{name}",
@@ -116,16 +134,7 @@ fn an_emergency_stop_reaches_the_collector_as_one_and_stops_the_arm() {
     let err = collect(
         &dir,
         &plan(4),
-        || {
-            Ok(Scripted {
-                declared_rate: 44_100,
-                recorded_rate: 44_100,
-                fail_at: Some(3),
-                executed: 0,
-                stops: stops.clone(),
-                seed: 0,
-            })
-        },
+        || Ok(Scripted::new(44_100, 44_100, Some(3), stops.clone())),
         &|_, _| {},
     )
     .unwrap_err();
@@ -155,14 +164,12 @@ fn a_recording_at_another_rate_than_declared_is_refused_not_relabelled() {
         &dir,
         &plan(2),
         || {
-            Ok(Scripted {
-                declared_rate: 44_100,
-                recorded_rate: 48_000,
-                fail_at: None,
-                executed: 0,
-                stops: Arc::new(AtomicUsize::new(0)),
-                seed: 0,
-            })
+            Ok(Scripted::new(
+                44_100,
+                48_000,
+                None,
+                Arc::new(AtomicUsize::new(0)),
+            ))
         },
         &|_, _| {},
     )
@@ -183,14 +190,12 @@ fn a_dataset_says_the_rate_its_backend_records() {
         &dir,
         &plan(2),
         || {
-            Ok(Scripted {
-                declared_rate: 48_000,
-                recorded_rate: 48_000,
-                fail_at: None,
-                executed: 0,
-                stops: Arc::new(AtomicUsize::new(0)),
-                seed: 0,
-            })
+            Ok(Scripted::new(
+                48_000,
+                48_000,
+                None,
+                Arc::new(AtomicUsize::new(0)),
+            ))
         },
         &|_, _| {},
     )
