@@ -35,6 +35,8 @@ enum Command {
     /// Computes a dataset's mel features by a preset into a cache beside it (reused while the
     /// dataset and preset are unchanged), with per-channel statistics.
     Features(cli::features::FeaturesArgs),
+    /// The real UR10: `check` reads the controller's state and moves nothing.
+    Robot(cli::robot::RobotArgs),
 }
 
 fn main() -> Result<()> {
@@ -60,5 +62,6 @@ fn main() -> Result<()> {
         Command::Collect(args) => cli::collect::run(args),
         Command::Dataset(args) => cli::dataset::run(args),
         Command::Features(args) => cli::features::run(args),
+        Command::Robot(args) => cli::robot::run(args),
     }
 }

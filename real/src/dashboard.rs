@@ -19,6 +19,54 @@ pub enum DashboardError {
     Refused { command: String, reply: String },
     #[error("dashboard: {command:?} was answered {reply:?}, which is none of its replies")]
     Unexpected { command: String, reply: String },
+    #[error("dashboard connection: {0}")]
+    Io(String),
+}
+
+/// A connection to the dashboard server: a command, its reply.
+pub struct DashboardClient {
+    reader: std::io::BufReader<std::net::TcpStream>,
+    writer: std::net::TcpStream,
+}
+
+impl DashboardClient {
+    /// Connects and checks the greeting; every reply waits at most `timeout`.
+    pub fn connect(
+        address: impl std::net::ToSocketAddrs,
+        timeout: std::time::Duration,
+    ) -> Result<Self, DashboardError> {
+        use std::io::BufRead;
+        let io = |e: std::io::Error| DashboardError::Io(e.to_string());
+        let addr = address
+            .to_socket_addrs()
+            .map_err(io)?
+            .next()
+            .ok_or_else(|| DashboardError::Io("the address resolves to nothing".into()))?;
+        let stream = std::net::TcpStream::connect_timeout(&addr, timeout).map_err(io)?;
+        stream.set_read_timeout(Some(timeout)).map_err(io)?;
+        let writer = stream.try_clone().map_err(io)?;
+        let mut reader = std::io::BufReader::new(stream);
+        let mut greeting = String::new();
+        reader.read_line(&mut greeting).map_err(io)?;
+        check_greeting(&greeting)?;
+        Ok(DashboardClient { reader, writer })
+    }
+
+    /// Sends `command` and parses its reply.
+    pub fn send(&mut self, command: &Command) -> Result<Reply, DashboardError> {
+        use std::io::{BufRead, Write};
+        let io = |e: std::io::Error| DashboardError::Io(e.to_string());
+        self.writer
+            .write_all(command.line().as_bytes())
+            .map_err(io)?;
+        let mut line = String::new();
+        if self.reader.read_line(&mut line).map_err(io)? == 0 {
+            return Err(DashboardError::Io(
+                "the server closed the connection".into(),
+            ));
+        }
+        command.parse_reply(&line)
+    }
 }
 
 /// A person's explicit say-so for a command that clears a safety stop. Made only where a user
@@ -446,4 +494,97 @@ mod tests {
         let s = SafetyMode::SafeguardStop.fault().unwrap();
         assert!(matches!(s, Fault::SafetyStop { .. }) && !s.is_protective_stop());
     }
+}
+
+/// What an emulated controller's dashboard reports, and changes on command.
+#[derive(Clone, Debug)]
+pub struct DashboardState {
+    pub robot_mode: RobotMode,
+    pub safety_mode: SafetyMode,
+    pub program: Option<String>,
+    pub playing: bool,
+    pub version: String,
+    /// An e-Series answers `is in remote control`; a CB3 does not know the command.
+    pub e_series: bool,
+    pub remote_control: bool,
+}
+
+impl DashboardState {
+    /// A CB3 at rest, powered and braked off, ready: what a cell looks like before collection.
+    pub fn cb3_ready() -> Self {
+        DashboardState {
+            robot_mode: RobotMode::Running,
+            safety_mode: SafetyMode::Normal,
+            program: None,
+            playing: false,
+            version: "URSoftware 3.15.7.106331 (Aug 20 2021)".into(),
+            e_series: false,
+            remote_control: false,
+        }
+    }
+
+    /// The server's answer to one command line, and its effect: what the controller says, in
+    /// its words (a CB3's `could not understand` for what it lacks).
+    pub fn reply_to(&mut self, line: &str) -> String {
+        let command = line.trim();
+        let mode_name = |m: RobotMode| ROBOT_MODES.iter().find(|r| r.0 == m).map_or("?", |r| r.1);
+        match command {
+            "robotmode" => format!("Robotmode: {}", mode_name(self.robot_mode)),
+            "safetymode" => format!("Safetymode: {}", self.safety_mode.name()),
+            "safetystatus" if self.e_series => format!("Safetystatus: {}", self.safety_mode.name()),
+            "programState" => format!(
+                "{} {}",
+                if self.playing { "PLAYING" } else { "STOPPED" },
+                self.program.as_deref().unwrap_or("null")
+            ),
+            "running" => format!("Program running: {}", self.playing),
+            "PolyscopeVersion" => self.version.clone(),
+            "is in remote control" if self.e_series => self.remote_control.to_string(),
+            "power on" => {
+                self.robot_mode = RobotMode::Idle;
+                "Powering on".into()
+            }
+            "power off" => {
+                self.robot_mode = RobotMode::PowerOff;
+                "Powering off".into()
+            }
+            "brake release" => {
+                self.robot_mode = RobotMode::Running;
+                "Brake releasing".into()
+            }
+            "stop" => {
+                self.playing = false;
+                "Stopped".into()
+            }
+            "close safety popup" => "closing safety popup".into(),
+            "unlock protective stop" => {
+                if self.safety_mode == SafetyMode::ProtectiveStop {
+                    self.safety_mode = SafetyMode::Normal;
+                }
+                "Protective stop releasing".into()
+            }
+            "quit" => "Disconnected".into(),
+            other => format!("could not understand: '{other}'"),
+        }
+    }
+}
+
+/// Serves one dashboard client: the greeting, then a reply per line, until `quit` or the
+/// client leaves.
+pub fn serve(
+    stream: std::net::TcpStream,
+    state: &std::sync::Arc<std::sync::Mutex<DashboardState>>,
+) -> std::io::Result<()> {
+    use std::io::{BufRead, Write};
+    let mut writer = stream.try_clone()?;
+    writeln!(writer, "{GREETING}")?;
+    for line in std::io::BufReader::new(stream).lines() {
+        let line = line?;
+        let reply = state.lock().expect("the dashboard state").reply_to(&line);
+        writeln!(writer, "{reply}")?;
+        if line.trim() == "quit" {
+            break;
+        }
+    }
+    Ok(())
 }

@@ -4,6 +4,7 @@
 //! commands and replies ([`dashboard`]), and programs to and from the secondary interface
 //! ([`secondary`]).
 
+pub mod check;
 pub mod dashboard;
 pub mod rtde;
 pub mod secondary;

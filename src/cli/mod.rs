@@ -4,6 +4,7 @@ pub mod demo;
 pub mod features;
 pub mod listen;
 pub mod plot;
+pub mod robot;
 pub mod sim;
 pub mod tasks;
 

@@ -1,0 +1,93 @@
+//! `aurl robot`: the real UR10. `check` reads what the controller says about itself (software,
+//! modes, safety state, one RTDE package of its joints) and moves nothing.
+
+use anyhow::{Context, Result};
+use aurl_real::check::{Address, check};
+use clap::{Args, Subcommand};
+use std::time::Duration;
+
+#[derive(Args)]
+pub struct RobotArgs {
+    #[command(subcommand)]
+    command: RobotCommand,
+}
+
+#[derive(Subcommand)]
+enum RobotCommand {
+    /// Connects to the controller's dashboard and RTDE and reports versions, modes and safety
+    /// state; moves nothing and changes nothing.
+    Check {
+        /// The controller's address (an emulated controller's too).
+        #[arg(long)]
+        host: String,
+        /// RTDE's port.
+        #[arg(long, default_value_t = aurl_real::rtde::RTDE_PORT)]
+        rtde_port: u16,
+        /// The dashboard server's port.
+        #[arg(long, default_value_t = aurl_real::dashboard::DASHBOARD_PORT)]
+        dashboard_port: u16,
+        /// How long each reply may take, s.
+        #[arg(long, default_value_t = 2.0)]
+        timeout_s: f64,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn run(args: RobotArgs) -> Result<()> {
+    match args.command {
+        RobotCommand::Check {
+            host,
+            rtde_port,
+            dashboard_port,
+            timeout_s,
+            json,
+        } => {
+            anyhow::ensure!(
+                timeout_s.is_finite() && timeout_s > 0.0 && timeout_s <= 600.0,
+                "--timeout-s {timeout_s}: between 0 and 600 s"
+            );
+            let address = Address {
+                host: host.clone(),
+                rtde_port,
+                dashboard_port,
+            };
+            let report = check(&address, Duration::from_secs_f64(timeout_s))
+                .with_context(|| format!("checking the controller at {host}"))?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+                return Ok(());
+            }
+            println!("controller at {host}: {}", report.software);
+            println!(
+                "  RTDE protocol {}, controller {}.{}.{} build {}, {} Hz",
+                report.rtde_protocol,
+                report.controller_version[0],
+                report.controller_version[1],
+                report.controller_version[2],
+                report.controller_version[3],
+                report.controller_rate_hz
+            );
+            println!(
+                "  robot mode {}, safety mode {}, remote control {}, program {}",
+                report.robot_mode,
+                report.safety_mode,
+                report
+                    .remote_control
+                    .map_or("(a CB3 has none)".to_string(), |r| r.to_string()),
+                if report.program_playing {
+                    "playing"
+                } else {
+                    "stopped"
+                }
+            );
+            println!("  joints {:.4?} rad", report.actual_q);
+            match &report.blocked_by {
+                Some(why) => println!("  the arm cannot move: {why}"),
+                None => println!("  the arm could move"),
+            }
+            Ok(())
+        }
+    }
+}
