@@ -117,7 +117,9 @@ fn main() {
                 && spec.channels() == 2
             {
                 place_level.push((
-                    distance_difference(&backend, &spec, i),
+                    backend
+                        .microphone_distance_difference(&spec, &i.position)
+                        .expect("two microphones"),
                     level_difference(&extractor, audio, i.onset),
                 ));
             }
@@ -244,25 +246,6 @@ fn level_difference(extractor: &Extractor, audio: &aurl_gym::Audio, onset: f64) 
         .expect("a two-microphone clip")
 }
 
-/// How much farther the strike is from the first microphone than from the second, m.
-fn distance_difference(backend: &SimBackend, spec: &TaskSpec, strike: &Impact) -> f64 {
-    let (model, data) = (
-        backend.model().expect("loaded"),
-        backend.data().expect("loaded"),
-    );
-    let distance = |site: &str| {
-        let id = model
-            .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_SITE, site)
-            .expect("a microphone site");
-        let p = data.site_xpos()[id];
-        (0..3)
-            .map(|k| (p[k] - strike.position[k]).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
-    distance(spec.microphones[0]) - distance(spec.microphones[1])
-}
-
 /// Swatting over a sweep of base speeds (shoulder 1.4 rad/s, acceleration 3.2 rad/s^2), 5 repeats
 /// each: where the first strike lands and the microphones' level difference there.
 fn base_sweep(backend: &mut SimBackend, spec: &TaskSpec, extractor: &Extractor) {
@@ -343,7 +326,11 @@ fn place_sweeps(backend: &mut SimBackend, spec: &TaskSpec, extractor: &Extractor
             for r in 0..3 {
                 let e = run(backend, spec, &action, 50_000 + r);
                 if let (Some(i), Some(audio)) = (strikes(spec, &e).first(), e.audio.as_ref()) {
-                    dr.push(distance_difference(backend, spec, i));
+                    dr.push(
+                        backend
+                            .microphone_distance_difference(spec, &i.position)
+                            .expect("two microphones"),
+                    );
                     db.push(level_difference(extractor, audio, i.onset));
                 }
             }

@@ -69,9 +69,9 @@ fn every_task_records_its_microphones_and_its_strikes_ring() {
 /// and the paper's envelope-DTW distance between repeats is well below that between actions:
 /// on average at most 0.75 of it, and between-action distances at least 1.5 standard
 /// deviations of the repeats' above their mean (the paper's normalised DTW). The rattle, whose
-/// eight beads collide with each other and the shell, is chaotic: its repeats differ by 0.7-0.8
-/// of what different actions do (12 actions, seeds 11-13, `examples/fidelity.rs` for the
-/// paper's 10 x 5 figure), so its bar is only that repeats are the closer. Seen here: ratios
+/// eight beads collide with each other and the shell, is chaotic: its repeats differ almost as
+/// much as different actions do (`examples/fidelity.rs` gives the paper's 10 x 5 figure), so its
+/// bar is only that repeats are the closer. Seen here (`-- --nocapture` prints them): ratios
 /// 0.18 (striking vertically) to 0.53 (shaking), the rattle's 0.75; normalised 2.4 to 6.9, the
 /// rattle's 0.77; the paper's real random pairs sit at 3.4 to 8.3 (BENCHMARKS.md).
 #[test]
@@ -270,18 +270,9 @@ fn the_ball_s_landing_place_moves_the_box_s_level_difference_monotonically() {
         for seed in 0..2 {
             let episode = run(&mut backend, &spec, &action, 50 + seed);
             let first = first_strike(&spec, &episode).expect("every swing of the sweep strikes");
-            let (model, data) = (backend.model().unwrap(), backend.data().unwrap());
-            let distance = |site: &str| {
-                let id = model
-                    .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_SITE, site)
-                    .unwrap();
-                let p = data.site_xpos()[id];
-                (0..3)
-                    .map(|i| (p[i] - first.position[i]).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-            };
-            let place = distance(spec.microphones[0]) - distance(spec.microphones[1]);
+            let place = backend
+                .microphone_distance_difference(&spec, &first.position)
+                .unwrap();
             let level = extractor
                 .level_difference_db(audio(&episode), first.onset, 0.05)
                 .unwrap();

@@ -44,6 +44,14 @@ pub trait RobotBackend {
         Ok(())
     }
 
+    /// Stops the arm after `what` failed (a reset, an execute: both move a robot). A stop that
+    /// fails too is logged, not returned: the first error is the one to report.
+    fn stop_after_failure(&mut self, what: &str) {
+        if let Err(stop) = self.stop() {
+            tracing::error!("stopping the arm after {what} failed: {stop}");
+        }
+    }
+
     /// What a dataset of `task` records about how its episodes are made (settings, model
     /// versions, parameter hashes); JSON so that every backend says it its own way. It reads
     /// the backend's configuration only: describing a backend never moves a robot.

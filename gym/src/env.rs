@@ -141,10 +141,8 @@ impl<B: RobotBackend> TaskEnv<B> {
 
 /// The backend's error, after stopping the arm (whatever failed, nothing keeps moving); a failed
 /// stop is logged, the first error is the one reported.
-fn stopped_after<B: RobotBackend>(backend: &mut B, e: B::Error) -> EnvError {
-    if let Err(stop) = backend.stop() {
-        tracing::error!("stopping the arm after a failed {}: {stop}", backend.name());
-    }
+fn stopped_after<B: RobotBackend>(backend: &mut B, what: &str, e: B::Error) -> EnvError {
+    backend.stop_after_failure(what);
     EnvError::Backend {
         fault: e.fault().cloned(),
         source: Box::new(e),
@@ -165,7 +163,7 @@ impl<B: RobotBackend> Env for TaskEnv<B> {
     fn reset(&mut self, seed: Option<u64>) -> Result<(Observation, Info), EnvError> {
         let seed = seed.unwrap_or_else(|| self.seeds.next_u64());
         if let Err(e) = self.backend.reset(&self.spec, seed) {
-            return Err(stopped_after(&mut self.backend, e));
+            return Err(stopped_after(&mut self.backend, "a reset", e));
         }
         self.current_seed = Some(seed);
         let mut info = Info::new();
@@ -195,7 +193,7 @@ impl<B: RobotBackend> Env for TaskEnv<B> {
         let trajectory = trajectory(&self.spec, action)?;
         let episode = match self.backend.execute(&trajectory) {
             Ok(episode) => episode,
-            Err(e) => return Err(stopped_after(&mut self.backend, e)),
+            Err(e) => return Err(stopped_after(&mut self.backend, "an execute", e)),
         };
         self.current_seed = None;
         let reward = self.reward.as_mut().map_or(0.0, |f| f(&episode));

@@ -226,9 +226,7 @@ fn run_episode<B: RobotBackend>(
     // Whatever fails, reset (moves too, on a robot) or execute, the arm is stopped before the
     // error goes up; a failed stop is logged, the first error is the one reported.
     let stopped = |backend: &mut B, stage: &'static str, e: B::Error| {
-        if let Err(stop) = backend.stop() {
-            tracing::error!("episode {episode}: stopping the arm after a failed {stage}: {stop}");
-        }
+        backend.stop_after_failure(&format!("episode {episode}'s {stage}"));
         fail(stage, e.fault().cloned(), Box::new(e))
     };
     if let Err(e) = backend.reset(&plan.spec, seed) {

@@ -61,7 +61,7 @@ pub fn check(address: &Address, timeout: Duration) -> Result<Report, CheckError>
         other => format!("{other:?}"),
     };
     let robot_mode = match d.send(&Command::RobotMode)? {
-        Reply::RobotMode(m) => format!("{m:?}"),
+        Reply::RobotMode(m) => m.name().to_string(),
         other => format!("{other:?}"),
     };
     let safety = match d.send(&Command::SafetyMode)? {
@@ -88,10 +88,8 @@ pub fn check(address: &Address, timeout: Duration) -> Result<Report, CheckError>
     );
     let _ = d.send(&Command::Quit);
     let mut r = RtdeClient::connect((address.host.as_str(), address.rtde_port), timeout)?;
-    r.setup_outputs(
-        &["timestamp", "actual_q", "robot_mode", "safety_mode"],
-        10.0,
-    )?;
+    // The modes came from the dashboard; RTDE is asked only for what it cannot say: the joints.
+    r.setup_outputs(&["actual_q"], 10.0)?;
     r.start()?;
     let values = loop {
         if let Received::Data(v) = r.receive()? {
@@ -99,7 +97,7 @@ pub fn check(address: &Address, timeout: Duration) -> Result<Report, CheckError>
         }
     };
     r.pause()?;
-    let actual_q = match values.get(1) {
+    let actual_q = match values.first() {
         Some(Value::Vector6d(q)) => *q,
         _ => [f64::NAN; 6],
     };

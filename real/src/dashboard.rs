@@ -137,6 +137,13 @@ impl RobotMode {
     pub fn from_rtde(code: i32) -> Option<Self> {
         ROBOT_MODES.iter().find(|m| m.2 == code).map(|m| m.0)
     }
+
+    pub fn name(self) -> &'static str {
+        ROBOT_MODES
+            .iter()
+            .find(|m| m.0 == self)
+            .map_or("?", |m| m.1)
+    }
 }
 
 /// The safety system's mode, as the dashboard names it and RTDE numbers it (`safety_mode`).
@@ -481,10 +488,25 @@ mod tests {
         }
         assert_eq!(SafetyMode::from_rtde(14), None);
         assert_eq!(SafetyMode::from_rtde(0), None);
-        for (mode, name, code) in ROBOT_MODES {
+        // RTDE's `robot_mode` numbers, as Universal Robots lists them.
+        let documented = [
+            (-1, "NO_CONTROLLER"),
+            (0, "DISCONNECTED"),
+            (1, "CONFIRM_SAFETY"),
+            (2, "BOOTING"),
+            (3, "POWER_OFF"),
+            (4, "POWER_ON"),
+            (5, "IDLE"),
+            (6, "BACKDRIVE"),
+            (7, "RUNNING"),
+            (8, "UPDATING_FIRMWARE"),
+        ];
+        for (code, name) in documented {
+            let mode = RobotMode::from_rtde(code).unwrap_or_else(|| panic!("{code}"));
+            assert_eq!(mode.name(), name);
             assert_eq!(RobotMode::from_name(name), Some(mode));
-            assert_eq!(RobotMode::from_rtde(code), Some(mode));
         }
+        assert_eq!(RobotMode::from_rtde(9), None);
         assert_eq!(SafetyMode::Normal.fault(), None);
         assert_eq!(SafetyMode::Reduced.fault(), None);
         let e = SafetyMode::RobotEmergencyStop.fault().unwrap();
@@ -527,9 +549,8 @@ impl DashboardState {
     /// its words (a CB3's `could not understand` for what it lacks).
     pub fn reply_to(&mut self, line: &str) -> String {
         let command = line.trim();
-        let mode_name = |m: RobotMode| ROBOT_MODES.iter().find(|r| r.0 == m).map_or("?", |r| r.1);
         match command {
-            "robotmode" => format!("Robotmode: {}", mode_name(self.robot_mode)),
+            "robotmode" => format!("Robotmode: {}", self.robot_mode.name()),
             "safetymode" => format!("Safetymode: {}", self.safety_mode.name()),
             "safetystatus" if self.e_series => format!("Safetystatus: {}", self.safety_mode.name()),
             "programState" => format!(

@@ -57,7 +57,7 @@ fn a_ready_cb3_reports_itself_and_is_left_as_it_was() {
     let (address, state) = controller(DashboardState::cb3_ready());
     let report = check(&address, Duration::from_secs(2)).unwrap();
     assert!(report.software.starts_with("URSoftware 3.15"), "{report:?}");
-    assert_eq!(report.robot_mode, "Running");
+    assert_eq!(report.robot_mode, "RUNNING");
     assert_eq!(report.safety_mode, "NORMAL");
     assert_eq!(
         report.remote_control, None,

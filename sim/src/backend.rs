@@ -136,6 +136,27 @@ impl SimBackend {
         self.scene.as_ref().map(|s| &s.data)
     }
 
+    /// How much farther `point` (world frame, m) is from the task's first microphone than from
+    /// its second, m: the place a two-microphone level or time cue encodes. `None` for a task
+    /// with another number of microphones, or before a reset for `task`.
+    pub fn microphone_distance_difference(&self, task: &TaskSpec, point: &[f64; 3]) -> Option<f64> {
+        let scene = self.scene.as_ref().filter(|s| s.task == task.id)?;
+        let [first, second] = task.microphones.as_slice() else {
+            return None;
+        };
+        let distance = |site: &str| {
+            let id = scene.model.name_to_id(MjtObjBase::mjOBJ_SITE, site)?;
+            let p = scene.data.site_xpos()[id];
+            Some(
+                (0..3)
+                    .map(|k| (p[k] - point[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt(),
+            )
+        };
+        Some(distance(first)? - distance(second)?)
+    }
+
     fn load(&mut self, task: &TaskSpec) -> Result<&mut LoadedScene, SimError> {
         if self.scene.as_ref().is_none_or(|s| s.task != task.id) {
             self.scene = Some(Self::build(task, &self.config)?);

@@ -50,8 +50,9 @@
                 <geom class="swatter_shaft" fromto="0 0 0 0 0 0.05"/>
                 <!-- The blade's frame is at its centre, where the sound model's plate is centred
                      (sound/swatting.toml); its hinge is at its root, 55 mm below. With the frame
-                     at the root, strikes at the root rang the plate's centre, 25 dB louder than
-                     its middle did. -->
+                     at the root, strikes at the root rang the plate's centre: the loudest of 400
+                     random swats peaked 13 dB higher than it does now
+                     (`cargo run --release -p aurl-sim --example levels -- 400`). -->
                 <body name="swatter_blade" pos="0 0 0.105">
                   <joint name="swatter_bend5" class="swatter_hinge" pos="0 0 -0.055"/>
                   <geom name="swatter_blade" type="box" size="0.00075 0.05 0.055" mass="0.015"
