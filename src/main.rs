@@ -2,6 +2,7 @@
 //! layer over the crates, in a file of its own under `cli/`.
 
 mod cli;
+mod twin;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -37,6 +38,9 @@ enum Command {
     Features(cli::features::FeaturesArgs),
     /// The real UR10: `check` reads the controller's state and moves nothing.
     Robot(cli::robot::RobotArgs),
+    /// An emulated UR10 controller backed by the simulator, on this machine's controller ports:
+    /// RTDE, programs, the dashboard and a sound card, with faults to inject.
+    Twin(cli::twin::TwinArgs),
 }
 
 fn main() -> Result<()> {
@@ -63,5 +67,6 @@ fn main() -> Result<()> {
         Command::Dataset(args) => cli::dataset::run(args),
         Command::Features(args) => cli::features::run(args),
         Command::Robot(args) => cli::robot::run(args),
+        Command::Twin(args) => cli::twin::run(args),
     }
 }

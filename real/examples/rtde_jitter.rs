@@ -45,6 +45,7 @@ fn main() {
                 versions: vec![2, 1],
                 rate_hz: rate,
                 fields: FieldTable::cb3(),
+                epoch: None,
             };
             serve(stream, &config, &Arc::new(Mutex::new(Clock))).unwrap();
         });

@@ -144,6 +144,11 @@ impl RobotMode {
             .find(|m| m.0 == self)
             .map_or("?", |m| m.1)
     }
+
+    /// RTDE's `robot_mode` for it.
+    pub fn rtde(self) -> i32 {
+        ROBOT_MODES.iter().find(|m| m.0 == self).map_or(-1, |m| m.2)
+    }
 }
 
 /// The safety system's mode, as the dashboard names it and RTDE numbers it (`safety_mode`).
@@ -203,6 +208,14 @@ impl SafetyMode {
             .iter()
             .find(|m| m.0 == self)
             .map_or("?", |m| m.1)
+    }
+
+    /// RTDE's `safety_mode` for it.
+    pub fn rtde(self) -> i32 {
+        SAFETY_MODES
+            .iter()
+            .find(|m| m.0 == self)
+            .map_or(11, |m| m.2)
     }
 
     /// Why the arm may not move in this mode, as a fault; `None` where it may (normal or
@@ -505,8 +518,11 @@ mod tests {
             let mode = RobotMode::from_rtde(code).unwrap_or_else(|| panic!("{code}"));
             assert_eq!(mode.name(), name);
             assert_eq!(RobotMode::from_name(name), Some(mode));
+            assert_eq!(mode.rtde(), code);
         }
         assert_eq!(RobotMode::from_rtde(9), None);
+        assert_eq!(SafetyMode::ProtectiveStop.rtde(), 3);
+        assert_eq!(SafetyMode::RobotEmergencyStop.rtde(), 7);
         assert_eq!(SafetyMode::Normal.fault(), None);
         assert_eq!(SafetyMode::Reduced.fault(), None);
         let e = SafetyMode::RobotEmergencyStop.fault().unwrap();
@@ -596,13 +612,23 @@ pub fn serve(
     stream: std::net::TcpStream,
     state: &std::sync::Arc<std::sync::Mutex<DashboardState>>,
 ) -> std::io::Result<()> {
+    serve_with(stream, |line| {
+        state.lock().expect("the dashboard state").reply_to(line)
+    })
+}
+
+/// [`serve`] with the replies of `reply`: for an emulation whose dashboard state is part of a
+/// larger one (a command that stops the program it runs).
+pub fn serve_with(
+    stream: std::net::TcpStream,
+    mut reply: impl FnMut(&str) -> String,
+) -> std::io::Result<()> {
     use std::io::{BufRead, Write};
     let mut writer = stream.try_clone()?;
     writeln!(writer, "{GREETING}")?;
     for line in std::io::BufReader::new(stream).lines() {
         let line = line?;
-        let reply = state.lock().expect("the dashboard state").reply_to(&line);
-        writeln!(writer, "{reply}")?;
+        writeln!(writer, "{}", reply(&line))?;
         if line.trim() == "quit" {
             break;
         }

@@ -1,10 +1,15 @@
-//! aurl-real: the UR10 over RTDE, URScript and the dashboard, and contact-microphone capture.
-//! The real robot's `aurl_gym::RobotBackend` is built here, from the bottom up. So far: the
-//! RTDE protocol both ways, with a client and the controller's side ([`rtde`]), the dashboard's
-//! commands and replies ([`dashboard`]), and programs to and from the secondary interface
-//! ([`secondary`]).
+//! aurl-real: the UR10 over RTDE, URScript and the dashboard, and contact-microphone capture:
+//! the RTDE protocol both ways, with a client and the controller's side ([`rtde`]), the
+//! dashboard's commands and replies ([`dashboard`]), programs to and from the secondary
+//! interface ([`secondary`]), the sound card ([`audio`]), the pre-flight collision check
+//! ([`collision`]), the real backend ([`backend`]) and an emulated controller to test it all
+//! against ([`emulator`]).
 
+pub mod audio;
+pub mod backend;
 pub mod check;
+pub mod collision;
 pub mod dashboard;
+pub mod emulator;
 pub mod rtde;
 pub mod secondary;

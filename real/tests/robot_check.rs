@@ -40,6 +40,7 @@ fn controller(state: DashboardState) -> (Address, Arc<Mutex<DashboardState>>) {
             versions: vec![2, 1],
             rate_hz: 125.0,
             fields: FieldTable::cb3(),
+            epoch: None,
         };
         serve(stream, &config, &Arc::new(Mutex::new(Arm))).unwrap();
     });

@@ -44,6 +44,7 @@ fn controller(versions: Vec<u16>) -> (u16, Arc<Mutex<Clock>>, std::thread::JoinH
             versions,
             rate_hz: 125.0,
             fields: FieldTable::cb3(),
+            epoch: None,
         };
         serve(stream, &config, &shared).unwrap();
     });
@@ -137,6 +138,7 @@ fn a_frequency_that_is_no_frequency_ends_the_session_with_an_error() {
                 versions: vec![2],
                 rate_hz: 125.0,
                 fields: FieldTable::cb3(),
+                epoch: None,
             };
             serve(stream, &config, &Arc::new(Mutex::new(Clock::default())))
         });

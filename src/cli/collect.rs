@@ -1,11 +1,13 @@
-//! `aurl collect`: the paper's collection (unique actions x repeats) in simulation, into a
-//! dataset directory, resumable.
+//! `aurl collect`: the paper's collection (unique actions x repeats), in simulation or on a
+//! UR10 (`--backend ur10`), into a dataset directory, resumable.
 
+use super::backend::{BackendArgs, BackendKind};
 use super::parse_task;
 use anyhow::Result;
 use aurl_learn::collect::{Plan, collect};
 use aurl_learn::dataset::Shard;
-use aurl_sim::{Assets, SimBackend, SimConfig};
+use aurl_real::backend::RealBackend;
+use aurl_sim::{SimBackend, SimConfig};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -28,37 +30,43 @@ pub struct CollectArgs {
     /// Seed of the action draws and of every episode.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Parallel simulations (one MuJoCo data each).
-    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
-    jobs: usize,
+    /// Parallel simulations (one MuJoCo data each); a robot is one.
+    #[arg(long)]
+    jobs: Option<usize>,
     /// Collect only the unique actions whose id is K modulo M (K counted from 0), e.g. one
     /// shard per job of a cluster's job array; `aurl dataset merge` joins them.
     #[arg(long, default_value = "0/1")]
     shard: Shard,
-    /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
-    #[arg(long)]
-    assets: Option<PathBuf>,
+    #[command(flatten)]
+    backend: BackendArgs,
 }
 
 pub fn run(args: CollectArgs) -> Result<()> {
     let spec = parse_task(&args.task)?;
     let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let on_robot = args.backend.backend == BackendKind::Ur10;
+    let jobs = match (args.jobs, on_robot) {
+        (Some(j), true) if j != 1 => {
+            anyhow::bail!("--jobs {j}: a robot runs one episode at a time")
+        }
+        (Some(j), _) => j,
+        (None, true) => 1,
+        (None, false) => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
     let plan = Plan {
         spec: spec.clone(),
         actions: args.actions,
         repeats: args.repeats,
         seed: args.seed,
         shard: args.shard,
-        jobs: args.jobs,
+        jobs,
         command,
     };
-    let mut config = SimConfig {
+    let config = SimConfig {
         keep_contact_samples: false,
+        assets: args.backend.assets(),
         ..SimConfig::default()
     };
-    if let Some(dir) = &args.assets {
-        config.assets = Assets::Dir(dir.clone());
-    }
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template(
             "{prefix} [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
@@ -68,15 +76,26 @@ pub fn run(args: CollectArgs) -> Result<()> {
     );
     bar.set_prefix(spec.name);
     let start = Instant::now();
-    let summary = collect(
-        &args.out,
-        &plan,
-        || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
-        &|done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        },
-    )?;
+    let progress = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let summary = if on_robot {
+        let real = args.backend.real_config(&spec)?;
+        collect(
+            &args.out,
+            &plan,
+            || RealBackend::connect(real.clone()),
+            &progress,
+        )?
+    } else {
+        collect(
+            &args.out,
+            &plan,
+            || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
+            &progress,
+        )?
+    };
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     println!(

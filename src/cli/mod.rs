@@ -1,3 +1,4 @@
+pub mod backend;
 pub mod collect;
 pub mod dataset;
 pub mod demo;
@@ -7,6 +8,7 @@ pub mod plot;
 pub mod robot;
 pub mod sim;
 pub mod tasks;
+pub mod twin;
 
 use anyhow::{Context, Result, bail};
 use aurl_gym::{TaskId, TaskSpec};

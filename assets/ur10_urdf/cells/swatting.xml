@@ -19,6 +19,11 @@
   the top 15 mm lower. The board is centred on the strike positions of base speeds
   -0.5 ... 0.5 rad/s (y from +0.01 to -0.29 m), its microphones 0.28 m either side.
   Board: 0.45 m (x) x 0.60 m (y) x 12 mm; plywood, 600 kg/m^3.
+  The table ends where the board does, at x = -0.675 m. The simulator does not collide the
+  table, but the real cell's is solid, and the pre-flight collision check (aurl-real) found the
+  grip's end passing within 2 cm of its near edge in the longest swings (0.85 rad of travel and
+  more) when it reached to x = -0.55 m; now the closest any of 100 random swings comes is
+  reported by `cargo test -p aurl-real --test collision -- --nocapture`.
   Its contacts are critically damped (solref damping ratio 1), as the swatter's are: MuJoCo mixes
   the two geoms' solref, and with the board at 0.5 the pair was underdamped (0.75), so a shaft
   pressed on the board after the arm had stopped kept lifting off and striking again every
@@ -30,7 +35,7 @@
   <worldbody>
     <geom name="floor" type="plane" pos="0 0 -0.9" size="3 3 0.1" contype="1" conaffinity="0" rgba="0.5 0.5 0.5 1"/>
     <geom name="stand" type="box" pos="0 0 -0.45" size="0.15 0.15 0.45" contype="0" conaffinity="0" rgba="0.3 0.3 0.35 1"/>
-    <geom name="table" type="box" pos="-0.9 -0.135 -0.5735" size="0.35 0.45 0.3265" contype="0" conaffinity="0" rgba="0.55 0.45 0.35 1"/>
+    <geom name="table" type="box" pos="-0.9625 -0.135 -0.5735" size="0.2875 0.45 0.3265" contype="0" conaffinity="0" rgba="0.55 0.45 0.35 1"/>
     <body name="swat_board" pos="-0.90 -0.135 -0.241">
       <geom name="swat_board" type="box" size="0.225 0.30 0.006" contype="1" conaffinity="0" condim="3"
             friction="0.5 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" density="600" rgba="0.8 0.65 0.45 1"/>

@@ -43,9 +43,9 @@ use thiserror::Error;
 pub const FORMAT: &str = "aurl-dataset";
 pub const FORMAT_VERSION: u32 = 1;
 
-/// The backends whose datasets this software knows: the simulator and imported AuRL
-/// recordings.
-pub const KNOWN_BACKENDS: [&str; 2] = ["mujoco", IMPORTED_BACKEND];
+/// The backends whose datasets this software knows: the simulator, the real UR10 (aurl-real's
+/// backend, or the emulated controller it is tested against) and imported AuRL recordings.
+pub const KNOWN_BACKENDS: [&str; 3] = ["mujoco", "ur10-rtde", IMPORTED_BACKEND];
 /// The backend name of a dataset imported from the AuRL recordings.
 pub const IMPORTED_BACKEND: &str = "aurl-recordings";
 

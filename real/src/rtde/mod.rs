@@ -15,7 +15,7 @@ mod value;
 pub use client::{ClientError, ControllerVersion, Received, RtdeClient};
 pub use framer::Framer;
 pub use message::{Level, Recipe, Reply, Request, Text, Version, frame, kind};
-pub use server::{FieldTable, ServerConfig, ServerError, StateSource, serve};
+pub use server::{Disturbance, FieldTable, ServerConfig, ServerError, StateSource, serve};
 pub use value::{FieldType, Value};
 
 use thiserror::Error;

@@ -73,6 +73,27 @@ pub trait StateSource: Send {
     fn output(&mut self, name: &str, t: f64) -> Value;
     /// The client wrote input `name`.
     fn input(&mut self, name: &str, value: Value);
+    /// What goes wrong with the package due at `t`, for fault injection; nothing by default.
+    fn disturbance(&mut self, t: f64) -> Option<Disturbance> {
+        let _ = t;
+        None
+    }
+    /// A count that changes when every link is to close (an emulated cable pulled): a
+    /// session closes once it differs from what it was when the session began.
+    fn link_generation(&self) -> u64 {
+        0
+    }
+}
+
+/// A fault of the link an emulation injects into its stream of data packages.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Disturbance {
+    /// The package, and those after it, leave this much late: a stalled controller or network.
+    Stall(Duration),
+    /// These bytes go instead of the package: what a broken link or a buggy peer sends.
+    Garbage(Vec<u8>),
+    /// The connection closes, as when the cable is pulled.
+    Disconnect,
 }
 
 /// How the emulation presents itself.
@@ -83,10 +104,13 @@ pub struct ServerConfig {
     pub versions: Vec<u16>,
     pub rate_hz: f64,
     pub fields: FieldTable,
+    /// Time zero of the controller's clock, shared by everything an emulation serves; `None`:
+    /// each session's own start.
+    pub epoch: Option<Instant>,
 }
 
 /// Serves one client on `stream` until it disconnects (which is not an error, whether it
-/// happens while reading or while writing); the controller's clock starts now.
+/// happens while reading or while writing), or an injected [`Disturbance::Disconnect`].
 pub fn serve<S: StateSource>(
     stream: TcpStream,
     config: &ServerConfig,
@@ -110,7 +134,8 @@ fn session<S: StateSource>(
     config: &ServerConfig,
     source: &Arc<Mutex<S>>,
 ) -> Result<(), ServerError> {
-    let start = Instant::now();
+    let start = config.epoch.unwrap_or_else(Instant::now);
+    let generation = source.lock().expect("the state source").link_generation();
     let mut framer = Framer::new();
     let mut version = Version::V2;
     let mut outputs: Option<(Recipe, f64)> = None;
@@ -240,7 +265,24 @@ fn session<S: StateSource>(
             && Instant::now() >= next_send
             && let Some((recipe, rate)) = &outputs
         {
-            let t = start.elapsed().as_secs_f64();
+            let mut t = start.elapsed().as_secs_f64();
+            let disturbance = {
+                let mut s = source.lock().expect("the state source");
+                if s.link_generation() != generation {
+                    Some(Disturbance::Disconnect)
+                } else {
+                    s.disturbance(t)
+                }
+            };
+            match disturbance {
+                Some(Disturbance::Stall(d)) => {
+                    std::thread::sleep(d);
+                    t = start.elapsed().as_secs_f64();
+                }
+                Some(Disturbance::Garbage(bytes)) => write_all_nonblocking(&mut stream, &bytes)?,
+                Some(Disturbance::Disconnect) => return Ok(()),
+                None => {}
+            }
             let values: Vec<Value> = {
                 let mut s = source.lock().expect("the state source");
                 recipe

@@ -1,0 +1,394 @@
+//! An emulated UR controller on loopback, for every robot path to be tested without hardware:
+//! RTDE as the real controller speaks it (negotiation, recipes of the fields a CB3 offers,
+//! `NOT_FOUND` for the rest, data at 125 Hz), the secondary interface running the URScript
+//! subset aurl sends (anything else refused, by line, as the controller refuses it), the
+//! dashboard, and a sound card that streams what the microphones hear. A [`Plant`] moves the
+//! arm: the MuJoCo simulator behind `aurl twin`, or the controller model alone.
+//!
+//! It runs programs as the controller does, with one liberty: the plant computes a program's
+//! whole run when it arrives, and the run plays from then on the controller's clock. The arm
+//! stands still while the plant computes (tens of milliseconds for the model, about the
+//! episode's length for the simulator), as a real controller would if it took that long to
+//! start. A stopped program freezes the arm where it was (a real category 2 stop decelerates
+//! first). Faults are injected into episodes by number ([`Injection`]).
+
+mod plant;
+mod state;
+
+pub use plant::{ModelPlant, Plant, PlantRun, follow};
+pub use state::{InjectedFault, Injection, Outcome, ProgramRecord};
+
+use crate::dashboard::{SafetyMode, serve_with};
+use crate::rtde::{FieldTable, ServerConfig, serve};
+use crate::secondary::{SecondaryError, read_program};
+use aurl_gym::robot::JointVector;
+use aurl_gym::ur::{Motion, Program};
+use state::Shared;
+use std::io::BufReader;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Where the emulation listens; 0 takes any free port.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Ports {
+    pub rtde: u16,
+    pub secondary: u16,
+    pub dashboard: u16,
+    pub sound_card: u16,
+}
+
+impl Ports {
+    /// The real controller's ports, and the sound card's next to them.
+    pub const CONTROLLER: Ports = Ports {
+        rtde: crate::rtde::RTDE_PORT,
+        secondary: crate::secondary::SECONDARY_PORT,
+        dashboard: crate::dashboard::DASHBOARD_PORT,
+        sound_card: SOUND_CARD_PORT,
+    };
+    pub const ANY: Ports = Ports {
+        rtde: 0,
+        secondary: 0,
+        dashboard: 0,
+        sound_card: 0,
+    };
+}
+
+/// The emulated controller's sound card port: not a UR port; one above the interpreter's.
+pub const SOUND_CARD_PORT: u16 = 30021;
+
+#[derive(Clone, Debug)]
+pub struct EmulatorConfig {
+    pub bind: IpAddr,
+    pub ports: Ports,
+    /// The controller's version; 3.x is a CB3 at 125 Hz.
+    pub controller_version: (u32, u32, u32, u32),
+    pub rate_hz: f64,
+    /// The arm's pose at power-on.
+    pub start: JointVector,
+    /// From a program's arrival (once the plant has run it) to its recording's start, s.
+    pub lead_s: f64,
+}
+
+impl EmulatorConfig {
+    /// A CB3 on loopback at `start`, on any free ports.
+    pub fn cb3(start: JointVector) -> Self {
+        EmulatorConfig {
+            bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            ports: Ports::ANY,
+            controller_version: (3, 15, 7, 106331),
+            rate_hz: 125.0,
+            start,
+            lead_s: 0.01,
+        }
+    }
+}
+
+/// A running emulated controller; dropping it closes its listeners and links.
+pub struct Emulator {
+    shared: Arc<Mutex<Shared>>,
+    ports: Ports,
+    bind: IpAddr,
+    stop: Arc<AtomicBool>,
+    channel_names: Vec<String>,
+}
+
+type Job = (Program, JointVector, mpsc::Sender<Result<PlantRun, String>>);
+
+impl Emulator {
+    /// Starts the plant (`make_plant` runs on the plant's own thread) and the servers.
+    pub fn start<P: Plant + 'static>(
+        config: EmulatorConfig,
+        make_plant: impl FnOnce() -> Result<P, String> + Send + 'static,
+    ) -> Result<Emulator, String> {
+        let (jobs, job_rx) = mpsc::channel::<Job>();
+        let (ready_tx, ready_rx) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("aurl-plant".into())
+            .spawn(move || {
+                let mut plant = match make_plant() {
+                    Ok(p) => p,
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                let _ = ready_tx.send(Ok((plant.sample_rate(), plant.channel_names())));
+                for (program, from, reply) in job_rx {
+                    let _ = reply.send(plant.run(&program, &from));
+                }
+            })
+            .map_err(|e| e.to_string())?;
+        let (sample_rate, channel_names) = ready_rx
+            .recv()
+            .map_err(|_| "the plant's thread ended before it started".to_string())??;
+        let epoch = Instant::now();
+        let period = 1.0 / config.rate_hz;
+        let shared = Arc::new(Mutex::new(Shared::new(
+            epoch,
+            config.start,
+            period,
+            sample_rate,
+            channel_names.len(),
+        )));
+        let stop = Arc::new(AtomicBool::new(false));
+        let listen = |port: u16| -> Result<TcpListener, String> {
+            let l = TcpListener::bind(SocketAddr::new(config.bind, port))
+                .map_err(|e| format!("listening on {}:{port}: {e}", config.bind))?;
+            l.set_nonblocking(true).map_err(|e| e.to_string())?;
+            Ok(l)
+        };
+        let (rtde, secondary, dashboard, sound) = (
+            listen(config.ports.rtde)?,
+            listen(config.ports.secondary)?,
+            listen(config.ports.dashboard)?,
+            listen(config.ports.sound_card)?,
+        );
+        let port = |l: &TcpListener| l.local_addr().map(|a| a.port()).unwrap_or(0);
+        let ports = Ports {
+            rtde: port(&rtde),
+            secondary: port(&secondary),
+            dashboard: port(&dashboard),
+            sound_card: port(&sound),
+        };
+        let rtde_config = ServerConfig {
+            controller_version: config.controller_version,
+            versions: vec![2, 1],
+            rate_hz: config.rate_hz,
+            fields: FieldTable::cb3(),
+            epoch: Some(epoch),
+        };
+        {
+            let shared = Arc::clone(&shared);
+            accept_loop(rtde, &stop, "rtde", move |s| {
+                if let Err(e) = serve(s, &rtde_config, &shared) {
+                    tracing::warn!("emulated RTDE: {e}");
+                }
+            });
+        }
+        {
+            let shared = Arc::clone(&shared);
+            let jobs = Mutex::new(jobs);
+            let lead = config.lead_s;
+            accept_loop(secondary, &stop, "secondary", move |s| {
+                let jobs = jobs.lock().expect("the plant's queue").clone();
+                run_programs(s, &shared, &jobs, lead);
+            });
+        }
+        {
+            let shared = Arc::clone(&shared);
+            accept_loop(dashboard, &stop, "dashboard", move |s| {
+                let _ = serve_with(s, |line| {
+                    let mut st = shared.lock().expect("the controller");
+                    let now = st.now();
+                    st.update(now);
+                    if line.trim() == "stop" {
+                        st.stop_program(now, Outcome::StoppedByClient);
+                    }
+                    st.dashboard.reply_to(line)
+                });
+            });
+        }
+        {
+            let shared = Arc::clone(&shared);
+            let names = channel_names.clone();
+            accept_loop(sound, &stop, "sound card", move |s| {
+                let generation = shared.lock().expect("the controller").link_generation;
+                let _ = crate::audio::stream::serve_sound_card(
+                    s,
+                    sample_rate,
+                    &names,
+                    epoch,
+                    |first, frames| {
+                        let st = shared.lock().expect("the controller");
+                        (st.link_generation == generation).then(|| st.sound(first, frames))
+                    },
+                );
+            });
+        }
+        // The controller's own tick: the watchdog and injected faults act even while no client
+        // asks.
+        {
+            let shared = Arc::clone(&shared);
+            let stop = Arc::clone(&stop);
+            std::thread::spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    {
+                        let mut st = shared.lock().expect("the controller");
+                        let now = st.now();
+                        st.update(now);
+                    }
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+            });
+        }
+        Ok(Emulator {
+            shared,
+            ports,
+            bind: config.bind,
+            stop,
+            channel_names,
+        })
+    }
+
+    pub fn ports(&self) -> Ports {
+        self.ports
+    }
+
+    pub fn address(&self, port: u16) -> SocketAddr {
+        SocketAddr::new(self.bind, port)
+    }
+
+    pub fn channel_names(&self) -> &[String] {
+        &self.channel_names
+    }
+
+    pub fn inject(&self, injection: Injection) {
+        self.shared
+            .lock()
+            .expect("the controller")
+            .inject(injection);
+    }
+
+    /// Every program it was sent, in order, and what became of it.
+    pub fn programs(&self) -> Vec<ProgramRecord> {
+        let mut st = self.shared.lock().expect("the controller");
+        let now = st.now();
+        st.update(now);
+        st.records()
+    }
+
+    /// Whether a program waits or plays now.
+    pub fn is_playing(&self) -> bool {
+        let mut st = self.shared.lock().expect("the controller");
+        let now = st.now();
+        st.update(now);
+        st.playing()
+    }
+
+    /// The arm's joints now.
+    pub fn joints(&self) -> JointVector {
+        let mut st = self.shared.lock().expect("the controller");
+        let now = st.now();
+        st.pose(now)
+    }
+
+    pub fn safety_mode(&self) -> SafetyMode {
+        self.shared
+            .lock()
+            .expect("the controller")
+            .dashboard
+            .safety_mode
+    }
+
+    /// What a person does at the pendant after an emergency stop: releases the button and
+    /// re-enables the arm.
+    pub fn release_emergency_stop(&self) {
+        let mut st = self.shared.lock().expect("the controller");
+        if matches!(
+            st.dashboard.safety_mode,
+            SafetyMode::RobotEmergencyStop | SafetyMode::SystemEmergencyStop
+        ) {
+            st.dashboard.safety_mode = SafetyMode::Normal;
+        }
+    }
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        let mut st = self.shared.lock().expect("the controller");
+        st.link_generation += 1;
+        let now = st.now();
+        st.stop_program(now, Outcome::StoppedByClient);
+    }
+}
+
+fn accept_loop(
+    listener: TcpListener,
+    stop: &Arc<AtomicBool>,
+    what: &'static str,
+    serve_one: impl Fn(TcpStream) + Send + Sync + 'static,
+) {
+    let stop = Arc::clone(stop);
+    let serve_one = Arc::new(serve_one);
+    std::thread::spawn(move || {
+        while !stop.load(Ordering::Relaxed) {
+            match listener.accept() {
+                Ok((stream, peer)) => {
+                    tracing::debug!("emulated {what}: {peer} connected");
+                    if stream.set_nonblocking(false).is_err() {
+                        continue;
+                    }
+                    let serve_one = Arc::clone(&serve_one);
+                    std::thread::spawn(move || serve_one(stream));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                Err(e) => {
+                    tracing::warn!("emulated {what}: {e}");
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+            }
+        }
+    });
+}
+
+/// The secondary interface of one client: each program it sends is refused, or run by the
+/// plant and played.
+fn run_programs(
+    stream: TcpStream,
+    shared: &Arc<Mutex<Shared>>,
+    jobs: &mpsc::Sender<Job>,
+    lead_s: f64,
+) {
+    let mut reader = BufReader::new(stream);
+    loop {
+        let program = match read_program(&mut reader) {
+            Ok(Some(p)) => p,
+            Ok(None) => return,
+            Err(SecondaryError::Script(e)) => {
+                // The controller's words for a program it will not run, and it goes on.
+                let mut st = shared.lock().expect("the controller");
+                let now = st.now();
+                st.receive("<unparsed>", false, now);
+                st.stop_program(now, Outcome::Refused(e.to_string()));
+                tracing::warn!("refused a program: {e}");
+                continue;
+            }
+            Err(e) => {
+                tracing::warn!("secondary interface: {e}");
+                return;
+            }
+        };
+        let is_episode = program
+            .motions
+            .iter()
+            .any(|m| matches!(m, Motion::Speedj { .. }));
+        let (record, from) = {
+            let mut st = shared.lock().expect("the controller");
+            let now = st.now();
+            let from = st.pose(now);
+            (st.receive(&program.name, is_episode, now), from)
+        };
+        let Some(record) = record else {
+            continue;
+        };
+        let (reply, result) = mpsc::channel();
+        let watchdog = program.watchdog;
+        if jobs.send((program, from, reply)).is_err() {
+            return;
+        }
+        let run = result
+            .recv()
+            .unwrap_or_else(|_| Err("the plant stopped".to_string()));
+        let mut st = shared.lock().expect("the controller");
+        // The recording starts on the sample clock, so that audio and joints agree exactly.
+        let rate = f64::from(st.sample_rate);
+        let origin = ((st.now() + lead_s) * rate).ceil() / rate;
+        st.install(record, run, origin, watchdog);
+    }
+}

@@ -1,0 +1,129 @@
+//! The pre-flight collision check against the project's own robot, tool and cell files: the
+//! paper's motions from home pass, a motion into the cell is refused with what would hit what.
+
+use aurl_gym::robot::UR10_CB3;
+use aurl_gym::ur::program;
+use aurl_gym::{TaskId, TaskSpec, trajectory};
+use aurl_real::collision::CellCollision;
+use aurl_real::emulator::follow;
+use rand::SeedableRng;
+use std::path::PathBuf;
+
+fn asset(relative: &str) -> String {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../assets/ur10_urdf")
+        .join(relative);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn model(spec: &TaskSpec, margin: f64) -> CellCollision {
+    let tool = match spec.tool {
+        aurl_gym::Tool::Rattle => "tools/rattle.xml",
+        aurl_gym::Tool::Tambourine => "tools/tambourine.xml",
+        aurl_gym::Tool::FlySwatter => "tools/fly_swatter.xml",
+        aurl_gym::Tool::RopeBall => "tools/rope_ball.xml",
+    };
+    let cell = format!("cells/{}.xml", spec.id);
+    CellCollision::load(
+        &asset("ur10.urdf"),
+        &asset(tool),
+        &asset(&cell),
+        ["ur10.urdf", tool, &cell],
+        margin,
+    )
+    .unwrap()
+}
+
+fn path(spec: &TaskSpec, motions: Vec<aurl_gym::ur::Motion>) -> Vec<(f64, [f64; 6])> {
+    let p = aurl_gym::ur::Program {
+        name: "p".into(),
+        motions,
+        watchdog: None,
+    };
+    follow(&UR10_CB3, &p, &spec.home)
+        .unwrap()
+        .joints
+        .iter()
+        .map(|s| (s.t, s.q))
+        .collect()
+}
+
+/// 100 random actions of every task, and its reset, keep 2 cm from the cell.
+#[test]
+fn the_paper_s_motions_clear_the_cell() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    for task in TaskId::ALL {
+        let spec = task.spec();
+        let cell = model(&spec, 0.02);
+        let mut least = f64::INFINITY;
+        for _ in 0..100 {
+            let action = spec.sample_action(&mut rng);
+            let t = trajectory(&spec, &action).unwrap();
+            match cell.check_path(path(&spec, program(&t))) {
+                Ok(d) => least = least.min(d),
+                Err(e) => panic!("{task} {action:?}: {e}"),
+            }
+        }
+        let reset: Vec<_> = spec
+            .reset_moves
+            .iter()
+            .map(|m| aurl_gym::ur::Motion::Movej(*m))
+            .collect();
+        // The reset starts wherever the last episode left the arm: from home here.
+        cell.check_path(path(&spec, reset))
+            .unwrap_or_else(|e| panic!("{task} reset: {e}"));
+        println!("{task}: the closest any of 100 random motions comes to the cell: {least:.3} m");
+        assert!(least.is_finite() && least > 0.02);
+    }
+}
+
+/// The shoulder driven down at 2 rad/s for long, the elbow folded as swatting holds it: the
+/// forearm's wrist comes down onto the robot's own stand, and the check says what, and when.
+#[test]
+fn a_motion_into_the_cell_is_refused_naming_what_hits_what() {
+    let spec = TaskId::Swatting.spec();
+    let cell = model(&spec, 0.02);
+    let qd = [0.0, 2.0, 0.0, 0.0, 0.0, 0.0];
+    let motions = vec![
+        aurl_gym::ur::Motion::Speedj { qd, acc: 4.0 },
+        aurl_gym::ur::Motion::Speedj { qd, acc: 4.0 },
+        aurl_gym::ur::Motion::Speedj {
+            qd: [0.0; 6],
+            acc: 0.5,
+        },
+    ];
+    let err = cell.check_path(path(&spec, motions)).unwrap_err();
+    println!("{err}");
+    assert!(err.t > 0.1, "{err}");
+    assert_eq!(
+        (err.moving.as_str(), err.cell.as_str()),
+        ("wrist_1_link#0", "stand"),
+        "{err}"
+    );
+    assert!(err.distance_m < 0.02);
+}
+
+/// A description the check cannot read fully is an error that says what, never a shape left out.
+#[test]
+fn descriptions_it_cannot_read_are_errors_that_say_what() {
+    let bad_geom = asset("cells/rattling.xml").replace("type=\"box\"", "type=\"mesh\"");
+    let err = CellCollision::load(
+        &asset("ur10.urdf"),
+        &asset("tools/rattle.xml"),
+        &bad_geom,
+        ["a", "b", "c"],
+        0.02,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("mesh"), "{err}");
+    let no_mount = asset("cells/rattling.xml").replace("ur10_mount", "elsewhere");
+    let err = CellCollision::load(
+        &asset("ur10.urdf"),
+        &asset("tools/rattle.xml"),
+        &no_mount,
+        ["a", "b", "c"],
+        0.02,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("ur10_mount"), "{err}");
+}

@@ -1,0 +1,149 @@
+//! The flags that choose what executes a trajectory, shared by every command that executes one
+//! (`aurl collect` now, the rollouts next), so that the commands users know run on the robot.
+
+use anyhow::{Context, Result, bail};
+use aurl_gym::TaskSpec;
+use aurl_real::backend::{AudioInput, RealConfig};
+use aurl_real::collision::CellCollision;
+use aurl_real::emulator::SOUND_CARD_PORT;
+use aurl_sim::Assets;
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BackendKind {
+    /// The MuJoCo simulator.
+    Sim,
+    /// A UR10 (or `aurl twin`) over RTDE, its microphones through a sound card.
+    Ur10,
+}
+
+#[derive(Args, Clone, Debug)]
+pub struct BackendArgs {
+    /// What executes the trajectories.
+    #[arg(long, value_enum, default_value_t = BackendKind::Sim)]
+    pub backend: BackendKind,
+    /// The controller's address (ur10).
+    #[arg(long, required_if_eq("backend", "ur10"))]
+    pub host: Option<String>,
+    /// RTDE's port (ur10).
+    #[arg(long, default_value_t = aurl_real::rtde::RTDE_PORT)]
+    pub rtde_port: u16,
+    /// The secondary interface's port, where programs go (ur10).
+    #[arg(long, default_value_t = aurl_real::secondary::SECONDARY_PORT)]
+    pub secondary_port: u16,
+    /// The dashboard server's port (ur10).
+    #[arg(long, default_value_t = aurl_real::dashboard::DASHBOARD_PORT)]
+    pub dashboard_port: u16,
+    /// The microphones (ur10): `twin[:PORT]` (the emulated controller's sound card on --host),
+    /// `file:PATH` (a WAV played as a sound card), or a sound card's name (needs aurl built
+    /// with `--features cpal`).
+    #[arg(long, default_value = "twin")]
+    pub audio: String,
+    /// Seconds the arm rests at home after each reset before the episode (ur10; default: the
+    /// task's, the authors' 3 s, which lets what hangs from the tool come to rest).
+    #[arg(long)]
+    pub settle_s: Option<f64>,
+    /// How often the controller's watchdog must hear from aurl, or it stops the arm, Hz (ur10).
+    #[arg(long, default_value_t = 10.0)]
+    pub watchdog_hz: f64,
+    /// The longest RTDE may go without a package during a program before aurl counts the link
+    /// as lost and stops the arm, ms (ur10).
+    #[arg(long, default_value_t = 100.0)]
+    pub link_timeout_ms: f64,
+    /// The clearance the arm and the tool's rigid parts keep from the cell, m (ur10).
+    #[arg(long, default_value_t = 0.02)]
+    pub clearance_m: f64,
+    /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
+    #[arg(long)]
+    pub assets: Option<PathBuf>,
+}
+
+impl BackendArgs {
+    pub fn assets(&self) -> Assets {
+        self.assets.clone().map_or(Assets::Embedded, Assets::Dir)
+    }
+
+    fn audio_input(&self) -> Result<AudioInput> {
+        let text = self.audio.as_str();
+        Ok(if text == "twin" {
+            AudioInput::Twin {
+                port: SOUND_CARD_PORT,
+            }
+        } else if let Some(port) = text.strip_prefix("twin:") {
+            AudioInput::Twin {
+                port: port
+                    .parse()
+                    .with_context(|| format!("--audio {text}: twin:PORT"))?,
+            }
+        } else if let Some(path) = text.strip_prefix("file:") {
+            AudioInput::File(path.into())
+        } else if text.is_empty() {
+            bail!("--audio is empty: twin, twin:PORT, file:PATH or a sound card's name")
+        } else {
+            AudioInput::Device(text.into())
+        })
+    }
+
+    /// The real backend's configuration for `task`: its ports, sound card, and the collision
+    /// model of the robot, the task's tool and its cell from the same files the simulator
+    /// reads.
+    pub fn real_config(&self, task: &TaskSpec) -> Result<RealConfig> {
+        let Some(host) = &self.host else {
+            bail!("--backend ur10 needs --host");
+        };
+        if let Some(s) = self.settle_s
+            && !(s.is_finite() && (0.0..=60.0).contains(&s))
+        {
+            bail!("--settle-s {s}: between 0 and 60 s");
+        }
+        if !(self.clearance_m.is_finite() && (0.0..=0.5).contains(&self.clearance_m)) {
+            bail!("--clearance-m {}: between 0 and 0.5 m", self.clearance_m);
+        }
+        if !(self.watchdog_hz.is_finite() && (0.5..=500.0).contains(&self.watchdog_hz)) {
+            bail!("--watchdog-hz {}: between 0.5 and 500 Hz", self.watchdog_hz);
+        }
+        if !(self.link_timeout_ms.is_finite() && (10.0..=10_000.0).contains(&self.link_timeout_ms))
+        {
+            bail!(
+                "--link-timeout-ms {}: between 10 and 10000 ms",
+                self.link_timeout_ms
+            );
+        }
+        let collision = collision_model(&self.assets(), task, self.clearance_m)?;
+        let mut config = RealConfig::standard(host, self.audio_input()?, collision);
+        config.watchdog.frequency_hz = self.watchdog_hz;
+        config.link_timeout_s = self.link_timeout_ms / 1e3;
+        config.rtde_port = self.rtde_port;
+        config.secondary_port = self.secondary_port;
+        config.dashboard_port = self.dashboard_port;
+        config.settle_s = self.settle_s;
+        config.timeout = Duration::from_secs(2);
+        Ok(config)
+    }
+}
+
+/// The pre-flight collision model of `task` from `assets`.
+pub fn collision_model(
+    assets: &Assets,
+    task: &TaskSpec,
+    clearance_m: f64,
+) -> Result<CellCollision> {
+    let paths = [
+        Assets::robot_path().to_string(),
+        Assets::tool_path(task.tool),
+        Assets::cell_path(task.id),
+    ];
+    let texts = paths
+        .iter()
+        .map(|p| assets.read(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(CellCollision::load(
+        &texts[0],
+        &texts[1],
+        &texts[2],
+        [&paths[0], &paths[1], &paths[2]],
+        clearance_m,
+    )?)
+}
