@@ -1,26 +1,16 @@
-//! How evenly RTDE packages reach the client on loopback from the emulated controller's RTDE
-//! side: the intervals between arrivals at the client, at 125 Hz (CB3) and 500 Hz (e-Series),
-//! against the controller's period. Host timing, so run it on a quiet machine.
+//! How evenly the emulated controller's RTDE packages reach a reader on loopback: the intervals
+//! between arrivals of the real backend's recipe (its eight outputs), from the emulator `aurl
+//! twin` runs (here with the controller model as its plant: the RTDE side is the same), as a
+//! CB3 (125 Hz) and as an e-Series (500 Hz). Host timing, so run it on a quiet machine.
 //!
 //!     cargo run --release -p aurl-real --example rtde_jitter -- [PACKAGES]
 
-use aurl_real::rtde::{FieldTable, Received, RtdeClient, ServerConfig, StateSource, Value, serve};
-use std::net::TcpListener;
-use std::sync::{Arc, Mutex};
+use aurl_gym::TaskId;
+use aurl_gym::robot::UR10_CB3;
+use aurl_real::backend::OUTPUTS;
+use aurl_real::emulator::{Emulator, EmulatorConfig, ModelPlant};
+use aurl_real::rtde::{Received, RtdeClient};
 use std::time::{Duration, Instant};
-
-struct Clock;
-
-impl StateSource for Clock {
-    fn output(&mut self, name: &str, t: f64) -> Value {
-        match name {
-            "timestamp" => Value::Double(t),
-            _ => Value::Vector6d([t; 6]),
-        }
-    }
-
-    fn input(&mut self, _: &str, _: Value) {}
-}
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
@@ -30,29 +20,24 @@ fn main() {
     let packages: usize = std::env::args()
         .nth(1)
         .map_or(2000, |a| a.parse().expect("PACKAGES"));
-    println!("rate Hz  period ms  interval p50 ms  p99 ms  max ms  |interval - period| p99 ms");
-    for rate in [125.0, 500.0] {
-        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-        let port = listener.local_addr().unwrap().port();
-        let server = std::thread::spawn(move || {
-            let (stream, _) = listener.accept().unwrap();
-            let config = ServerConfig {
-                controller_version: if rate > 200.0 {
-                    (5, 11, 1, 0)
-                } else {
-                    (3, 15, 7, 0)
-                },
-                versions: vec![2, 1],
-                rate_hz: rate,
-                fields: FieldTable::cb3(),
-                epoch: None,
-            };
-            serve(stream, &config, &Arc::new(Mutex::new(Clock))).unwrap();
-        });
-        let mut client = RtdeClient::connect(("127.0.0.1", port), Duration::from_secs(2)).unwrap();
-        client
-            .setup_outputs(&["timestamp", "actual_q", "actual_qd"], rate)
-            .unwrap();
+    let home = TaskId::Rattling.spec().home;
+    println!("controller  rate Hz  interval p50 ms  p99 ms  max ms  |interval - period| p99 ms");
+    for (name, config) in [
+        ("CB3", EmulatorConfig::cb3(home)),
+        ("e-Series", EmulatorConfig::e_series(home)),
+    ] {
+        let rate = config.rate_hz;
+        let twin = Emulator::start(config, || {
+            Ok(ModelPlant {
+                limits: UR10_CB3,
+                sample_rate: 44_100,
+                channels: vec!["mic".into()],
+            })
+        })
+        .unwrap();
+        let mut client =
+            RtdeClient::connect(twin.address(twin.ports().rtde), Duration::from_secs(2)).unwrap();
+        client.setup_outputs(&OUTPUTS, rate).unwrap();
         client.start().unwrap();
         let mut arrivals = Vec::with_capacity(packages);
         while arrivals.len() < packages {
@@ -60,9 +45,6 @@ fn main() {
                 arrivals.push(Instant::now());
             }
         }
-        client.pause().unwrap();
-        drop(client);
-        server.join().unwrap();
         let period = 1000.0 / rate;
         let mut intervals: Vec<f64> = arrivals
             .windows(2)
@@ -72,7 +54,7 @@ fn main() {
         intervals.sort_by(f64::total_cmp);
         deviations.sort_by(f64::total_cmp);
         println!(
-            "{rate:7.0}  {period:9.3}  {:15.3}  {:6.3}  {:6.3}  {:.3}",
+            "{name:10}  {rate:7.0}  {:15.3}  {:6.3}  {:6.3}  {:.3}",
             percentile(&intervals, 0.5),
             percentile(&intervals, 0.99),
             intervals[intervals.len() - 1],

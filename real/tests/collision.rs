@@ -7,31 +7,12 @@ use aurl_gym::{TaskId, TaskSpec, trajectory};
 use aurl_real::collision::CellCollision;
 use aurl_real::emulator::follow;
 use rand::SeedableRng;
-use std::path::PathBuf;
 
-fn asset(relative: &str) -> String {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../assets/ur10_urdf")
-        .join(relative);
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
+mod common;
+use common::asset;
 
 fn model(spec: &TaskSpec, margin: f64) -> CellCollision {
-    let tool = match spec.tool {
-        aurl_gym::Tool::Rattle => "tools/rattle.xml",
-        aurl_gym::Tool::Tambourine => "tools/tambourine.xml",
-        aurl_gym::Tool::FlySwatter => "tools/fly_swatter.xml",
-        aurl_gym::Tool::RopeBall => "tools/rope_ball.xml",
-    };
-    let cell = format!("cells/{}.xml", spec.id);
-    CellCollision::load(
-        &asset("ur10.urdf"),
-        &asset(tool),
-        &asset(&cell),
-        ["ur10.urdf", tool, &cell],
-        margin,
-    )
-    .unwrap()
+    common::collision_model(spec, margin)
 }
 
 fn path(spec: &TaskSpec, motions: Vec<aurl_gym::ur::Motion>) -> Vec<(f64, [f64; 6])> {
@@ -55,12 +36,15 @@ fn the_paper_s_motions_clear_the_cell() {
     for task in TaskId::ALL {
         let spec = task.spec();
         let cell = model(&spec, 0.02);
-        let mut least = f64::INFINITY;
+        let mut least: Option<aurl_real::collision::Clearance> = None;
         for _ in 0..100 {
             let action = spec.sample_action(&mut rng);
             let t = trajectory(&spec, &action).unwrap();
             match cell.check_path(path(&spec, program(&t))) {
-                Ok(d) => least = least.min(d),
+                Ok(c) if least.as_ref().is_none_or(|l| c.distance_m < l.distance_m) => {
+                    least = Some(c)
+                }
+                Ok(_) => {}
                 Err(e) => panic!("{task} {action:?}: {e}"),
             }
         }
@@ -72,8 +56,9 @@ fn the_paper_s_motions_clear_the_cell() {
         // The reset starts wherever the last episode left the arm: from home here.
         cell.check_path(path(&spec, reset))
             .unwrap_or_else(|e| panic!("{task} reset: {e}"));
-        println!("{task}: the closest any of 100 random motions comes to the cell: {least:.3} m");
-        assert!(least.is_finite() && least > 0.02);
+        let least = least.unwrap();
+        println!("{task}: the closest any of 100 random motions comes to the cell: {least}");
+        assert!(least.distance_m.is_finite() && least.distance_m > 0.02);
     }
 }
 

@@ -65,27 +65,6 @@ impl BackendArgs {
         self.assets.clone().map_or(Assets::Embedded, Assets::Dir)
     }
 
-    fn audio_input(&self) -> Result<AudioInput> {
-        let text = self.audio.as_str();
-        Ok(if text == "twin" {
-            AudioInput::Twin {
-                port: SOUND_CARD_PORT,
-            }
-        } else if let Some(port) = text.strip_prefix("twin:") {
-            AudioInput::Twin {
-                port: port
-                    .parse()
-                    .with_context(|| format!("--audio {text}: twin:PORT"))?,
-            }
-        } else if let Some(path) = text.strip_prefix("file:") {
-            AudioInput::File(path.into())
-        } else if text.is_empty() {
-            bail!("--audio is empty: twin, twin:PORT, file:PATH or a sound card's name")
-        } else {
-            AudioInput::Device(text.into())
-        })
-    }
-
     /// The real backend's configuration for `task`: its ports, sound card, and the collision
     /// model of the robot, the task's tool and its cell from the same files the simulator
     /// reads.
@@ -112,7 +91,7 @@ impl BackendArgs {
             );
         }
         let collision = collision_model(&self.assets(), task, self.clearance_m)?;
-        let mut config = RealConfig::standard(host, self.audio_input()?, collision);
+        let mut config = RealConfig::standard(host, parse_audio(&self.audio)?, collision);
         config.watchdog.frequency_hz = self.watchdog_hz;
         config.link_timeout_s = self.link_timeout_ms / 1e3;
         config.rtde_port = self.rtde_port;
@@ -122,6 +101,27 @@ impl BackendArgs {
         config.timeout = Duration::from_secs(2);
         Ok(config)
     }
+}
+
+/// Parses `--audio`: `twin`, `twin:PORT`, `file:PATH` or a sound card's name.
+pub fn parse_audio(text: &str) -> Result<AudioInput> {
+    Ok(if text == "twin" {
+        AudioInput::Twin {
+            port: SOUND_CARD_PORT,
+        }
+    } else if let Some(port) = text.strip_prefix("twin:") {
+        AudioInput::Twin {
+            port: port
+                .parse()
+                .with_context(|| format!("--audio {text}: twin:PORT"))?,
+        }
+    } else if let Some(path) = text.strip_prefix("file:") {
+        AudioInput::File(path.into())
+    } else if text.is_empty() {
+        bail!("--audio is empty: twin, twin:PORT, file:PATH or a sound card's name")
+    } else {
+        AudioInput::Device(text.into())
+    })
 }
 
 /// The pre-flight collision model of `task` from `assets`.

@@ -37,12 +37,61 @@ pub struct CollectArgs {
     /// shard per job of a cluster's job array; `aurl dataset merge` joins them.
     #[arg(long, default_value = "0/1")]
     shard: Shard,
+    /// Check every unique action as the robot would before sending it (limits, workspace,
+    /// collisions with the cell) and print the URScript; connect to nothing, move nothing.
+    #[arg(long)]
+    dry_run: bool,
     #[command(flatten)]
     backend: BackendArgs,
 }
 
+/// `--dry-run`: the reset program, then per unique action its checks and its program.
+fn dry_run(args: &CollectArgs, spec: &aurl_gym::TaskSpec) -> Result<()> {
+    let mut backend = args.backend.clone();
+    backend.host.get_or_insert_with(|| "localhost".into());
+    let config = backend.real_config(spec)?;
+    println!("{}", aurl_gym::ur::reset_script(spec)?);
+    let actions = aurl_learn::collect::draw_actions(spec, args.actions, args.seed)?;
+    let mut refused = 0;
+    for (id, action) in actions.iter().enumerate() {
+        let t = aurl_gym::trajectory(spec, action)?;
+        match RealBackend::dry_run(&t, &spec.home, &config) {
+            Ok(run) => {
+                println!(
+                    "# action {id} {action:?}: passes; the program runs {:.3} s, the flange stays within x {:.3} ... {:.3}, y {:.3} ... {:.3}, z {:.3} ... {:.3} m (base frame); closest to the cell: {}",
+                    run.preflight.duration_s,
+                    run.preflight.flange_min[0],
+                    run.preflight.flange_max[0],
+                    run.preflight.flange_min[1],
+                    run.preflight.flange_max[1],
+                    run.preflight.flange_min[2],
+                    run.preflight.flange_max[2],
+                    run.clearance
+                );
+                println!("{}", run.script);
+            }
+            Err(e) => {
+                refused += 1;
+                println!("# action {id} {action:?}: REFUSED: {e}\n");
+            }
+        }
+    }
+    println!(
+        "# {} of {} unique actions pass; nothing was sent",
+        actions.len() - refused,
+        actions.len()
+    );
+    if refused > 0 {
+        anyhow::bail!("{refused} of {} actions would be refused", actions.len());
+    }
+    Ok(())
+}
+
 pub fn run(args: CollectArgs) -> Result<()> {
     let spec = parse_task(&args.task)?;
+    if args.dry_run {
+        return dry_run(&args, &spec);
+    }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let on_robot = args.backend.backend == BackendKind::Ur10;
     let jobs = match (args.jobs, on_robot) {

@@ -1,5 +1,6 @@
 //! `aurl robot`: the real UR10. `check` reads what the controller says about itself (software,
-//! modes, safety state, one RTDE package of its joints) and moves nothing.
+//! modes, safety state, one RTDE package of its joints) and how loud the microphones are, and
+//! moves nothing.
 
 use anyhow::{Context, Result};
 use aurl_real::check::{Address, check};
@@ -29,6 +30,13 @@ enum RobotCommand {
         /// How long each reply may take, s.
         #[arg(long, default_value_t = 2.0)]
         timeout_s: f64,
+        /// Also listen to the microphones (`twin[:PORT]`, `file:PATH` or a sound card's name)
+        /// and report each channel's level.
+        #[arg(long)]
+        audio: Option<String>,
+        /// How long to listen, s.
+        #[arg(long, default_value_t = 1.0)]
+        listen_s: f64,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -42,8 +50,14 @@ pub fn run(args: RobotArgs) -> Result<()> {
             rtde_port,
             dashboard_port,
             timeout_s,
+            audio,
+            listen_s,
             json,
         } => {
+            anyhow::ensure!(
+                listen_s.is_finite() && listen_s > 0.0 && listen_s <= 60.0,
+                "--listen-s {listen_s}: between 0 and 60 s"
+            );
             anyhow::ensure!(
                 timeout_s.is_finite() && timeout_s > 0.0 && timeout_s <= 600.0,
                 "--timeout-s {timeout_s}: between 0 and 600 s"
@@ -55,8 +69,19 @@ pub fn run(args: RobotArgs) -> Result<()> {
             };
             let report = check(&address, Duration::from_secs_f64(timeout_s))
                 .with_context(|| format!("checking the controller at {host}"))?;
+            let levels = match &audio {
+                Some(text) => {
+                    let mut source = super::backend::parse_audio(text)?
+                        .open(&host, Duration::from_secs_f64(timeout_s))
+                        .with_context(|| format!("opening the microphones ({text})"))?;
+                    Some(aurl_real::audio::levels(source.as_mut(), listen_s)?)
+                }
+                None => None,
+            };
             if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                let mut value = serde_json::to_value(&report)?;
+                value["microphones"] = serde_json::to_value(&levels)?;
+                println!("{}", serde_json::to_string_pretty(&value)?);
                 return Ok(());
             }
             println!("controller at {host}: {}", report.software);
@@ -86,6 +111,12 @@ pub fn run(args: RobotArgs) -> Result<()> {
             match &report.blocked_by {
                 Some(why) => println!("  the arm cannot move: {why}"),
                 None => println!("  the arm could move"),
+            }
+            for l in levels.iter().flatten() {
+                println!(
+                    "  microphone {}: peak {:.1} dBFS, rms {:.1} dBFS over {listen_s} s",
+                    l.channel, l.peak_dbfs, l.rms_dbfs
+                );
             }
             Ok(())
         }

@@ -31,6 +31,9 @@ pub struct TwinArgs {
     /// sound card's 30021.
     #[arg(long)]
     any_ports: bool,
+    /// Emulate an e-Series (software 5.x, RTDE at 500 Hz, remote control) instead of a CB3.
+    #[arg(long)]
+    e_series: bool,
     /// A fault to inject: KIND@SECONDS[#EPISODE], SECONDS after the first motion of the
     /// EPISODE-th episode program (default 1). KIND: disconnect, protective-stop,
     /// emergency-stop, malformed-packet, late-packets=MILLISECONDS. Repeatable.
@@ -114,7 +117,11 @@ pub fn run(args: TwinArgs) -> Result<()> {
         sim.assets = Assets::Dir(dir.clone());
     }
     let sim = twin_sim_config(sim, DEFAULT_PRE_ROLL_S);
-    let mut config = EmulatorConfig::cb3(spec.home);
+    let mut config = if args.e_series {
+        EmulatorConfig::e_series(spec.home)
+    } else {
+        EmulatorConfig::cb3(spec.home)
+    };
     config.bind = args.bind;
     config.ports = if args.any_ports {
         Ports::ANY

@@ -5,7 +5,9 @@
 //! - `cargo xtask test [ARGS]`: set up (MuJoCo, and a Python virtual environment with numpy and
 //!   soundfile for the tests that load a dataset the way Python users do), then run the whole
 //!   test suite.
-//! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`.
+//! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, and
+//!   the same clippy of the real backend with sound card capture (`--features cpal`), whose
+//!   ALSA headers it installs from Debian's packages where they are missing and it may.
 //!
 //! MuJoCo is not on crates.io; its official Linux build is shipped inside the `mujoco==3.17.0`
 //! wheel of the Python package index. `setup` fetches that wheel with `python3 -m pip download`
@@ -71,7 +73,30 @@ fn main() -> Result<()> {
                     "-D",
                     "warnings",
                 ],
-            )
+            )?;
+            match provision_alsa() {
+                Ok(()) => cargo(
+                    &root,
+                    &[
+                        "clippy",
+                        "-p",
+                        "aurl-real",
+                        "--features",
+                        "cpal",
+                        "--all-targets",
+                        "--",
+                        "-D",
+                        "warnings",
+                    ],
+                ),
+                Err(e) if std::env::var_os("CI").is_some() => Err(e),
+                Err(e) => {
+                    eprintln!(
+                        "warning: {e:#}\nwarning: sound card capture (aurl-real --features cpal) was not checked"
+                    );
+                    Ok(())
+                }
+            }
         }
         _ => {
             eprintln!("usage: cargo xtask <setup | demo [ARGS] | test [ARGS] | lint>");
@@ -297,6 +322,45 @@ fn provision_test_python(root: &Path) -> Result<PathBuf> {
         );
     }
     Ok(python)
+}
+
+/// Makes sure ALSA's headers are there for the `cpal` feature: installs Debian's
+/// libasound2-dev (and pkg-config) as root where pkg-config cannot find ALSA.
+fn provision_alsa() -> Result<()> {
+    let found = || {
+        Command::new("pkg-config")
+            .args(["--exists", "alsa"])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if found() {
+        return Ok(());
+    }
+    let root = Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| o.stdout.starts_with(b"0"));
+    if !root {
+        bail!(
+            "ALSA's headers are missing and this is not root: install them (Debian/Ubuntu: `apt-get install libasound2-dev pkg-config`)"
+        );
+    }
+    eprintln!("installing ALSA's headers (libasound2-dev) for sound card capture ...");
+    let status = Command::new("apt-get")
+        .args([
+            "install",
+            "-y",
+            "--no-install-recommends",
+            "libasound2-dev",
+            "pkg-config",
+        ])
+        .env("DEBIAN_FRONTEND", "noninteractive")
+        .status()
+        .context("could not run apt-get")?;
+    if !status.success() || !found() {
+        bail!("apt-get install libasound2-dev pkg-config failed ({status})");
+    }
+    Ok(())
 }
 
 fn find_python() -> Result<String> {

@@ -54,6 +54,94 @@ pub enum AudioError {
     Stopped(String),
 }
 
+/// Where the microphones' sound card is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum AudioInput {
+    /// The emulated controller's sound card, on its host at this port.
+    Twin { port: u16 },
+    /// A WAV file played as a sound card.
+    File(std::path::PathBuf),
+    /// A sound card of this computer by its name (ALSA's `hw:2,0`, or cpal's device name);
+    /// needs the `cpal` feature.
+    Device(String),
+}
+
+impl AudioInput {
+    /// Opens it; a twin's card is on `host`.
+    pub fn open(&self, host: &str, timeout: Duration) -> Result<Box<dyn AudioSource>, AudioError> {
+        Ok(match self {
+            AudioInput::Twin { port } => {
+                let address = std::net::ToSocketAddrs::to_socket_addrs(&(host, *port))
+                    .ok()
+                    .and_then(|mut a| a.next())
+                    .ok_or_else(|| AudioError::Device {
+                        device: format!("{host}:{port}"),
+                        detail: "the address resolves to nothing".into(),
+                    })?;
+                Box::new(stream::StreamSource::connect(address, timeout)?)
+            }
+            AudioInput::File(path) => Box::new(file::FileSource::open(path)?),
+            #[cfg(feature = "cpal")]
+            AudioInput::Device(name) => Box::new(capture::CpalSource::open(name)?),
+            #[cfg(not(feature = "cpal"))]
+            AudioInput::Device(name) => {
+                return Err(AudioError::Device {
+                    device: name.clone(),
+                    detail: "this aurl was built without sound card capture: rebuild it with `--features cpal` (ALSA's headers: Debian's libasound2-dev)".into(),
+                });
+            }
+        })
+    }
+}
+
+/// How loud each channel is over a stretch of recording.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Level {
+    pub channel: String,
+    pub peak_dbfs: f64,
+    pub rms_dbfs: f64,
+}
+
+/// Records `seconds` from `source` and measures each channel: what `aurl robot check` says of
+/// the microphones (a dead channel reads -inf, a clipping one 0 dBFS).
+pub fn levels(source: &mut dyn AudioSource, seconds: f64) -> Result<Vec<Level>, AudioError> {
+    let names = source.channel_names();
+    let n = names.len().max(1);
+    let want = (seconds * f64::from(source.sample_rate())) as usize * n;
+    let mut samples = Vec::with_capacity(want);
+    let started = std::time::Instant::now();
+    while samples.len() < want {
+        if started.elapsed().as_secs_f64() > seconds + 5.0 {
+            return Err(AudioError::Stopped(format!(
+                "{} delivered {} of {} samples in {:.1} s",
+                source.describe(),
+                samples.len(),
+                want,
+                started.elapsed().as_secs_f64()
+            )));
+        }
+        if let Some(block) = source.next_block(Duration::from_millis(200))? {
+            samples.extend(block.samples);
+        }
+    }
+    let db = |x: f64| 20.0 * x.log10();
+    Ok(names
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            let values = samples.iter().skip(c).step_by(n).map(|&x| f64::from(x));
+            let (peak, sum, count) = values.fold((0.0f64, 0.0, 0usize), |(p, s, k), x| {
+                (p.max(x.abs()), s + x * x, k + 1)
+            });
+            Level {
+                channel: name.clone(),
+                peak_dbfs: db(peak),
+                rms_dbfs: db((sum / count.max(1) as f64).sqrt()),
+            }
+        })
+        .collect())
+}
+
 /// When a block's first sample was recorded.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Stamp {

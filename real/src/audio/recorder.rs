@@ -62,6 +62,8 @@ const MAX_SECONDS: f64 = 120.0;
 struct Buffer {
     /// The stamp of `channels[..][0]`.
     anchor: Option<Stamp>,
+    /// The latest block's stamp and the index of its first sample.
+    latest: Option<(Stamp, usize)>,
     channels: Vec<Vec<f32>>,
     gap: Option<(f64, i64)>,
     failed: Option<String>,
@@ -128,17 +130,37 @@ impl Recorder {
         &self.describe
     }
 
-    /// Forgets what was recorded: the next block starts the timeline again (once an episode,
-    /// so that a sound card's drift against the host never adds up).
-    pub fn restart(&self) -> Result<(), AudioError> {
+    /// Keeps only the last `keep_s` seconds (what comes before an episode's first motion) and
+    /// takes the timeline from the latest block's stamp, so that a sound card's drift against
+    /// the host never adds up over a session; after a gap, keeps nothing.
+    pub fn restart(&self, keep_s: f64) -> Result<(), AudioError> {
         let mut b = self.buffer.lock().expect("the recording");
         if let Some(why) = &b.failed {
             return Err(AudioError::Stopped(why.clone()));
         }
-        b.anchor = None;
-        b.gap = None;
-        for c in &mut b.channels {
-            c.clear();
+        let len = b.channels[0].len();
+        let keep = ((keep_s.max(0.0) * f64::from(self.rate)) as usize).min(len);
+        let drop = len - keep;
+        match (b.gap, b.latest) {
+            (None, Some((stamp, index))) if index >= drop => {
+                for c in &mut b.channels {
+                    c.drain(..drop);
+                }
+                let back = Duration::from_secs_f64((index - drop) as f64 / f64::from(self.rate));
+                b.anchor = Some(match stamp {
+                    Stamp::Controller(t) => Stamp::Controller(t - back.as_secs_f64()),
+                    Stamp::Host(t) => Stamp::Host(t.checked_sub(back).unwrap_or(t)),
+                });
+                b.latest = Some((stamp, index - drop));
+            }
+            _ => {
+                b.anchor = None;
+                b.latest = None;
+                b.gap = None;
+                for c in &mut b.channels {
+                    c.clear();
+                }
+            }
         }
         Ok(())
     }
@@ -192,6 +214,7 @@ impl Recorder {
 
 fn push(b: &mut Buffer, block: super::AudioBlock, rate: u32, n: usize) {
     let rate = f64::from(rate);
+    b.latest = Some((block.start, b.channels[0].len()));
     match b.anchor {
         None => b.anchor = Some(block.start),
         Some(anchor) => {
@@ -223,6 +246,7 @@ fn push(b: &mut Buffer, block: super::AudioBlock, rate: u32, n: usize) {
         for c in &mut b.channels {
             c.drain(..drop);
         }
+        b.latest = b.latest.map(|(s, i)| (s, i.saturating_sub(drop)));
         b.anchor = b.anchor.map(|a| match a {
             Stamp::Controller(t) => Stamp::Controller(t + drop as f64 / rate),
             Stamp::Host(t) => Stamp::Host(t + Duration::from_secs_f64(drop as f64 / rate)),

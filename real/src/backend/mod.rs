@@ -11,9 +11,10 @@ mod link;
 
 pub use link::{OUTPUTS, State};
 
+pub use crate::audio::AudioInput;
 use crate::audio::{AudioError, Recorder};
-use crate::collision::{CellCollision, Collision};
-use crate::dashboard::{Command, DashboardClient, DashboardError, RobotMode, SafetyMode};
+use crate::collision::{CellCollision, Clearance, Collision};
+use crate::dashboard::{Command, DashboardClient, DashboardError, Reply, RobotMode, SafetyMode};
 use crate::emulator::follow;
 use crate::rtde::{ClientError, RtdeClient};
 use crate::secondary::{SecondaryError, send_program};
@@ -71,18 +72,6 @@ impl BackendFailure for RealError {
             _ => None,
         }
     }
-}
-
-/// Where the microphones' sound card is.
-#[derive(Clone, Debug, PartialEq)]
-pub enum AudioInput {
-    /// The emulated controller's sound card, on its host at this port.
-    Twin { port: u16 },
-    /// A WAV file played as a sound card.
-    File(std::path::PathBuf),
-    /// A sound card of this computer by its name (ALSA's `hw:2,0`, or cpal's device name);
-    /// needs the `cpal` feature.
-    Device(String),
 }
 
 /// The recording starts this long before the program's first motion, s: the middle of the
@@ -148,8 +137,8 @@ pub struct DryRun {
     pub script: String,
     /// The controller model's run of it: its length and where the flange goes.
     pub preflight: aurl_gym::ur::Preflight,
-    /// The least distance of the arm and the tool's rigid parts to the cell, m.
-    pub clearance_m: f64,
+    /// Where the arm and the tool's rigid parts come closest to the cell.
+    pub clearance: Clearance,
 }
 
 pub struct RealBackend {
@@ -193,15 +182,7 @@ impl RealBackend {
         let v = rtde.controller();
         let controller = [v.major, v.minor, v.bugfix, v.build];
         let link = Link::start(rtde, &config.watchdog.field())?;
-        let source: Box<dyn crate::audio::AudioSource> = match &config.audio {
-            AudioInput::Twin { port } => Box::new(crate::audio::stream::StreamSource::connect(
-                resolve(&config.host, *port, "sound card")?,
-                config.timeout,
-            )?),
-            AudioInput::File(path) => Box::new(crate::audio::file::FileSource::open(path)?),
-            AudioInput::Device(name) => open_device(name)?,
-        };
-        let recorder = Recorder::start(source);
+        let recorder = Recorder::start(config.audio.open(&config.host, config.timeout)?);
         let backend = RealBackend {
             config,
             dashboard,
@@ -293,15 +274,24 @@ impl RealBackend {
         l.states.iter().filter(|s| s.t >= from).copied().collect()
     }
 
-    fn ready(&self) -> Result<State, RealError> {
+    /// The latest state, if the arm may move: running, and on an e-Series in remote control
+    /// (without it the controller ignores programs from the network).
+    fn ready(&mut self) -> Result<State, RealError> {
         let s = self.wait_for("reading the controller", 1.0, |_| true)?;
-        match RobotMode::from_rtde(s.robot_mode) {
-            Some(RobotMode::Running) => Ok(s),
-            mode => Err(RealError::NotReady(format!(
-                "the robot is in mode {}, not RUNNING (power on and release the brakes at the pendant, or `aurl robot power-on`)",
-                mode.map_or("unknown", RobotMode::name)
-            ))),
+        if RobotMode::from_rtde(s.robot_mode) != Some(RobotMode::Running) {
+            return Err(RealError::NotReady(format!(
+                "the robot is in mode {}, not RUNNING: power it on and release the brakes at the pendant",
+                RobotMode::from_rtde(s.robot_mode).map_or("unknown", RobotMode::name)
+            )));
         }
+        if self.controller[0] >= 5
+            && self.dashboard.send(&Command::IsInRemoteControl)? != Reply::RemoteControl(true)
+        {
+            return Err(RealError::NotReady(
+                "the pendant is in local control: switch it to remote control".into(),
+            ));
+        }
+        Ok(s)
     }
 
     fn send(&self, script: &str) -> Result<Program, RealError> {
@@ -332,7 +322,7 @@ impl RealBackend {
         config: &RealConfig,
         motions: &[Motion],
         from: &JointVector,
-    ) -> Result<f64, RealError> {
+    ) -> Result<Clearance, RealError> {
         let program = Program {
             name: "check".into(),
             motions: motions.to_vec(),
@@ -362,22 +352,9 @@ impl RealBackend {
         Ok(DryRun {
             script: episode_script(trajectory, Some(&config.watchdog))?,
             preflight: passed,
-            clearance_m: clearance,
+            clearance,
         })
     }
-}
-
-#[cfg(feature = "cpal")]
-fn open_device(name: &str) -> Result<Box<dyn crate::audio::AudioSource>, RealError> {
-    Ok(Box::new(crate::audio::capture::CpalSource::open(name)?))
-}
-
-#[cfg(not(feature = "cpal"))]
-fn open_device(name: &str) -> Result<Box<dyn crate::audio::AudioSource>, RealError> {
-    Err(RealError::Audio(AudioError::Device {
-        device: name.into(),
-        detail: "this aurl was built without sound card capture: rebuild with `--features cpal` (needs ALSA's headers, Debian's libasound2-dev)".into(),
-    }))
 }
 
 /// The largest target speed of any joint.
@@ -488,7 +465,8 @@ impl RobotBackend for RealBackend {
         } = Self::dry_run(trajectory, &from, &self.config)?;
         self.reset = None;
         let first_acc = trajectory.rows.first().map_or(1.0, |r| r.acc);
-        self.recorder.restart()?;
+        // What came just before is the clip's start: the program may move within a tick.
+        self.recorder.restart(1.0)?;
         let before = self.ready()?;
         self.send(&script)?;
         let period = 1.0 / self.link.rate_hz;

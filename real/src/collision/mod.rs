@@ -59,6 +59,26 @@ pub(crate) fn without_comments(text: &str) -> String {
     out
 }
 
+/// Where a checked motion came closest to the cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Clearance {
+    pub distance_m: f64,
+    pub moving: String,
+    pub cell: String,
+    /// When, s into the motion.
+    pub t: f64,
+}
+
+impl std::fmt::Display for Clearance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:.3} m between the {} and the cell's {} at {:.3} s",
+            self.distance_m, self.moving, self.cell, self.t
+        )
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) enum Primitive {
     /// Along the shape's z axis.
@@ -284,13 +304,18 @@ impl CellCollision {
         out
     }
 
-    /// Checks the arm at each `(t, q)` of a path; returns the smallest clearance seen.
+    /// Checks the arm at each `(t, q)` of a path; returns where it came closest.
     pub fn check_path(
         &self,
         path: impl IntoIterator<Item = (f64, JointVector)>,
-    ) -> Result<f64, Collision> {
+    ) -> Result<Clearance, Collision> {
         let mut mounted: Option<Vec<bool>> = None;
-        let mut least = f64::INFINITY;
+        let mut least = Clearance {
+            distance_m: f64::INFINITY,
+            moving: String::new(),
+            cell: String::new(),
+            t: 0.0,
+        };
         for (t, q) in path {
             let d = self.distances(&q);
             let skip =
@@ -309,7 +334,14 @@ impl CellCollision {
                         q,
                     });
                 }
-                least = least.min(distance);
+                if distance < least.distance_m {
+                    least = Clearance {
+                        distance_m: distance,
+                        moving,
+                        cell,
+                        t,
+                    };
+                }
             }
         }
         Ok(least)

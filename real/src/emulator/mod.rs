@@ -70,6 +70,9 @@ pub struct EmulatorConfig {
     pub start: JointVector,
     /// From a program's arrival (once the plant has run it) to its recording's start, s.
     pub lead_s: f64,
+    /// An e-Series answers the dashboard's remote-control query (and says it is in remote
+    /// control); a CB3 does not know it.
+    pub e_series: bool,
 }
 
 impl EmulatorConfig {
@@ -82,6 +85,17 @@ impl EmulatorConfig {
             rate_hz: 125.0,
             start,
             lead_s: 0.01,
+            e_series: false,
+        }
+    }
+
+    /// An e-Series on loopback at `start`: software 5.x, RTDE at 500 Hz, in remote control.
+    pub fn e_series(start: JointVector) -> Self {
+        EmulatorConfig {
+            controller_version: (5, 21, 0, 1_300_452),
+            rate_hz: 500.0,
+            e_series: true,
+            ..Self::cb3(start)
         }
     }
 }
@@ -126,13 +140,25 @@ impl Emulator {
             .map_err(|_| "the plant's thread ended before it started".to_string())??;
         let epoch = Instant::now();
         let period = 1.0 / config.rate_hz;
-        let shared = Arc::new(Mutex::new(Shared::new(
+        let mut state = Shared::new(
             epoch,
             config.start,
             period,
             sample_rate,
             channel_names.len(),
-        )));
+        );
+        if config.e_series {
+            state.dashboard.e_series = true;
+            state.dashboard.remote_control = true;
+            state.dashboard.version = format!(
+                "URSoftware {}.{}.{}.{}",
+                config.controller_version.0,
+                config.controller_version.1,
+                config.controller_version.2,
+                config.controller_version.3
+            );
+        }
+        let shared = Arc::new(Mutex::new(state));
         let stop = Arc::new(AtomicBool::new(false));
         let listen = |port: u16| -> Result<TcpListener, String> {
             let l = TcpListener::bind(SocketAddr::new(config.bind, port))
