@@ -54,6 +54,9 @@ pub enum RealError {
     Collides(#[from] Collision),
     #[error("the arm cannot move now: {0}")]
     NotReady(String),
+    /// The RTDE link broke while no program ran.
+    #[error("the RTDE link broke: {0}")]
+    Link(String),
     /// The robot stopped during `during`: no episode was recorded.
     #[error("{during}: {fault}; the arm was stopped and no episode was recorded")]
     Stopped { during: String, fault: Fault },
@@ -191,7 +194,7 @@ impl RealBackend {
             controller,
             reset: None,
         };
-        backend.wait_for("the first RTDE package", 2.0, |_| true)?;
+        backend.first_state(2.0)?;
         Ok(backend)
     }
 
@@ -209,6 +212,30 @@ impl RealBackend {
     /// The sound card's recording.
     pub fn recorder(&self) -> &Recorder {
         &self.recorder
+    }
+
+    /// The latest state once there is one, whatever the robot's modes, failing on a lost link
+    /// or after `seconds`.
+    fn first_state(&self, seconds: f64) -> Result<State, RealError> {
+        let start = Instant::now();
+        loop {
+            let (latest, error) = {
+                let l = self.link.log.lock().expect("the RTDE log");
+                (l.states.back().copied(), l.error.clone())
+            };
+            if let Some(why) = error {
+                return Err(RealError::Link(why));
+            }
+            if let Some(s) = latest {
+                return Ok(s);
+            }
+            if start.elapsed().as_secs_f64() > seconds {
+                return Err(RealError::Timeout(format!(
+                    "no RTDE package within {seconds:.1} s of starting the stream"
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 
     /// Polls the RTDE log until `done` holds for the latest state, failing on a lost link, a
@@ -277,7 +304,12 @@ impl RealBackend {
     /// The latest state, if the arm may move: running, and on an e-Series in remote control
     /// (without it the controller ignores programs from the network).
     fn ready(&mut self) -> Result<State, RealError> {
-        let s = self.wait_for("reading the controller", 1.0, |_| true)?;
+        let s = self.first_state(1.0)?;
+        if let Some(fault) = SafetyMode::from_rtde(s.safety_mode).and_then(|m| m.fault()) {
+            return Err(RealError::NotReady(format!(
+                "{fault}: look at the cell and clear it at the pendant (aurl never does)"
+            )));
+        }
         if RobotMode::from_rtde(s.robot_mode) != Some(RobotMode::Running) {
             return Err(RealError::NotReady(format!(
                 "the robot is in mode {}, not RUNNING: power it on and release the brakes at the pendant",
