@@ -11,7 +11,6 @@ use aurl_gym::ur::Fault;
 use aurl_gym::{RobotBackend, SpeedjRow, TaskId, Trajectory, trajectory};
 use aurl_real::backend::{AudioInput, DEFAULT_PRE_ROLL_S, RealBackend, RealConfig, RealError};
 use aurl_real::collision::CellCollision;
-use aurl_real::dashboard::{Command, DashboardClient, UserConsent};
 use aurl_sim::{SimBackend, SimConfig};
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command as Process, Stdio};
@@ -365,14 +364,22 @@ fn each_injected_fault_stops_the_arm_and_is_named() {
     let fault = expect_fault(real.execute(&t), "protective stop");
     assert!(fault.is_protective_stop(), "{fault}");
     stopped_early(&twin, 1);
-    // A person clears it; aurl never does on its own.
-    let mut dashboard =
-        DashboardClient::connect(("127.0.0.1", twin.ports[2]), Duration::from_secs(2)).unwrap();
-    dashboard
-        .send(&Command::UnlockProtectiveStop(
-            UserConsent::given_explicitly(),
-        ))
-        .unwrap();
+    // Nothing moves until a person clears it, by name; aurl never does on its own.
+    let err = real.reset(&spec, 0).unwrap_err();
+    assert!(matches!(err, RealError::NotReady(_)), "{err}");
+    let unlock = |clear: bool| {
+        let mut c = Process::new(env!("CARGO_BIN_EXE_aurl"));
+        c.args(["robot", "unlock-protective-stop", "--host", "127.0.0.1"])
+            .args(["--dashboard-port", &twin.ports[2].to_string()]);
+        if clear {
+            c.arg("--the-cell-is-clear");
+        }
+        c.output().unwrap()
+    };
+    let refused = unlock(false);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--the-cell-is-clear"));
+    assert!(unlock(true).status.success());
 
     real.reset(&spec, 0).unwrap();
     let fault = expect_fault(real.execute(&t), "disconnect");

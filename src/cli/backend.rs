@@ -52,6 +52,10 @@ pub struct BackendArgs {
     /// as lost and stops the arm, ms (ur10).
     #[arg(long, default_value_t = 100.0)]
     pub link_timeout_ms: f64,
+    /// A box the flange must stay inside, in the controller's base frame (as the pendant shows
+    /// TCP positions): XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX in m (ur10).
+    #[arg(long, allow_hyphen_values = true)]
+    pub workspace: Option<String>,
     /// The clearance the arm and the tool's rigid parts keep from the cell, m (ur10).
     #[arg(long, default_value_t = 0.02)]
     pub clearance_m: f64,
@@ -98,9 +102,30 @@ impl BackendArgs {
         config.secondary_port = self.secondary_port;
         config.dashboard_port = self.dashboard_port;
         config.settle_s = self.settle_s;
+        config.workspace = self.workspace.as_deref().map(parse_workspace).transpose()?;
         config.timeout = Duration::from_secs(2);
         Ok(config)
     }
+}
+
+/// Parses `--workspace XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX`.
+pub fn parse_workspace(text: &str) -> Result<aurl_gym::ur::Workspace> {
+    let v = text
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<Vec<_>, _>>()
+        .ok()
+        .filter(|v| v.len() == 6 && v.iter().all(|x| x.is_finite()))
+        .with_context(|| {
+            format!("--workspace {text}: six numbers, XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX")
+        })?;
+    if (0..3).any(|k| v[k] >= v[k + 3]) {
+        bail!("--workspace {text}: each minimum below its maximum");
+    }
+    Ok(aurl_gym::ur::Workspace {
+        min: [v[0], v[1], v[2]],
+        max: [v[3], v[4], v[5]],
+    })
 }
 
 /// Parses `--audio`: `twin`, `twin:PORT`, `file:PATH` or a sound card's name.

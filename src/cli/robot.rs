@@ -1,9 +1,11 @@
 //! `aurl robot`: the real UR10. `check` reads what the controller says about itself (software,
 //! modes, safety state, one RTDE package of its joints) and how loud the microphones are, and
-//! moves nothing.
+//! moves nothing. `power-on`, `brake-release` and `unlock-protective-stop` are the dashboard's
+//! commands, each only when a person asks for it by name.
 
 use anyhow::{Context, Result};
 use aurl_real::check::{Address, check};
+use aurl_real::dashboard::{Command, DashboardClient, UserConsent};
 use clap::{Args, Subcommand};
 use std::time::Duration;
 
@@ -41,10 +43,58 @@ enum RobotCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Powers the arm on (the brakes stay engaged).
+    PowerOn(DashboardArgs),
+    /// Releases the brakes of a powered arm: it may move slightly as they let go.
+    BrakeRelease(DashboardArgs),
+    /// Clears a protective stop, once you have seen what the arm met and made the cell safe.
+    UnlockProtectiveStop {
+        #[command(flatten)]
+        dashboard: DashboardArgs,
+        /// Says that you have looked at the cell and it is safe to move again; required.
+        #[arg(long)]
+        the_cell_is_clear: bool,
+    },
+}
+
+#[derive(Args)]
+struct DashboardArgs {
+    /// The controller's address.
+    #[arg(long)]
+    host: String,
+    /// The dashboard server's port.
+    #[arg(long, default_value_t = aurl_real::dashboard::DASHBOARD_PORT)]
+    dashboard_port: u16,
+}
+
+fn dashboard_command(args: &DashboardArgs, command: Command) -> Result<()> {
+    let mut d = DashboardClient::connect(
+        (args.host.as_str(), args.dashboard_port),
+        Duration::from_secs(2),
+    )
+    .with_context(|| format!("the dashboard at {}", args.host))?;
+    let reply = d.send(&command)?;
+    println!("{}: {reply:?}", args.host);
+    Ok(())
 }
 
 pub fn run(args: RobotArgs) -> Result<()> {
     match args.command {
+        RobotCommand::PowerOn(d) => dashboard_command(&d, Command::PowerOn),
+        RobotCommand::BrakeRelease(d) => dashboard_command(&d, Command::BrakeRelease),
+        RobotCommand::UnlockProtectiveStop {
+            dashboard,
+            the_cell_is_clear,
+        } => {
+            anyhow::ensure!(
+                the_cell_is_clear,
+                "unlocking a protective stop lets the arm move again: look at what it met, make the cell safe, then rerun with --the-cell-is-clear"
+            );
+            dashboard_command(
+                &dashboard,
+                Command::UnlockProtectiveStop(UserConsent::given_explicitly()),
+            )
+        }
         RobotCommand::Check {
             host,
             rtde_port,
