@@ -135,21 +135,7 @@ impl Drop for Twin {
 /// The pre-flight collision model of `spec` from the project's own robot, tool and cell files,
 /// with the command's default clearance.
 fn collision_model(spec: &aurl_gym::TaskSpec) -> CellCollision {
-    let assets = aurl_sim::Assets::Embedded;
-    let paths = [
-        aurl_sim::Assets::robot_path().to_string(),
-        aurl_sim::Assets::tool_path(spec.tool),
-        aurl_sim::Assets::cell_path(spec.id),
-    ];
-    let texts: Vec<String> = paths.iter().map(|p| assets.read(p).unwrap()).collect();
-    CellCollision::load(
-        &texts[0],
-        &texts[1],
-        &texts[2],
-        [&paths[0], &paths[1], &paths[2]],
-        0.02,
-    )
-    .unwrap()
+    CellCollision::for_task(spec, |p| aurl_sim::Assets::Embedded.read(p), 0.02).unwrap()
 }
 
 /// A fresh directory for one test's files.

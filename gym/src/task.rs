@@ -40,7 +40,16 @@ impl Tool {
             Tool::RopeBall => "rope_ball",
         }
     }
+
+    /// Its MJCF description, relative to the asset directory (`assets/ur10_urdf/`).
+    pub fn file(self) -> String {
+        format!("tools/{}.xml", self.asset_name())
+    }
 }
+
+/// The robot's URDF, relative to the asset directory (`assets/ur10_urdf/`), which the
+/// simulator's scene and the real backend's collision check both read.
+pub const ROBOT_FILE: &str = "ur10.urdf";
 
 /// Everything a backend, the collector and the evaluation need to know about one task.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -125,6 +134,11 @@ impl TaskId {
             TaskId::StrikingHorizontal => "striking-horizontal",
             TaskId::StrikingVertical => "striking-vertical",
         }
+    }
+
+    /// Its work cell's MJCF description, relative to the asset directory.
+    pub fn cell_file(self) -> String {
+        format!("cells/{}.xml", self.name())
     }
 
     pub fn reference_name(self) -> &'static str {

@@ -111,4 +111,91 @@ fn descriptions_it_cannot_read_are_errors_that_say_what() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("ur10_mount"), "{err}");
+    // Row by row: what the check refuses to guess, and the words it says it in.
+    let cell = asset("cells/swatting.xml");
+    let rows = [
+        (
+            cell.replace("type=\"box\"", "class=\"nowhere\" type=\"box\""),
+            "class",
+        ),
+        (
+            cell.replace(
+                "<compiler angle=\"radian\"/>",
+                "<compiler angle=\"radian\" eulerseq=\"zyx\"/>",
+            ),
+            "eulerseq",
+        ),
+        (
+            cell.replace("<worldbody>", "<include file=\"more.xml\"/><worldbody>"),
+            "include",
+        ),
+        (
+            cell.replace(
+                "pos=\"-0.90 -0.135 -0.241\"",
+                "pos=\"-0.90 -0.135 -0.241\" quat=\"0 0 0 0\"",
+            ),
+            "quat is zero",
+        ),
+        (
+            cell.replace("size=\"0.225 0.30 0.006\"", "size=\"0.225 -0.30 0.006\""),
+            "not positive",
+        ),
+    ];
+    for (text, why) in rows {
+        let err = CellCollision::load(
+            &asset("ur10.urdf"),
+            &asset("tools/fly_swatter.xml"),
+            &text,
+            ["a", "b", "c"],
+            0.02,
+        )
+        .map(|_| ())
+        .expect_err(why);
+        assert!(err.to_string().contains(why), "{why}: {err}");
+    }
+    let urdf = asset("ur10.urdf").replace(
+        "<cylinder radius=\"0.054\" length=\"0.48\"/>",
+        "<cylinder radius=\"0.054\"/>",
+    );
+    let err = CellCollision::load(
+        &urdf,
+        &asset("tools/fly_swatter.xml"),
+        &cell,
+        ["a", "b", "c"],
+        0.02,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("length is missing"), "{err}");
+}
+
+/// MuJoCo's default angle unit is the degree: a cell that says nothing is read in degrees, and
+/// lands where the same cell in radians does.
+#[test]
+fn euler_angles_are_read_in_the_compiler_s_unit() {
+    let spec = TaskId::Swatting.spec();
+    let radians = asset("cells/swatting.xml").replace(
+        "<body name=\"swat_board\" pos=\"-0.90 -0.135 -0.241\">",
+        "<body name=\"swat_board\" pos=\"-0.90 -0.135 -0.241\" euler=\"0 0 0.5\">",
+    );
+    let degrees = radians.replace("<compiler angle=\"radian\"/>", "").replace(
+        "euler=\"0 0 0.5\"",
+        &format!("euler=\"0 0 {}\"", 0.5f64.to_degrees()),
+    );
+    let load = |cell: &str| {
+        CellCollision::load(
+            &asset("ur10.urdf"),
+            &asset("tools/fly_swatter.xml"),
+            cell,
+            ["a", "b", "c"],
+            0.02,
+        )
+        .unwrap()
+    };
+    let t = trajectory(&spec, &spec.action_space.center()).unwrap();
+    let a = load(&radians).check_path(path(&spec, program(&t))).unwrap();
+    let b = load(&degrees).check_path(path(&spec, program(&t))).unwrap();
+    assert!(
+        (a.distance_m - b.distance_m).abs() < 1e-6,
+        "{a} against {b}"
+    );
 }

@@ -205,3 +205,34 @@ fn the_robot_s_mode_and_the_sound_card_are_checked_before_motion() {
     assert!(err.to_string().contains("needs 1 channels"), "{err}");
     assert!(two.programs().is_empty());
 }
+
+/// A program stopped short with the safety system normal (someone's `stop`, or the watchdog)
+/// yields no episode: the error says it stopped early, and when.
+#[test]
+fn a_program_stopped_short_is_no_episode() {
+    let spec = TaskId::Rattling.spec();
+    let e = emulator(1);
+    let mut real = RealBackend::connect(config(
+        &e,
+        AudioInput::Twin {
+            port: e.ports().sound_card,
+        },
+    ))
+    .unwrap();
+    real.reset(&spec, 0).unwrap();
+    let address = e.address(e.ports().dashboard);
+    let stopper = std::thread::spawn(move || {
+        let mut d = DashboardClient::connect(address, Duration::from_secs(2)).unwrap();
+        std::thread::sleep(Duration::from_millis(400));
+        d.send(&Command::Stop).unwrap();
+    });
+    let t = trajectory(&spec, &spec.action_space.center()).unwrap();
+    let err = real.execute(&t).unwrap_err();
+    stopper.join().unwrap();
+    let fault = aurl_gym::backend::BackendFailure::fault(&err).cloned();
+    assert!(
+        matches!(&fault, Some(aurl_gym::Fault::Controller { detail }) if detail.contains("before its end")),
+        "{err}"
+    );
+    assert_eq!(e.programs()[1].outcome, Outcome::StoppedByClient);
+}

@@ -64,15 +64,15 @@ impl Assets {
     }
 
     pub fn robot_path() -> &'static str {
-        "ur10.urdf"
+        aurl_gym::task::ROBOT_FILE
     }
 
     pub fn tool_path(tool: Tool) -> String {
-        format!("tools/{}.xml", tool.asset_name())
+        tool.file()
     }
 
     pub fn cell_path(task: TaskId) -> String {
-        format!("cells/{}.xml", task.name())
+        task.cell_file()
     }
 
     /// The task's sound parameters (with `sound/sensor.toml` and `sound/materials.toml`).

@@ -155,20 +155,9 @@ pub fn collision_model(
     task: &TaskSpec,
     clearance_m: f64,
 ) -> Result<CellCollision> {
-    let paths = [
-        Assets::robot_path().to_string(),
-        Assets::tool_path(task.tool),
-        Assets::cell_path(task.id),
-    ];
-    let texts = paths
-        .iter()
-        .map(|p| assets.read(p))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(CellCollision::load(
-        &texts[0],
-        &texts[1],
-        &texts[2],
-        [&paths[0], &paths[1], &paths[2]],
+    Ok(CellCollision::for_task(
+        task,
+        |p| assets.read(p),
         clearance_m,
     )?)
 }

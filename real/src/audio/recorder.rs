@@ -10,19 +10,26 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// The host's clock against the controller's: `controller = host - offset`, the offset the
-/// smallest seen of (arrival on the host) - (the package's controller timestamp), that is the
-/// package that came fastest. Fed by the RTDE reader with every package.
-#[derive(Clone, Copy, Debug)]
+/// smallest of (arrival on the host) - (the package's controller timestamp) over the last
+/// [`CLOCK_WINDOW_S`], that is the package that came fastest lately. A window, not all time:
+/// the two clocks drift apart (50 ppm is 2.5 s a day), and the minimum of all time would hold
+/// on to an offset long gone.
+#[derive(Clone, Debug)]
 pub struct ClockMap {
     reference: Instant,
-    offset: Option<f64>,
+    /// (host seconds, offset) of the packages in the window, offsets increasing: the first is
+    /// the window's minimum.
+    window: std::collections::VecDeque<(f64, f64)>,
 }
+
+/// How far back the fastest package is looked for, s.
+pub const CLOCK_WINDOW_S: f64 = 10.0;
 
 impl Default for ClockMap {
     fn default() -> Self {
         ClockMap {
             reference: Instant::now(),
-            offset: None,
+            window: std::collections::VecDeque::new(),
         }
     }
 }
@@ -32,7 +39,23 @@ impl ClockMap {
     pub fn observe(&mut self, controller_s: f64, arrival: Instant) {
         let host = self.host_seconds(arrival);
         let offset = host - controller_s;
-        self.offset = Some(self.offset.map_or(offset, |o| o.min(offset)));
+        // A monotone queue: what is older and larger than a newer offset can never be the
+        // minimum again.
+        while self.window.back().is_some_and(|&(_, o)| o >= offset) {
+            self.window.pop_back();
+        }
+        self.window.push_back((host, offset));
+        while self
+            .window
+            .front()
+            .is_some_and(|&(h, _)| h < host - CLOCK_WINDOW_S)
+        {
+            self.window.pop_front();
+        }
+    }
+
+    fn offset(&self) -> Option<f64> {
+        self.window.front().map(|&(_, o)| o)
     }
 
     fn host_seconds(&self, at: Instant) -> f64 {
@@ -47,7 +70,7 @@ impl ClockMap {
     pub fn controller_time(&self, stamp: Stamp) -> Option<f64> {
         match stamp {
             Stamp::Controller(t) => Some(t),
-            Stamp::Host(at) => self.offset.map(|o| self.host_seconds(at) - o),
+            Stamp::Host(at) => self.offset().map(|o| self.host_seconds(at) - o),
         }
     }
 }
@@ -332,6 +355,13 @@ mod tests {
             .controller_time(Stamp::Host(t0 + Duration::from_millis(501)))
             .unwrap();
         assert!((at - 5.5).abs() < 1e-9, "{at}");
+        // Eleven seconds on the host's clock have gone by in only 10.9 of the controller's:
+        // the fastest package of the last ten seconds sets the offset, not the one of long ago.
+        clock.observe(16.0, t0 + Duration::from_millis(11_201));
+        let at = clock
+            .controller_time(Stamp::Host(t0 + Duration::from_millis(11_201)))
+            .unwrap();
+        assert!((at - 16.0).abs() < 1e-9, "{at}");
         assert_eq!(ClockMap::default().controller_time(Stamp::Host(t0)), None);
     }
 }

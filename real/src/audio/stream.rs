@@ -15,6 +15,8 @@ const MAGIC: &str = "aurl-sound-card 1";
 pub const BLOCK_FRAMES: usize = 441;
 /// The most frames a block may say it holds: a malformed count is refused, not allocated.
 const MAX_BLOCK_FRAMES: u32 = 1 << 16;
+/// The most channels a header may name: a malformed header allocates nothing large.
+const MAX_CHANNELS: usize = 64;
 
 /// Serves one client from now until it leaves: `content(first, frames)` gives the interleaved
 /// samples of `frames` frames from sample index `first`, or `None` to close the link.
@@ -92,7 +94,7 @@ impl StreamSource {
         let (rate, names) = rest.split_once(' ').ok_or_else(malformed)?;
         let rate: u32 = rate.parse().ok().filter(|&r| r > 0).ok_or_else(malformed)?;
         let names: Vec<String> = names.split(',').map(str::to_string).collect();
-        if names.iter().any(String::is_empty) {
+        if names.iter().any(String::is_empty) || names.len() > MAX_CHANNELS {
             return Err(malformed());
         }
         Ok(StreamSource {

@@ -26,9 +26,6 @@ pub const OUTPUTS: [&str; 8] = [
     "runtime_state",
 ];
 
-/// RTDE's `runtime_state` while a program plays.
-pub const RUNTIME_PLAYING: u32 = 2;
-
 /// One package of the controller's state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State {
@@ -92,8 +89,6 @@ pub(crate) struct Log {
     pub(crate) states: VecDeque<State>,
     pub(crate) error: Option<String>,
     pub(crate) last_arrival: Option<Instant>,
-    /// Largest gap between packages since the last `reset_gap`, s of host time.
-    pub(crate) largest_gap_s: f64,
 }
 
 pub(crate) struct Link {
@@ -154,11 +149,6 @@ fn read(
                 clock.lock().expect("the clock").observe(state.t, arrival);
                 {
                     let mut l = log.lock().expect("the RTDE log");
-                    if let Some(last) = l.last_arrival {
-                        l.largest_gap_s = l
-                            .largest_gap_s
-                            .max(arrival.duration_since(last).as_secs_f64());
-                    }
                     l.last_arrival = Some(arrival);
                     // A package the controller sent twice, or out of order, is not a new state.
                     if l.states.back().is_none_or(|b| state.t > b.t) {

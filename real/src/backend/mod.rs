@@ -16,6 +16,7 @@ use crate::audio::{AudioError, Recorder};
 use crate::collision::{CellCollision, Clearance, Collision};
 use crate::dashboard::{Command, DashboardClient, DashboardError, Reply, RobotMode, SafetyMode};
 use crate::emulator::follow;
+use crate::rtde::RUNTIME_PLAYING;
 use crate::rtde::{ClientError, RtdeClient};
 use crate::secondary::{SecondaryError, send_program};
 use aurl_gym::backend::BackendFailure;
@@ -25,7 +26,7 @@ use aurl_gym::ur::{
     preflight, reset_script,
 };
 use aurl_gym::{Audio, Episode, JointLog, JointSample, RobotBackend, TaskSpec, Timing, Trajectory};
-use link::{Link, RUNTIME_PLAYING};
+use link::Link;
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::time::{Duration, Instant};
 use thiserror::Error;
@@ -262,14 +263,15 @@ impl RealBackend {
             }
             if let Some(last) = last {
                 let quiet = last.elapsed().as_secs_f64();
-                if quiet > self.config.link_timeout_s.max(2.5 / self.link.rate_hz) {
+                let limit = self.config.link_timeout_s.max(2.5 / self.link.rate_hz);
+                if quiet > limit {
                     return Err(RealError::Stopped {
                         during: what.into(),
                         fault: Fault::Disconnect {
                             detail: format!(
                                 "no RTDE package for {:.0} ms (at most {:.0} ms)",
                                 quiet * 1e3,
-                                self.config.link_timeout_s * 1e3
+                                limit * 1e3
                             ),
                         },
                     });
@@ -343,9 +345,10 @@ impl RealBackend {
         Ok(send_program(&mut stream, script)?)
     }
 
-    /// Stops the arm after `during` went wrong with `error`, and returns the error.
-    fn stopped(&mut self, error: RealError) -> RealError {
-        self.stop_after_failure("an episode");
+    /// Stops the arm after `what` (a reset, an episode) went wrong with `error`, and returns
+    /// the error.
+    fn stopped(&mut self, what: &str, error: RealError) -> RealError {
+        self.stop_after_failure(what);
         error
     }
 
@@ -473,7 +476,7 @@ impl RobotBackend for RealBackend {
         });
         let end = match result {
             Ok(s) => s,
-            Err(e) => return Err(self.stopped(e)),
+            Err(e) => return Err(self.stopped("the reset", e)),
         };
         let settle = self.config.settle_s.unwrap_or(task.wait_after_reset);
         std::thread::sleep(Duration::from_secs_f64(settle.max(0.0)));
@@ -500,6 +503,8 @@ impl RobotBackend for RealBackend {
         // What came just before is the clip's start: the program may move within a tick.
         self.recorder.restart(1.0)?;
         let before = self.ready()?;
+        // From here on the arm moves: the next episode needs a reset.
+        self.reset = None;
         self.send(&script)?;
         let period = 1.0 / self.link.rate_hz;
         // The first motion, and when it began: the leading joint's target speed grows at the
@@ -508,22 +513,43 @@ impl RobotBackend for RealBackend {
             s.t > before.t && peak(&s.qd_target) > 0.0
         }) {
             Ok(s) => s,
-            Err(e) => return Err(self.stopped(e)),
+            Err(e) => return Err(self.stopped("the episode", e)),
         };
         let program_start = first.t - (peak(&first.qd_target) / first_acc).min(period);
         let clip_end = program_start - self.config.pre_roll_s + task.clip_seconds;
         let deadline = passed.duration_s + 5.0;
-        if let Err(e) = self.wait_for("the episode", deadline, |s| {
-            s.runtime_state != RUNTIME_PLAYING && s.t >= clip_end
+        // The program's end, then the clip's.
+        let ended = match self.wait_for("the episode", deadline, |s| {
+            s.runtime_state != RUNTIME_PLAYING
         }) {
-            return Err(self.stopped(e));
+            Ok(s) => s,
+            Err(e) => return Err(self.stopped("the episode", e)),
+        };
+        // Stopped short with the safety system normal: the watchdog, or someone's `stop`.
+        let expected_end = program_start + passed.duration_s;
+        if ended.t < expected_end - 2.0 * period {
+            let fault = Fault::Controller {
+                detail: format!(
+                    "the program stopped {:.3} s after its start, {:.3} s before its end, with the safety system normal (the controller's watchdog, or a stop from the pendant or the dashboard)",
+                    ended.t - program_start,
+                    expected_end - ended.t
+                ),
+            };
+            let error = RealError::Stopped {
+                during: "the episode".into(),
+                fault,
+            };
+            return Err(self.stopped("the episode", error));
+        }
+        if let Err(e) = self.wait_for("the episode's recording", deadline, |s| s.t >= clip_end) {
+            return Err(self.stopped("the episode", e));
         }
         let rec_start = program_start - self.config.pre_roll_s;
         let frames = (task.clip_seconds * f64::from(self.recorder.sample_rate())).round() as usize;
         // The sound card delivers in blocks: wait for the one that holds the clip's end.
         let waited = Instant::now();
         loop {
-            let clock = *self.link.clock.lock().expect("the clock");
+            let clock = self.link.clock.lock().expect("the clock").clone();
             if self
                 .recorder
                 .recorded_until(&clock)
@@ -542,7 +568,7 @@ impl RobotBackend for RealBackend {
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        let clock = *self.link.clock.lock().expect("the clock");
+        let clock = self.link.clock.lock().expect("the clock").clone();
         let channels = self.recorder.clip(&clock, rec_start, frames)?;
         let states = self.states_since(rec_start);
         let samples: Vec<JointSample> = states

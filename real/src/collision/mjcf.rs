@@ -2,23 +2,18 @@
 //! world body and of bodies fixed to it, posed through their bodies, with the defaults of their
 //! classes. Bodies on joints are what the task makes move or ring (beads, jingles, a swatter's
 //! shaft, the rope ball, a hinged lid): they are left out, since touching the cell is their
-//! job. Only what these descriptions use is read (pos, euler, quat, fromto; box, cylinder,
-//! capsule, sphere, plane); anything else is an error that names it, not a shape ignored.
+//! job. Only what these descriptions use is read (pos, euler in radians or degrees, quat,
+//! fromto; box, cylinder, capsule, sphere, plane; default classes); anything else that could
+//! place a shape (`include`, `replicate`, other orientations, Euler sequences or geom types) is
+//! an error that names it, not a shape ignored.
 
 use super::{CollisionError, Primitive, Shape};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::collections::HashMap;
 
 fn numbers(text: &str, what: &str) -> Result<Vec<f64>, CollisionError> {
-    let v: Vec<f64> = text
-        .split_whitespace()
-        .map(str::parse)
-        .collect::<Result<_, _>>()
-        .map_err(|_| CollisionError::Malformed(format!("{what} {text:?}")))?;
-    if v.iter().any(|x: &f64| !x.is_finite()) {
-        return Err(CollisionError::Malformed(format!("{what} {text:?}")));
-    }
-    Ok(v)
+    let n = text.split_whitespace().count();
+    super::numbers(text, n, what)
 }
 
 fn exactly(v: Vec<f64>, n: usize, what: &str) -> Result<Vec<f64>, CollisionError> {
@@ -33,20 +28,32 @@ fn exactly(v: Vec<f64>, n: usize, what: &str) -> Result<Vec<f64>, CollisionError
 }
 
 /// A frame's pose in its parent from `pos` and one of `euler` (MuJoCo's default sequence,
-/// intrinsic x-y-z, radians as these files' compilers say) or `quat` (w x y z).
-fn frame(attrs: &HashMap<String, String>, what: &str) -> Result<Isometry3<f64>, CollisionError> {
+/// intrinsic x-y-z, in the compiler's unit: `degree` unless it says `radian`) or `quat`
+/// (w x y z).
+fn frame(
+    attrs: &HashMap<String, String>,
+    what: &str,
+    degrees: bool,
+) -> Result<Isometry3<f64>, CollisionError> {
     let pos = match attrs.get("pos") {
         Some(p) => exactly(numbers(p, what)?, 3, &format!("{what}'s pos"))?,
         None => vec![0.0; 3],
     };
     let rotation = if let Some(e) = attrs.get("euler") {
-        let e = exactly(numbers(e, what)?, 3, &format!("{what}'s euler"))?;
+        let mut e = exactly(numbers(e, what)?, 3, &format!("{what}'s euler"))?;
+        if degrees {
+            e.iter_mut().for_each(|a| *a = a.to_radians());
+        }
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), e[0])
             * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), e[1])
             * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), e[2])
     } else if let Some(q) = attrs.get("quat") {
         let q = exactly(numbers(q, what)?, 4, &format!("{what}'s quat"))?;
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+        let q = nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]);
+        if q.norm() < 1e-9 {
+            return Err(CollisionError::Malformed(format!("{what}'s quat is zero")));
+        }
+        UnitQuaternion::from_quaternion(q)
     } else {
         UnitQuaternion::identity()
     };
@@ -102,12 +109,20 @@ pub(crate) fn parse(text: &str, file: &str) -> Result<(Vec<Shape>, BodyPoses), C
     let doc = roxmltree::Document::parse(&text)
         .map_err(|e| CollisionError::Malformed(format!("{file}: {e}")))?;
     let root = doc.root_element();
-    if let Some(c) = root.children().find(|c| c.has_tag_name("compiler"))
-        && c.attribute("angle") != Some("radian")
+    let compiler = root.children().find(|c| c.has_tag_name("compiler"));
+    // MuJoCo's default unit is the degree.
+    let degrees = compiler.and_then(|c| c.attribute("angle")) != Some("radian");
+    if let Some(seq) = compiler.and_then(|c| c.attribute("eulerseq"))
+        && seq != "xyz"
     {
         return Err(CollisionError::Unsupported(format!(
-            "{file}: angles in degrees (the check reads compiler angle=\"radian\")"
+            "{file}: eulerseq {seq:?} (the check reads MuJoCo's default, xyz)"
         )));
+    }
+    for tag in ["include", "replicate"] {
+        if doc.descendants().any(|n| n.has_tag_name(tag)) {
+            return Err(CollisionError::Unsupported(format!("{file}: <{tag}>")));
+        }
     }
     let classes = defaults(root);
     let world = root
@@ -116,36 +131,54 @@ pub(crate) fn parse(text: &str, file: &str) -> Result<(Vec<Shape>, BodyPoses), C
         .ok_or_else(|| CollisionError::Malformed(format!("{file} has no worldbody")))?;
     let mut shapes = Vec::new();
     let mut bodies = HashMap::new();
+    let context = Context {
+        file,
+        classes: &classes,
+        degrees,
+    };
     walk(
         world,
         Isometry3::identity(),
         "main",
         "world",
-        file,
-        &classes,
+        &context,
         &mut shapes,
         &mut bodies,
     )?;
     Ok((shapes, bodies))
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What every element of one file is read with.
+struct Context<'a> {
+    file: &'a str,
+    classes: &'a HashMap<String, HashMap<String, String>>,
+    degrees: bool,
+}
+
 fn walk(
     node: roxmltree::Node,
     pose: Isometry3<f64>,
     class: &str,
     body: &str,
-    file: &str,
-    classes: &HashMap<String, HashMap<String, String>>,
+    cx: &Context,
     shapes: &mut Vec<Shape>,
-    bodies: &mut HashMap<String, Isometry3<f64>>,
+    bodies: &mut BodyPoses,
 ) -> Result<(), CollisionError> {
+    let file = cx.file;
     for child in node.children().filter(|c| c.is_element()) {
         let own = attributes(child);
         match child.tag_name().name() {
             "geom" => {
                 let class = own.get("class").map_or(class, String::as_str);
-                let mut attrs = classes.get(class).cloned().unwrap_or_default();
+                let mut attrs = match cx.classes.get(class) {
+                    Some(defaults) => defaults.clone(),
+                    None if class == "main" => HashMap::new(),
+                    None => {
+                        return Err(CollisionError::Malformed(format!(
+                            "{file}: a geom of class {class:?}, which no default defines"
+                        )));
+                    }
+                };
                 attrs.extend(own);
                 let k = shapes.len();
                 let name = attrs
@@ -153,17 +186,19 @@ fn walk(
                     .cloned()
                     .unwrap_or_else(|| format!("{body}#{k}"));
                 let what = format!("{file}: geom {name}");
-                shapes.push(geom(&attrs, pose, &name, body, &what)?);
+                shapes.push(geom(&attrs, pose, &name, body, &what, cx.degrees)?);
             }
             "body" | "frame" => {
-                let name = own.get("name").cloned().unwrap_or_else(|| body.to_string());
+                let named = own.get("name").cloned();
+                let name = named.clone().unwrap_or_else(|| body.to_string());
                 let what = format!("{file}: {} {name}", child.tag_name().name());
                 let moves = child
                     .children()
                     .any(|c| c.has_tag_name("joint") || c.has_tag_name("freejoint"));
-                let pose = pose * frame(&own, &what)?;
-                if child.has_tag_name("body") {
-                    bodies.insert(name.clone(), pose);
+                let pose = pose * frame(&own, &what, cx.degrees)?;
+                // Only a named body can be found by name (an unnamed one is its parent's part).
+                if let Some(n) = named.filter(|_| child.has_tag_name("body")) {
+                    bodies.insert(n, pose);
                 }
                 if moves {
                     continue;
@@ -172,7 +207,7 @@ fn walk(
                     .get("childclass")
                     .map_or(class, String::as_str)
                     .to_string();
-                walk(child, pose, &class, &name, file, classes, shapes, bodies)?;
+                walk(child, pose, &class, &name, cx, shapes, bodies)?;
             }
             _ => {}
         }
@@ -186,19 +221,24 @@ fn geom(
     name: &str,
     body: &str,
     what: &str,
+    degrees: bool,
 ) -> Result<Shape, CollisionError> {
     let size = attrs
         .get("size")
         .map(|s| numbers(s, &format!("{what}'s size")))
         .transpose()?
         .unwrap_or_default();
-    let size_at = |i: usize| {
-        size.get(i)
-            .copied()
-            .ok_or_else(|| CollisionError::Malformed(format!("{what}'s size has no value {i}")))
+    let size_at = |i: usize| match size.get(i).copied() {
+        Some(v) if v > 0.0 => Ok(v),
+        Some(v) => Err(CollisionError::Malformed(format!(
+            "{what}'s size {i} is {v}, not positive"
+        ))),
+        None => Err(CollisionError::Malformed(format!(
+            "{what}'s size has no value {i}"
+        ))),
     };
     let kind = attrs.get("type").map_or("sphere", String::as_str);
-    let mut pose = parent * frame(attrs, what)?;
+    let mut pose = parent * frame(attrs, what, degrees)?;
     // `fromto` places a capsule or cylinder between two points, whatever pos and euler say.
     let mut half_from_to = None;
     if let Some(ft) = attrs.get("fromto") {

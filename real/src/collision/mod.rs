@@ -5,12 +5,32 @@
 //! since on the real cell they are solid). Distances are parry3d's.
 //!
 //! What the tool is meant to touch (a swatter's shaft and blade, the rope ball, the beads and
-//! jingles) moves on joints and is left out: striking the cell is the task. A link and a cell
-//! part already within the margin where the motion starts are how the arm is mounted (the base
-//! on its stand) and are not checked against each other.
+//! jingles) moves on joints and is left out: striking the cell is the task. The shapes fixed to
+//! the mount (the base link, on its stand) cannot move and are not checked. Between the
+//! controller's ticks the path is followed in steps of at most a quarter of the margin at the
+//! arm's reach, so that nothing passes through a thin board unseen.
 
 mod mjcf;
 mod urdf;
+
+/// Parses `text` as exactly `n` finite numbers; `what` names it in the error.
+pub(crate) fn numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>, CollisionError> {
+    let v: Vec<f64> = text
+        .split_whitespace()
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .map_err(|_| CollisionError::Malformed(format!("{what} {text:?}")))?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        return Err(CollisionError::Malformed(format!(
+            "{what} {text:?}: {n} finite numbers"
+        )));
+    }
+    Ok(v)
+}
+
+/// How far the farthest point of the arm and tool can be from the base, m: the UR10's reach
+/// (1.3 m) and a tool. A joint step of `dq` moves no point farther than `REACH_M * dq`.
+const REACH_M: f64 = 1.6;
 
 use aurl_gym::robot::JointVector;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -149,6 +169,7 @@ fn to_parry(p: &Isometry3<f64>) -> Pose {
     )
 }
 
+#[derive(Clone)]
 struct Posed {
     name: String,
     shape: SharedShape,
@@ -157,10 +178,11 @@ struct Posed {
 }
 
 /// The arm, the tool and the cell, ready to check motions against.
+#[derive(Clone)]
 pub struct CellCollision {
     arm: urdf::Arm,
-    /// Per shape of the arm, the index of its link in the chain (`None`: base_link).
-    arm_shapes: Vec<(Option<usize>, Posed)>,
+    /// Per moving shape of the arm, the index of its link in the chain.
+    arm_shapes: Vec<(usize, Posed)>,
     tool: Vec<Posed>,
     cell: Vec<Posed>,
     /// `base_link` in the cell's world frame: where the cell mounts the robot.
@@ -175,37 +197,6 @@ impl std::fmt::Debug for CellCollision {
             .field("files", &self.names)
             .field("margin_m", &self.margin_m)
             .finish()
-    }
-}
-
-impl Clone for CellCollision {
-    fn clone(&self) -> Self {
-        CellCollision {
-            arm: urdf::Arm {
-                chain: self.arm.chain.clone(),
-                shapes: self.arm.shapes.clone(),
-            },
-            arm_shapes: self
-                .arm_shapes
-                .iter()
-                .map(|(i, p)| (*i, p.clone()))
-                .collect(),
-            tool: self.tool.clone(),
-            cell: self.cell.clone(),
-            mount: self.mount,
-            margin_m: self.margin_m,
-            names: self.names.clone(),
-        }
-    }
-}
-
-impl Clone for Posed {
-    fn clone(&self) -> Self {
-        Posed {
-            name: self.name.clone(),
-            shape: self.shape.clone(),
-            local: self.local,
-        }
     }
 }
 
@@ -234,14 +225,25 @@ impl CellCollision {
         let mount = *bodies.get("ur10_mount").ok_or_else(|| {
             CollisionError::Malformed(format!("{} has no body ur10_mount", names[2]))
         })?;
-        let arm_shapes = arm
-            .shapes
-            .iter()
-            .map(|s| {
-                let link = arm.chain.iter().position(|j| j.child == s.body);
-                (link, posed(s))
-            })
-            .collect();
+        // Shapes on base_link are fixed to the mount: nothing moves them.
+        let mut arm_shapes = Vec::new();
+        for shape in &arm.shapes {
+            match arm.chain.iter().position(|j| j.child == shape.body) {
+                Some(link) => arm_shapes.push((link, posed(shape))),
+                None if shape.body == "base_link" => {}
+                None => {
+                    return Err(CollisionError::Malformed(format!(
+                        "{}: link {} has collision shapes but is not on the chain from base_link to tool0",
+                        names[0], shape.body
+                    )));
+                }
+            }
+        }
+        if !(margin_m.is_finite() && margin_m >= 0.0) {
+            return Err(CollisionError::Malformed(format!(
+                "a clearance of {margin_m} m"
+            )));
+        }
         Ok(CellCollision {
             arm_shapes,
             tool: tool_shapes.iter().map(posed).collect(),
@@ -251,6 +253,31 @@ impl CellCollision {
             margin_m,
             names: names.map(str::to_string),
         })
+    }
+
+    /// The model of `spec`'s robot, tool and cell, the files read by `read` (a path relative
+    /// to the asset directory, `assets/ur10_urdf/`, to its text): the simulator's own files.
+    pub fn for_task<E: std::fmt::Display>(
+        spec: &aurl_gym::TaskSpec,
+        read: impl Fn(&str) -> Result<String, E>,
+        margin_m: f64,
+    ) -> Result<CellCollision, CollisionError> {
+        let paths = [
+            aurl_gym::task::ROBOT_FILE.to_string(),
+            spec.tool.file(),
+            spec.id.cell_file(),
+        ];
+        let mut texts = Vec::new();
+        for p in &paths {
+            texts.push(read(p).map_err(|e| CollisionError::Malformed(format!("{p}: {e}")))?);
+        }
+        Self::load(
+            &texts[0],
+            &texts[1],
+            &texts[2],
+            [&paths[0], &paths[1], &paths[2]],
+            margin_m,
+        )
     }
 
     /// Each link's pose in the world at `q`, out along the chain; the last is `tool0`.
@@ -263,9 +290,10 @@ impl CellCollision {
             .map(|j| {
                 pose *= j.origin;
                 if let Some(axis) = j.axis {
+                    // urdf::parse checked there are six.
                     pose *= Isometry3::from_parts(
                         nalgebra::Translation3::identity(),
-                        UnitQuaternion::from_axis_angle(&axis, q[k.min(5)]),
+                        UnitQuaternion::from_axis_angle(&axis, q[k]),
                     );
                     k += 1;
                 }
@@ -280,14 +308,14 @@ impl CellCollision {
         let tool0 = *links.last().unwrap_or(&self.mount);
         self.arm_shapes
             .iter()
-            .map(|(link, p)| (p, link.map_or(self.mount, |i| links[i]) * p.local))
+            .map(|(link, p)| (p, links[*link] * p.local))
             .chain(self.tool.iter().map(|p| (p, tool0 * p.local)))
             .collect()
     }
 
-    /// The smallest distance from any moving shape to any cell part at `q`, per pair, in the
-    /// order of [`Self::moving`] by the cell's.
-    fn distances(&self, q: &JointVector) -> Vec<(String, String, f64)> {
+    /// The distance from each moving shape to each cell part at `q`; a pair parry cannot
+    /// measure is an error, not a distance.
+    fn distances(&self, q: &JointVector) -> Result<Vec<(String, String, f64)>, CollisionError> {
         let mut out = Vec::new();
         for (m, pose) in self.moving(q) {
             for c in &self.cell {
@@ -297,52 +325,84 @@ impl CellCollision {
                     &to_parry(&c.local),
                     c.shape.as_ref(),
                 )
-                .map_or(0.0, |d| f64::from(d.distance));
-                out.push((m.name.clone(), c.name.clone(), d));
+                .map_err(|_| {
+                    CollisionError::Unsupported(format!(
+                        "the distance between the {} and the cell's {}",
+                        m.name, c.name
+                    ))
+                })?;
+                out.push((m.name.clone(), c.name.clone(), f64::from(d.distance)));
             }
         }
-        out
+        Ok(out)
     }
 
-    /// Checks the arm at each `(t, q)` of a path; returns where it came closest.
+    /// Checks the arm along a path of `(t, q)`, the controller's ticks, and between them;
+    /// returns where it came closest. A distance that is not a number is a collision.
     pub fn check_path(
         &self,
         path: impl IntoIterator<Item = (f64, JointVector)>,
     ) -> Result<Clearance, Collision> {
-        let mut mounted: Option<Vec<bool>> = None;
         let mut least = Clearance {
             distance_m: f64::INFINITY,
             moving: String::new(),
             cell: String::new(),
             t: 0.0,
         };
+        let mut previous: Option<(f64, JointVector)> = None;
         for (t, q) in path {
-            let d = self.distances(&q);
-            let skip =
-                mounted.get_or_insert_with(|| d.iter().map(|p| p.2 < self.margin_m).collect());
-            for ((moving, cell, distance), skip) in d.into_iter().zip(skip.iter()) {
-                if *skip {
-                    continue;
+            let steps = match previous {
+                None => 1,
+                Some((_, p)) => {
+                    let dq = q
+                        .iter()
+                        .zip(&p)
+                        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                    let step = (self.margin_m / 4.0).max(1e-3);
+                    ((REACH_M * dq / step).ceil() as usize).clamp(1, 1000)
                 }
-                if distance < self.margin_m {
-                    return Err(Collision {
-                        t,
-                        moving,
-                        cell,
-                        distance_m: distance,
-                        margin_m: self.margin_m,
-                        q,
-                    });
-                }
-                if distance < least.distance_m {
-                    least = Clearance {
-                        distance_m: distance,
-                        moving,
-                        cell,
-                        t,
-                    };
+            };
+            for k in 1..=steps {
+                let (ts, qs) = match previous {
+                    None => (t, q),
+                    Some((tp, p)) => {
+                        let f = k as f64 / steps as f64;
+                        (
+                            tp + f * (t - tp),
+                            std::array::from_fn(|j| p[j] + f * (q[j] - p[j])),
+                        )
+                    }
+                };
+                let pairs = self.distances(&qs).map_err(|e| Collision {
+                    t: ts,
+                    moving: "arm".into(),
+                    cell: e.to_string(),
+                    distance_m: f64::NAN,
+                    margin_m: self.margin_m,
+                    q: qs,
+                })?;
+                for (moving, cell, distance) in pairs {
+                    if distance.is_nan() || distance < self.margin_m {
+                        return Err(Collision {
+                            t: ts,
+                            moving,
+                            cell,
+                            distance_m: distance,
+                            margin_m: self.margin_m,
+                            q: qs,
+                        });
+                    }
+                    if distance < least.distance_m {
+                        least = Clearance {
+                            distance_m: distance,
+                            moving,
+                            cell,
+                            t: ts,
+                        };
+                    }
                 }
             }
+            previous = Some((t, q));
         }
         Ok(least)
     }

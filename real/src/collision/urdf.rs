@@ -13,6 +13,7 @@ pub(crate) struct ChainJoint {
     pub(crate) axis: Option<Unit<Vector3<f64>>>,
 }
 
+#[derive(Clone)]
 pub(crate) struct Arm {
     /// From `base_link` out to `tool0`.
     pub(crate) chain: Vec<ChainJoint>,
@@ -20,21 +21,18 @@ pub(crate) struct Arm {
     pub(crate) shapes: Vec<Shape>,
 }
 
-fn numbers(text: Option<&str>, n: usize, what: &str) -> Result<Vec<f64>, CollisionError> {
-    let Some(text) = text else {
-        return Ok(vec![0.0; n]);
-    };
-    let v: Vec<f64> = text
-        .split_whitespace()
-        .map(|s| s.parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| CollisionError::Malformed(format!("{what} {text:?}")))?;
-    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
-        return Err(CollisionError::Malformed(format!(
-            "{what} {text:?}: {n} finite numbers"
-        )));
+/// `text` as `n` numbers; an absent attribute is `default`, if it has one.
+fn numbers(
+    text: Option<&str>,
+    n: usize,
+    what: &str,
+    default: Option<&[f64]>,
+) -> Result<Vec<f64>, CollisionError> {
+    match (text, default) {
+        (Some(text), _) => super::numbers(text, n, what),
+        (None, Some(d)) => Ok(d.to_vec()),
+        (None, None) => Err(CollisionError::Malformed(format!("{what} is missing"))),
     }
-    Ok(v)
 }
 
 /// An `<origin xyz rpy>`: URDF's roll, pitch, yaw about the fixed axes.
@@ -42,8 +40,18 @@ fn origin(node: Option<roxmltree::Node>, what: &str) -> Result<Isometry3<f64>, C
     let Some(node) = node else {
         return Ok(Isometry3::identity());
     };
-    let xyz = numbers(node.attribute("xyz"), 3, &format!("{what}'s xyz"))?;
-    let rpy = numbers(node.attribute("rpy"), 3, &format!("{what}'s rpy"))?;
+    let xyz = numbers(
+        node.attribute("xyz"),
+        3,
+        &format!("{what}'s xyz"),
+        Some(&[0.0; 3]),
+    )?;
+    let rpy = numbers(
+        node.attribute("rpy"),
+        3,
+        &format!("{what}'s rpy"),
+        Some(&[0.0; 3]),
+    )?;
     Ok(Isometry3::from_parts(
         Translation3::new(xyz[0], xyz[1], xyz[2]),
         UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
@@ -73,7 +81,17 @@ pub(crate) fn parse(text: &str) -> Result<Arm, CollisionError> {
                 .and_then(|g| g.children().find(|n| n.is_element()))
                 .ok_or_else(|| CollisionError::Malformed(format!("{what} has no geometry")))?;
             let number = |attr: &str| -> Result<f64, CollisionError> {
-                numbers(geometry.attribute(attr), 1, &format!("{what}'s {attr}")).map(|v| v[0])
+                let v = numbers(
+                    geometry.attribute(attr),
+                    1,
+                    &format!("{what}'s {attr}"),
+                    None,
+                )?[0];
+                if v > 0.0 {
+                    Ok(v)
+                } else {
+                    Err(CollisionError::Malformed(format!("{what}'s {attr} is {v}")))
+                }
             };
             let primitive = match geometry.tag_name().name() {
                 "cylinder" => Primitive::Cylinder {
@@ -84,7 +102,15 @@ pub(crate) fn parse(text: &str) -> Result<Arm, CollisionError> {
                     radius: number("radius")?,
                 },
                 "box" => {
-                    let s = numbers(geometry.attribute("size"), 3, &format!("{what}'s size"))?;
+                    let s = numbers(
+                        geometry.attribute("size"),
+                        3,
+                        &format!("{what}'s size"),
+                        None,
+                    )?;
+                    if s.iter().any(|&x| x <= 0.0) {
+                        return Err(CollisionError::Malformed(format!("{what}'s size {s:?}")));
+                    }
                     Primitive::Box {
                         half: [s[0] / 2.0, s[1] / 2.0, s[2] / 2.0],
                     }
@@ -129,10 +155,12 @@ pub(crate) fn parse(text: &str) -> Result<Arm, CollisionError> {
         let axis = match joint.attribute("type") {
             Some("fixed") => None,
             Some("revolute") | Some("continuous") => {
+                // URDF's default axis is x.
                 let a = numbers(
                     child(*joint, "axis").and_then(|a| a.attribute("xyz")),
                     3,
                     &format!("{what}'s axis"),
+                    Some(&[1.0, 0.0, 0.0]),
                 )?;
                 Some(
                     Unit::try_new(Vector3::new(a[0], a[1], a[2]), 1e-9).ok_or_else(|| {
@@ -155,6 +183,12 @@ pub(crate) fn parse(text: &str) -> Result<Arm, CollisionError> {
         if chain.len() > 64 {
             return Err(CollisionError::Malformed("the URDF's chain loops".into()));
         }
+    }
+    let moving = chain.iter().filter(|j| j.axis.is_some()).count();
+    if moving != 6 {
+        return Err(CollisionError::Malformed(format!(
+            "the URDF's chain from base_link to tool0 has {moving} moving joints, not the UR10's 6"
+        )));
     }
     Ok(Arm { chain, shapes })
 }

@@ -213,7 +213,13 @@ impl Emulator {
                     if line.trim() == "stop" {
                         st.stop_program(now, Outcome::StoppedByClient);
                     }
-                    st.dashboard.reply_to(line)
+                    st.dashboard.playing = st.playing();
+                    let reply = st.dashboard.reply_to(line);
+                    // Powered off (or not yet running again), the arm cannot go on.
+                    if st.dashboard.robot_mode != crate::dashboard::RobotMode::Running {
+                        st.stop_program(now, Outcome::StoppedByClient);
+                    }
+                    reply
                 });
             });
         }
@@ -377,11 +383,10 @@ fn run_programs(
             Ok(Some(p)) => p,
             Ok(None) => return,
             Err(SecondaryError::Script(e)) => {
-                // The controller's words for a program it will not run, and it goes on.
+                // The controller's words for a program it will not run; what plays goes on.
                 let mut st = shared.lock().expect("the controller");
                 let now = st.now();
-                st.receive("<unparsed>", false, now);
-                st.stop_program(now, Outcome::Refused(e.to_string()));
+                st.refuse("<unparsed>", &e.to_string(), now);
                 tracing::warn!("refused a program: {e}");
                 continue;
             }

@@ -108,9 +108,7 @@ pub(crate) struct Shared {
     clip: Option<Clip>,
 }
 
-/// RTDE's `runtime_state` values.
-const RUNTIME_STOPPED: u32 = 1;
-const RUNTIME_PLAYING: u32 = 2;
+use crate::rtde::{RUNTIME_PLAYING, RUNTIME_STOPPED};
 
 impl Shared {
     pub(crate) fn new(
@@ -190,6 +188,18 @@ impl Shared {
         self.dashboard.playing = true;
         self.dashboard.program = Some(format!("<{name}>"));
         Some(index)
+    }
+
+    /// A program that did not parse, recorded as refused; nothing else changes.
+    pub(crate) fn refuse(&mut self, name: &str, why: &str, now: f64) {
+        self.records.push(ProgramRecord {
+            name: name.to_string(),
+            episode: None,
+            received_s: now,
+            started_s: None,
+            ended_s: Some(now),
+            outcome: Outcome::Refused(why.to_string()),
+        });
     }
 
     /// The plant ran the program of `record`; it plays from `origin` (controller time, on the
@@ -320,6 +330,10 @@ impl Shared {
                     .disturbances
                     .push(Disturbance::Garbage(vec![0x00, 0x02, b'U'])),
             }
+        }
+        // A fault may have stopped it: nothing more is due of a stopped program.
+        if !self.playing() {
+            return;
         }
         if let Some(w) = watchdog {
             let last = self

@@ -20,6 +20,10 @@ pub use value::{FieldType, Value};
 
 use thiserror::Error;
 
+/// RTDE's `runtime_state` while a program plays, and once it has stopped.
+pub const RUNTIME_PLAYING: u32 = 2;
+pub const RUNTIME_STOPPED: u32 = 1;
+
 /// The controller's RTDE port.
 pub const RTDE_PORT: u16 = 30004;
 /// The largest package a u16 size can say, bytes.

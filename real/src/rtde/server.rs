@@ -279,7 +279,12 @@ fn session<S: StateSource>(
                     std::thread::sleep(d);
                     t = start.elapsed().as_secs_f64();
                 }
-                Some(Disturbance::Garbage(bytes)) => write_all_nonblocking(&mut stream, &bytes)?,
+                Some(Disturbance::Garbage(bytes)) => {
+                    // Instead of this period's package.
+                    write_all_nonblocking(&mut stream, &bytes)?;
+                    next_send += Duration::from_secs_f64(1.0 / rate);
+                    continue;
+                }
                 Some(Disturbance::Disconnect) => return Ok(()),
                 None => {}
             }

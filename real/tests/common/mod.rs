@@ -13,19 +13,5 @@ pub fn asset(relative: &str) -> String {
 
 /// The collision model of `spec`'s robot, tool and cell, keeping `margin` m.
 pub fn collision_model(spec: &TaskSpec, margin: f64) -> CellCollision {
-    let tool = match spec.tool {
-        aurl_gym::Tool::Rattle => "tools/rattle.xml",
-        aurl_gym::Tool::Tambourine => "tools/tambourine.xml",
-        aurl_gym::Tool::FlySwatter => "tools/fly_swatter.xml",
-        aurl_gym::Tool::RopeBall => "tools/rope_ball.xml",
-    };
-    let cell = format!("cells/{}.xml", spec.id);
-    CellCollision::load(
-        &asset("ur10.urdf"),
-        &asset(tool),
-        &asset(&cell),
-        ["ur10.urdf", tool, &cell],
-        margin,
-    )
-    .unwrap()
+    CellCollision::for_task(spec, |p| Ok::<_, String>(asset(p)), margin).unwrap()
 }
