@@ -96,6 +96,31 @@ impl Twin {
         RealBackend::connect(self.config()).expect("the backend connects to the twin")
     }
 
+    /// `aurl collect` of `actions` rattling actions (one repeat each) into `out` against the
+    /// twin, with `extra` flags.
+    fn collect(&self, out: &std::path::Path, actions: usize, extra: &[&str]) -> Process {
+        let p = self.ports;
+        let mut c = Process::new(env!("CARGO_BIN_EXE_aurl"));
+        c.args(["collect", "--task", "rattling", "--repeats", "1"])
+            .args(["--actions", &actions.to_string()])
+            .arg("--out")
+            .arg(out)
+            .args([
+                "--backend",
+                "ur10",
+                "--host",
+                "127.0.0.1",
+                "--settle-s",
+                "0",
+            ])
+            .args(["--rtde-port", &p[0].to_string()])
+            .args(["--secondary-port", &p[1].to_string()])
+            .args(["--dashboard-port", &p[2].to_string()])
+            .args(["--audio", &format!("twin:{}", p[3])])
+            .args(extra);
+        c
+    }
+
     /// The latest state of every program the twin was sent.
     fn programs(&self) -> Vec<serde_json::Value> {
         let mut by_index: Vec<serde_json::Value> = Vec::new();
@@ -241,36 +266,8 @@ fn aurl_collect_runs_unchanged_against_the_twin() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let twin = Twin::start(TaskId::Rattling, 0, &[]);
     let out = scratch("collect");
-    let p = twin.ports;
-    let status = Process::new(env!("CARGO_BIN_EXE_aurl"))
-        .args([
-            "collect",
-            "--task",
-            "rattling",
-            "--actions",
-            "2",
-            "--repeats",
-            "1",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .args([
-            "--backend",
-            "ur10",
-            "--host",
-            "127.0.0.1",
-            "--settle-s",
-            "0",
-        ])
-        .args(["--watchdog-hz", "2", "--link-timeout-ms", "500"])
-        .args([
-            "--rtde-port",
-            &p[0].to_string(),
-            "--secondary-port",
-            &p[1].to_string(),
-        ])
-        .args(["--dashboard-port", &p[2].to_string()])
-        .args(["--audio", &format!("twin:{}", p[3])])
+    let status = twin
+        .collect(&out, 2, &["--watchdog-hz", "2", "--link-timeout-ms", "500"])
         .status()
         .unwrap();
     assert!(status.success());
@@ -414,36 +411,8 @@ fn a_killed_client_is_stopped_by_the_watchdog() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let twin = Twin::start(TaskId::Rattling, 0, &[]);
     let out = scratch("killed");
-    let p = twin.ports;
-    let mut client = Process::new(env!("CARGO_BIN_EXE_aurl"))
-        .args([
-            "collect",
-            "--task",
-            "rattling",
-            "--actions",
-            "1",
-            "--repeats",
-            "1",
-        ])
-        .arg("--out")
-        .arg(&out)
-        .args([
-            "--backend",
-            "ur10",
-            "--host",
-            "127.0.0.1",
-            "--settle-s",
-            "0",
-        ])
-        .args(["--watchdog-hz", "5"])
-        .args([
-            "--rtde-port",
-            &p[0].to_string(),
-            "--secondary-port",
-            &p[1].to_string(),
-        ])
-        .args(["--dashboard-port", &p[2].to_string()])
-        .args(["--audio", &format!("twin:{}", p[3])])
+    let mut client = twin
+        .collect(&out, 1, &["--watchdog-hz", "5"])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();

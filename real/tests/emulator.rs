@@ -87,6 +87,17 @@ fn config(e: &Emulator, audio: AudioInput) -> RealConfig {
     c
 }
 
+/// The backend on `e`, hearing its sound card.
+fn connect(e: &Emulator) -> RealBackend {
+    RealBackend::connect(config(
+        e,
+        AudioInput::Twin {
+            port: e.ports().sound_card,
+        },
+    ))
+    .unwrap()
+}
+
 /// The joint log through RTDE follows the controller model's motion for the trajectory, the
 /// rows end where the model's do, and a sound card on the host's clock (a WAV played as one)
 /// gives a clip without a gap, of the task's length.
@@ -176,13 +187,7 @@ fn an_episode_follows_the_controller_model_and_a_host_clock_card_is_cut_whole() 
 fn the_robot_s_mode_and_the_sound_card_are_checked_before_motion() {
     let spec = TaskId::Rattling.spec();
     let e = emulator(1);
-    let mut real = RealBackend::connect(config(
-        &e,
-        AudioInput::Twin {
-            port: e.ports().sound_card,
-        },
-    ))
-    .unwrap();
+    let mut real = connect(&e);
     let mut d =
         DashboardClient::connect(e.address(e.ports().dashboard), Duration::from_secs(2)).unwrap();
     d.send(&Command::PowerOff).unwrap();
@@ -194,13 +199,7 @@ fn the_robot_s_mode_and_the_sound_card_are_checked_before_motion() {
 
     // Two channels where the task has one microphone.
     let two = emulator(2);
-    let mut real = RealBackend::connect(config(
-        &two,
-        AudioInput::Twin {
-            port: two.ports().sound_card,
-        },
-    ))
-    .unwrap();
+    let mut real = connect(&two);
     let err = real.reset(&spec, 0).unwrap_err();
     assert!(err.to_string().contains("needs 1 channels"), "{err}");
     assert!(two.programs().is_empty());
@@ -212,13 +211,7 @@ fn the_robot_s_mode_and_the_sound_card_are_checked_before_motion() {
 fn a_program_stopped_short_is_no_episode() {
     let spec = TaskId::Rattling.spec();
     let e = emulator(1);
-    let mut real = RealBackend::connect(config(
-        &e,
-        AudioInput::Twin {
-            port: e.ports().sound_card,
-        },
-    ))
-    .unwrap();
+    let mut real = connect(&e);
     real.reset(&spec, 0).unwrap();
     let address = e.address(e.ports().dashboard);
     let stopper = std::thread::spawn(move || {
