@@ -2,20 +2,12 @@
 //! `aurl_gym`'s traits and never names a backend, so the same code drives the simulator and a
 //! real UR10.
 //!
-//! - [`collect`]: draws unique actions and records their repeats into a dataset, resumably.
-//! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.
-//! - [`features`]: resampling and mel spectrograms by the paper's or the reference code's
-//!   preset, equal to torchaudio's.
-//! - [`import`]: the public AuRL dataset (a folder per sample with `audio-clip.wav` and
-//!   `params.pt`) into a dataset, so that real recordings go through the same pipeline.
-//! - [`torchfile`]: reads the tensor `torch.save` wrote, without Python.
-//! - [`similarity`]: the paper's envelope-DTW audio distance, used to compare repeats, to
-//!   evaluate rollouts (Table 2) and as a reward.
+//! Two halves: [`data`] (collection, datasets, import, features, the audio distance), which
+//! needs no automatic differentiation, and the training side (BYOL, LARS, the probe and the
+//! baselines), which comes with the learning issue. The data side's modules are re-exported
+//! here by their own names.
 
-pub mod collect;
-pub mod dataset;
-pub mod features;
-pub mod import;
-pub mod similarity;
-pub mod torchfile;
-mod workers;
+pub mod data;
+
+pub use data::{collect, dataset, features, import, similarity, torchfile};
+pub(crate) use data::workers;

@@ -1,0 +1,21 @@
+//! The data side of learning: everything from the robot's episodes to the tensors training
+//! reads, none of it needing automatic differentiation (so it builds and runs without burn's
+//! autodiff, and the collector runs where no model does).
+//!
+//! - [`collect`]: draws unique actions and records their repeats into a dataset, resumably.
+//! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.
+//! - [`features`]: resampling and mel spectrograms by the paper's or the reference code's
+//!   preset, equal to torchaudio's.
+//! - [`import`]: the public AuRL dataset (a folder per sample with `audio-clip.wav` and
+//!   `params.pt`) into a dataset, so that real recordings go through the same pipeline.
+//! - [`torchfile`]: reads the tensor `torch.save` wrote, without Python.
+//! - [`similarity`]: the paper's envelope-DTW audio distance, used to compare repeats, to
+//!   evaluate rollouts (Table 2) and as a reward.
+
+pub mod collect;
+pub mod dataset;
+pub mod features;
+pub mod import;
+pub mod similarity;
+pub mod torchfile;
+pub(crate) mod workers;
