@@ -38,6 +38,8 @@ enum Command {
     Features(cli::features::FeaturesArgs),
     /// The real UR10: `check` reads the controller's state and moves nothing.
     Robot(cli::robot::RobotArgs),
+    /// The learning side's networks: `summary` lists their layers, shapes and parameters.
+    Model(cli::model::ModelArgs),
     /// An emulated UR10 controller backed by the simulator, on this machine's controller ports:
     /// RTDE, programs, the dashboard and a sound card, with faults to inject.
     Twin(cli::twin::TwinArgs),
@@ -67,6 +69,7 @@ fn main() -> Result<()> {
         Command::Dataset(args) => cli::dataset::run(args),
         Command::Features(args) => cli::features::run(args),
         Command::Robot(args) => cli::robot::run(args),
+        Command::Model(args) => cli::model::run(args),
         Command::Twin(args) => cli::twin::run(args),
     }
 }

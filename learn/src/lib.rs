@@ -9,5 +9,5 @@
 
 pub mod data;
 
-pub use data::{collect, dataset, features, import, similarity, torchfile};
 pub(crate) use data::workers;
+pub use data::{collect, dataset, features, import, similarity, torchfile};

@@ -1,3 +1,13 @@
-//! aurl-models: the burn modules of AuRL (the resnetish-18 encoder, BYOL projector and
-//! predictor, the linear probe). Filled in by the training issue; the crate exists now so that
-//! the workspace layout and its dependency direction (models depends on gym only) are fixed.
+//! aurl-models: the burn modules of AuRL: the resnetish-18 encoder ([`encoder`]), BYOL's
+//! projector and predictor and the probe's linear head ([`heads`]), and a summary of their
+//! layers, shapes and parameters ([`summary`]) to compare with the PyTorch reference. Training
+//! lives in `aurl-learn`; this crate only defines the networks.
+
+pub mod encoder;
+pub mod heads;
+pub mod params;
+pub mod summary;
+
+pub use encoder::{EncoderConfig, ResNetish18};
+pub use heads::{Mlp, MlpConfig};
+pub use params::trainable_params;

@@ -4,6 +4,7 @@ pub mod dataset;
 pub mod demo;
 pub mod features;
 pub mod listen;
+pub mod model;
 pub mod plot;
 pub mod robot;
 pub mod sim;
