@@ -3,11 +3,12 @@
 //! real UR10.
 //!
 //! Two halves: [`data`] (collection, datasets, import, features, the audio distance), which
-//! needs no automatic differentiation, and the training side (BYOL, LARS, the probe and the
-//! baselines), which comes with the learning issue. The data side's modules are re-exported
-//! here by their own names.
+//! needs no automatic differentiation, and [`train`] (so far LARS and its schedule; BYOL, the
+//! probe and the baselines come next). The data side's modules are re-exported here by their
+//! own names.
 
 pub mod data;
+pub mod train;
 
 pub(crate) use data::workers;
 pub use data::{collect, dataset, features, import, similarity, torchfile};
