@@ -3,11 +3,13 @@
 //! layers, shapes and parameters ([`summary`]) to compare with the PyTorch reference. Training
 //! lives in `aurl-learn`; this crate only defines the networks.
 
+pub mod byol;
 pub mod encoder;
 pub mod heads;
 pub mod params;
 pub mod summary;
 
+pub use byol::{ByolConfig, Online, Representation, Target};
 pub use encoder::{EncoderConfig, ResNetish18};
 pub use heads::{Mlp, MlpConfig};
 pub use params::trainable_params;

@@ -3,26 +3,17 @@
 
 use super::parse_task;
 use anyhow::{Result, bail};
-use aurl_models::heads::{HIDDEN, PROJECTION};
+use aurl_models::Representation;
+use aurl_models::heads::PROJECTION;
 use aurl_models::summary::{self, Row};
 use aurl_models::{EncoderConfig, MlpConfig, trainable_params};
 use burn::tensor::Device;
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Subcommand};
 
 #[derive(Args)]
 pub struct ModelArgs {
     #[command(subcommand)]
     command: ModelCommand,
-}
-
-/// Where BYOL's projector reads the encoder.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Representation {
-    /// The pooled 12 288 features, as the reference code (whose runs gave the paper's numbers):
-    /// the encoder's final linear layer does not train during pretraining.
-    Pooled,
-    /// The 512-d latent the probe reads.
-    Latent,
 }
 
 #[derive(Subcommand)]
@@ -39,8 +30,10 @@ enum ModelCommand {
         /// reference code's crop: 4 x 14).
         #[arg(long, default_value = "16x113")]
         input: String,
-        /// What BYOL's projector reads.
-        #[arg(long, value_enum, default_value_t = Representation::Pooled)]
+        /// What BYOL's projector reads: `pooled`, the 12 288 features (the reference code's,
+        /// which gave the paper's numbers; the encoder's last linear layer does not train during
+        /// pretraining), or `latent`, the 512-d latent.
+        #[arg(long, default_value = "pooled")]
         representation: Representation,
     },
 }
@@ -93,7 +86,11 @@ pub fn run(args: ModelArgs) -> Result<()> {
         "encoder (resnetish-18)",
         &summary::encoder(&encoder, [1, mics, h, w], &device),
     );
-    let hidden = ((HIDDEN as f64 * width).round() as usize).max(1);
+    let hidden = aurl_models::ByolConfig {
+        encoder: config.clone(),
+        representation,
+    }
+    .hidden();
     let input = match representation {
         Representation::Pooled => config.pooled_features(),
         Representation::Latent => aurl_models::encoder::LATENT,

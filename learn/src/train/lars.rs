@@ -189,7 +189,10 @@ mod tests {
         let layer = optim.step(lr, layer, grads);
         let b1 = values(layer.bias.as_ref().unwrap().val());
         for (after, before) in b1.iter().zip(values(b0)) {
-            assert!((before - after - 0.1 * 2.0).abs() < 1e-6, "{before} -> {after}");
+            assert!(
+                (before - after - 0.1 * 2.0).abs() < 1e-6,
+                "{before} -> {after}"
+            );
         }
         let step = (layer.weight.val() - w0.clone()).square().sum().sqrt();
         let norm = w0.square().sum().sqrt();

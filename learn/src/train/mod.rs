@@ -1,6 +1,9 @@
-//! The training side: what learns from the data side's tensors. So far the optimiser BYOL
-//! pretrains with ([`lars`]) and its learning-rate schedule ([`schedule`]).
+//! The training side: what learns from the data side's tensors. So far BYOL's loss
+//! ([`byol`]) and target update ([`ema`]), the optimiser it pretrains with ([`lars`]) and its
+//! learning-rate schedule ([`schedule`]).
 
+pub mod byol;
+pub mod ema;
 pub mod lars;
 pub mod schedule;
 

@@ -1,0 +1,129 @@
+//! BYOL's target update: every target parameter becomes `decay x itself + (1 - decay) x the
+//! online parameter of the same module path`, after each step. Parameters only: a BatchNorm's
+//! running statistics are buffers, which BYOL does not average (and which burn visits as
+//! tensors like any other; they are told apart by name). The new values are detached, so that
+//! no gradient ever reaches the target.
+
+use aurl_models::params::is_running_statistic;
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::tensor::Tensor;
+use std::collections::HashMap;
+use thiserror::Error;
+
+#[derive(Debug, Error, PartialEq)]
+pub enum EmaError {
+    #[error("the target's {0} has no online counterpart: the two networks differ")]
+    Missing(String),
+    #[error("the target's {path} is {target:?}, the online network's {online:?}")]
+    Shape {
+        path: String,
+        target: Vec<usize>,
+        online: Vec<usize>,
+    },
+    #[error("a decay of {0}: BYOL's is in [0, 1]")]
+    Decay(f64),
+}
+
+/// The float parameters of a module by path, flattened (a reshape, not a copy).
+#[derive(Default)]
+struct Collect {
+    path: Vec<String>,
+    params: HashMap<String, (Tensor<1>, Vec<usize>)>,
+}
+
+impl ModuleVisitor for Collect {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.into());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if self.path.last().is_some_and(|n| is_running_statistic(n)) {
+            return;
+        }
+        let value = param.val().detach();
+        let shape = value.dims().to_vec();
+        let n: usize = shape.iter().product();
+        self.params
+            .insert(self.path.join("."), (value.reshape([n]), shape));
+    }
+}
+
+struct Average<'a> {
+    path: Vec<String>,
+    online: &'a HashMap<String, (Tensor<1>, Vec<usize>)>,
+    decay: f64,
+    error: Option<EmaError>,
+}
+
+impl ModuleMapper for Average<'_> {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.into());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        if self.path.last().is_some_and(|n| is_running_statistic(n)) || self.error.is_some() {
+            return param;
+        }
+        let path = self.path.join(".");
+        let Some((online, shape)) = self.online.get(&path) else {
+            self.error = Some(EmaError::Missing(path));
+            return param;
+        };
+        let target_shape = param.val().dims().to_vec();
+        if &target_shape != shape {
+            self.error = Some(EmaError::Shape {
+                path,
+                target: target_shape,
+                online: shape.clone(),
+            });
+            return param;
+        }
+        let online: Tensor<D> = online.clone().reshape(param.val().shape());
+        let decay = self.decay;
+        param.map(|t| {
+            t.mul_scalar(decay)
+                .add(online.mul_scalar(1.0 - decay))
+                .detach()
+        })
+    }
+}
+
+/// Every parameter of `module` (running statistics left out) by its module path
+/// (`encoder.blocks.0.conv1.weight`), flattened, with its shape, in path order.
+pub fn named_parameters<M: Module>(module: &M) -> Vec<(String, Tensor<1>, Vec<usize>)> {
+    let mut collect = Collect::default();
+    module.visit(&mut collect);
+    let mut out: Vec<_> = collect
+        .params
+        .into_iter()
+        .map(|(name, (t, shape))| (name, t, shape))
+        .collect();
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+/// `target` moved toward `online` by `1 - decay`; with `decay` 0, a copy. Every parameter of
+/// the target must have one of the same path and shape in `online` (which may have more: the
+/// predictor).
+pub fn update<T: Module, O: Module>(target: T, online: &O, decay: f64) -> Result<T, EmaError> {
+    if !(0.0..=1.0).contains(&decay) {
+        return Err(EmaError::Decay(decay));
+    }
+    let mut collect = Collect::default();
+    online.visit(&mut collect);
+    let mut average = Average {
+        path: Vec::new(),
+        online: &collect.params,
+        decay,
+        error: None,
+    };
+    let target = target.map(&mut average);
+    match average.error {
+        Some(e) => Err(e),
+        None => Ok(target),
+    }
+}
