@@ -1,10 +1,12 @@
 //! The training side: what learns from the data side's tensors. So far BYOL's loss
 //! ([`byol`]) and target update ([`ema`]), the optimiser it pretrains with ([`lars`]) and its
-//! learning-rate schedule ([`schedule`]).
+//! learning-rate schedule ([`schedule`]), and one pretraining step of all of them
+//! ([`pretrain`]).
 
 pub mod byol;
 pub mod ema;
 pub mod lars;
+pub mod pretrain;
 pub mod schedule;
 
 pub use lars::{Lars, LarsConfig};
