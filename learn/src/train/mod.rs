@@ -1,8 +1,11 @@
 //! The training side: what learns from the data side's tensors. So far BYOL's loss
 //! ([`byol`]) and target update ([`ema`]), the optimiser it pretrains with ([`lars`]) and its
 //! learning-rate schedule ([`schedule`]), and one pretraining step of all of them
-//! ([`pretrain`]).
+//! ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
+//! ([`baselines`]).
 
+pub mod actions;
+pub mod baselines;
 pub mod byol;
 pub mod ema;
 pub mod lars;
