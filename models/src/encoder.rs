@@ -3,7 +3,8 @@
 //! spectrogram is small), with one input channel per microphone, then max-pooling, the four
 //! stages at 64/128/256/512 channels (strides 1/2/2/2), an adaptive average pool to (4, 6) and
 //! a linear map of the pooled 12 288 values to the 512-d latent. Convolutions carry no bias
-//! (BatchNorm follows each), as torchvision's ResNet, which the authors' model builds on.
+//! (BatchNorm follows each), as torchvision's ResNet, which the authors' model builds on, and
+//! start as the authors' do: Kaiming-normal over the fan-out, BatchNorm at scale 1, shift 0.
 //!
 //! `width` scales every stage's channels (0.25: 16/32/64/128), so that tests and CPU demos
 //! train the same architecture in minutes; 1.0 is the paper's.
@@ -11,7 +12,9 @@
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{AdaptiveAvgPool2d, AdaptiveAvgPool2dConfig, MaxPool2d, MaxPool2dConfig};
-use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig2d, Relu};
+use burn::nn::{
+    BatchNorm, BatchNormConfig, Initializer, Linear, LinearConfig, PaddingConfig2d, Relu,
+};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
@@ -93,12 +96,17 @@ fn conv(
     padding: usize,
     device: &Device,
 ) -> Conv2d {
+    // As the reference: Kaiming normal over the fan-out, for ReLU (std sqrt(2 / fan_out)).
     Conv2dConfig::new([in_channels, out_channels], [kernel, kernel])
         .with_stride([stride, stride])
         .with_padding(PaddingConfig2d::Explicit(
             padding, padding, padding, padding,
         ))
         .with_bias(false)
+        .with_initializer(Initializer::KaimingNormal {
+            gain: std::f64::consts::SQRT_2,
+            fan_out_only: true,
+        })
         .init(device)
 }
 
