@@ -2,11 +2,13 @@
 //! ([`byol`]) and target update ([`ema`]), the optimiser it pretrains with ([`lars`]) and its
 //! learning-rate schedule ([`schedule`]), and one pretraining step of all of them
 //! ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
-//! ([`baselines`]); BYOL's random resized crop ([`crop`]).
+//! ([`baselines`]); BYOL's random resized crop ([`crop`]); checkpoints under the reference
+//! model's tensor names ([`checkpoint`]).
 
 pub mod actions;
 pub mod baselines;
 pub mod byol;
+pub mod checkpoint;
 pub mod crop;
 pub mod ema;
 pub mod lars;

@@ -1,0 +1,347 @@
+//! BYOL's networks as a safetensors file under the names the authors' PyTorch model gives its
+//! tensors (`online_encoder.net.layer2.0.downsample.0.weight`, `online_predictor.3.bias`,
+//! `target_encoder.projector.1.running_var`, ...), so that a Python user loads a checkpoint
+//! into the reference architecture with `load_state_dict`. Linear weights are stored as
+//! PyTorch holds them, (out, in); burn holds them (in, out). BatchNorm's scale and shift are
+//! `weight` and `bias`, its running statistics included; `num_batches_tracked`, which burn does
+//! not count, is not stored (load with `strict=False`, or accept those keys as missing).
+//! The running statistics are brought up to date first (burn applies a forward pass's update
+//! lazily).
+//!
+//! Reading goes the other way and checks every tensor by name and shape: a checkpoint of
+//! another architecture, width or microphone count is an error that names the tensor.
+
+use aurl_models::{Online, Target};
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::tensor::{Tensor, TensorData};
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use std::collections::HashMap;
+use std::path::Path;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum CheckpointError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a checkpoint: {detail}")]
+    Format { path: String, detail: String },
+    #[error("{path}: no tensor {name}: a checkpoint of another architecture")]
+    Missing { path: String, name: String },
+    #[error(
+        "{path}: {name} is {found:?}, the model's {expected:?}: a checkpoint of another width or microphone count"
+    )]
+    Shape {
+        path: String,
+        name: String,
+        found: Vec<usize>,
+        expected: Vec<usize>,
+    },
+}
+
+/// The reference's name of the encoder's tensor at burn path `path` (inside the encoder).
+fn encoder_name(path: &str) -> String {
+    let mut parts: Vec<String> = path.split('.').map(str::to_string).collect();
+    if parts.first().map(String::as_str) == Some("blocks")
+        && let Some(k) = parts.get(1).and_then(|k| k.parse::<usize>().ok())
+    {
+        let layer = format!("layer{}", k / 2 + 1);
+        let block = (k % 2).to_string();
+        parts.splice(0..2, [layer, block]);
+    }
+    let joined = parts.join(".");
+    joined
+        .replace("downsample.conv.", "downsample.0.")
+        .replace("downsample.bn.", "downsample.1.")
+}
+
+/// An MLP head's tensor (`fc1`, `bn`, `fc2`) as the reference's `Sequential` indexes it.
+fn head_name(path: &str) -> String {
+    let (layer, rest) = path.split_once('.').unwrap_or((path, ""));
+    let index = match layer {
+        "fc1" => "0",
+        "bn" => "1",
+        "fc2" => "3",
+        other => other,
+    };
+    format!("{index}.{rest}")
+}
+
+/// BatchNorm's scale and shift by PyTorch's names.
+fn leaf(name: String) -> String {
+    if let Some(stem) = name.strip_suffix(".gamma") {
+        format!("{stem}.weight")
+    } else if let Some(stem) = name.strip_suffix(".beta") {
+        format!("{stem}.bias")
+    } else {
+        name
+    }
+}
+
+/// The reference's name of a tensor of the online (`target` false) or target network.
+pub fn reference_name(path: &str, target: bool) -> String {
+    let (part, rest) = path.split_once('.').unwrap_or((path, ""));
+    let side = if target { "target" } else { "online" };
+    leaf(match part {
+        "encoder" => format!("{side}_encoder.net.{}", encoder_name(rest)),
+        "projector" => format!("{side}_encoder.projector.{}", head_name(rest)),
+        "predictor" => format!("online_predictor.{}", head_name(rest)),
+        other => format!("{side}.{other}.{rest}"),
+    })
+}
+
+/// Every float tensor, running statistics included, by burn path, flat, with its shape.
+#[derive(Default)]
+struct All {
+    path: Vec<String>,
+    out: Vec<(String, Vec<usize>, Vec<f32>)>,
+}
+
+impl ModuleVisitor for All {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.into());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let value = param.val();
+        let shape = value.dims().to_vec();
+        let data = value
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        self.out.push((self.path.join("."), shape, data));
+    }
+}
+
+/// (out, in) from burn's (in, out), row-major.
+fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut out = vec![0.0; data.len()];
+    for r in 0..rows {
+        for c in 0..cols {
+            out[c * rows + r] = data[r * cols + c];
+        }
+    }
+    out
+}
+
+/// Whether the tensor at burn `path` of shape `shape` is a linear layer's weight.
+fn is_linear_weight(path: &str, shape: &[usize]) -> bool {
+    shape.len() == 2 && path.ends_with(".weight")
+}
+
+fn tensors_of<M: Module>(module: &M, target: bool) -> Vec<(String, Vec<usize>, Vec<f32>)> {
+    let mut all = All::default();
+    module.visit(&mut all);
+    all.out
+        .into_iter()
+        .map(|(path, shape, data)| {
+            let name = reference_name(&path, target);
+            if is_linear_weight(&path, &shape) {
+                let (i, o) = (shape[0], shape[1]);
+                (name, vec![o, i], transpose(&data, i, o))
+            } else {
+                (name, shape, data)
+            }
+        })
+        .collect()
+}
+
+/// Writes both networks to `path` (atomically), with `metadata` (the run's configuration).
+pub fn save(
+    path: &Path,
+    online: &Online,
+    target: &Target,
+    metadata: HashMap<String, String>,
+) -> Result<(), CheckpointError> {
+    let io = |source| CheckpointError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    // burn applies a BatchNorm's latest running-statistics update lazily, at the next update
+    // or when the module changes mode; `valid` applies it, so that the file holds the
+    // statistics as they are now.
+    let mut tensors = tensors_of(&online.valid(), false);
+    tensors.extend(tensors_of(&target.valid(), true));
+    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
+        .into_iter()
+        .map(|(n, s, d)| (n, s, d.iter().flat_map(|x| x.to_le_bytes()).collect()))
+        .collect();
+    let views: Vec<(String, TensorView)> = bytes
+        .iter()
+        .map(|(n, s, b)| {
+            (
+                n.clone(),
+                TensorView::new(Dtype::F32, s.clone(), b).expect("sizes agree"),
+            )
+        })
+        .collect();
+    let serialized =
+        safetensors::serialize(views, Some(metadata)).map_err(|e| CheckpointError::Format {
+            path: path.display().to_string(),
+            detail: e.to_string(),
+        })?;
+    aurl_gym::wav::write_atomic(path, &serialized).map_err(io)
+}
+
+struct Load<'a> {
+    path: Vec<String>,
+    file: &'a SafeTensors<'a>,
+    target: bool,
+    where_: String,
+    error: Option<CheckpointError>,
+}
+
+impl ModuleMapper for Load<'_> {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.into());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        if self.error.is_some() {
+            return param;
+        }
+        let burn_path = self.path.join(".");
+        let name = reference_name(&burn_path, self.target);
+        let view = match self.file.tensor(&name) {
+            Ok(v) => v,
+            Err(_) => {
+                self.error = Some(CheckpointError::Missing {
+                    path: self.where_.clone(),
+                    name,
+                });
+                return param;
+            }
+        };
+        let shape = param.val().dims().to_vec();
+        let linear = is_linear_weight(&burn_path, &shape);
+        let expected = if linear {
+            vec![shape[1], shape[0]]
+        } else {
+            shape.clone()
+        };
+        if view.shape() != expected.as_slice() || view.dtype() != Dtype::F32 {
+            self.error = Some(CheckpointError::Shape {
+                path: self.where_.clone(),
+                name,
+                found: view.shape().to_vec(),
+                expected,
+            });
+            return param;
+        }
+        let data: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes(b.try_into().expect("4 bytes")))
+            .collect();
+        let data = if linear {
+            transpose(&data, shape[1], shape[0])
+        } else {
+            data
+        };
+        param.map(|t| {
+            let device = t.device();
+            Tensor::from_data(TensorData::new(data, shape.clone()), &device)
+        })
+    }
+}
+
+/// Reads `path` into the networks (of the same architecture), replacing every tensor.
+pub fn load(
+    path: &Path,
+    online: Online,
+    target: Target,
+) -> Result<(Online, Target, HashMap<String, String>), CheckpointError> {
+    let where_ = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: where_.clone(),
+        source,
+    })?;
+    let file = SafeTensors::deserialize(&bytes).map_err(|e| CheckpointError::Format {
+        path: where_.clone(),
+        detail: e.to_string(),
+    })?;
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| CheckpointError::Format {
+        path: where_.clone(),
+        detail: e.to_string(),
+    })?;
+    let metadata = header.metadata().clone().unwrap_or_default();
+    let mut load = Load {
+        path: Vec::new(),
+        file: &file,
+        target: false,
+        where_,
+        error: None,
+    };
+    let online = online.map(&mut load);
+    load.target = true;
+    let target = target.map(&mut load);
+    match load.error {
+        Some(e) => Err(e),
+        None => Ok((online, target, metadata)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row by row: burn's paths and the reference model's names.
+    #[test]
+    fn names_are_the_reference_model_s() {
+        let rows = [
+            (
+                "encoder.conv1.weight",
+                false,
+                "online_encoder.net.conv1.weight",
+            ),
+            ("encoder.bn1.gamma", false, "online_encoder.net.bn1.weight"),
+            (
+                "encoder.bn1.running_var",
+                true,
+                "target_encoder.net.bn1.running_var",
+            ),
+            (
+                "encoder.blocks.0.conv1.weight",
+                false,
+                "online_encoder.net.layer1.0.conv1.weight",
+            ),
+            (
+                "encoder.blocks.3.bn2.beta",
+                false,
+                "online_encoder.net.layer2.1.bn2.bias",
+            ),
+            (
+                "encoder.blocks.2.downsample.conv.weight",
+                false,
+                "online_encoder.net.layer2.0.downsample.0.weight",
+            ),
+            (
+                "encoder.blocks.6.downsample.bn.running_mean",
+                true,
+                "target_encoder.net.layer4.0.downsample.1.running_mean",
+            ),
+            ("encoder.fc.bias", false, "online_encoder.net.fc.bias"),
+            (
+                "projector.fc1.weight",
+                false,
+                "online_encoder.projector.0.weight",
+            ),
+            (
+                "projector.bn.gamma",
+                true,
+                "target_encoder.projector.1.weight",
+            ),
+            ("predictor.fc2.bias", false, "online_predictor.3.bias"),
+        ];
+        for (path, target, want) in rows {
+            assert_eq!(reference_name(path, target), want, "{path}");
+        }
+    }
+}

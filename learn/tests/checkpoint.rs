@@ -1,0 +1,138 @@
+//! Checkpoints round-trip bit for bit, running statistics included, under the reference
+//! model's names; one of another width, microphone count or a damaged file is refused, naming
+//! what does not fit.
+
+use aurl_learn::train::checkpoint::{self, CheckpointError};
+use aurl_learn::train::ema;
+use aurl_models::{ByolConfig, EncoderConfig, Representation};
+use burn::tensor::{Device, Distribution, Tensor};
+use safetensors::SafeTensors;
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+fn config(mics: usize, width: f64) -> ByolConfig {
+    ByolConfig {
+        encoder: EncoderConfig {
+            in_channels: mics,
+            width,
+        },
+        representation: Representation::Pooled,
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aurl-checkpoint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn a_checkpoint_round_trips_bit_for_bit() {
+    let device = Device::flex().autodiff();
+    let c = config(2, 0.0625);
+    let online = c.init_online(&device);
+    let target = ema::update(c.init_target(&device), &online, 0.0).unwrap();
+    // Forward passes in training mode move the running statistics off their start.
+    let x = Tensor::<4>::random([4, 2, 4, 14], Distribution::Normal(1.0, 2.0), &device);
+    let _ = online.forward(x.clone());
+    let _ = target.forward(x);
+    let first = scratch("first.safetensors");
+    let meta = HashMap::from([("run".to_string(), "test".to_string())]);
+    checkpoint::save(&first, &online, &target, meta.clone()).unwrap();
+
+    let (online2, target2, read_meta) =
+        checkpoint::load(&first, c.init_online(&device), c.init_target(&device)).unwrap();
+    assert_eq!(read_meta.get("run").map(String::as_str), Some("test"));
+    let second = scratch("second.safetensors");
+    checkpoint::save(&second, &online2, &target2, meta).unwrap();
+
+    let (a, b) = (
+        std::fs::read(&first).unwrap(),
+        std::fs::read(&second).unwrap(),
+    );
+    let (a, b) = (
+        SafeTensors::deserialize(&a).unwrap(),
+        SafeTensors::deserialize(&b).unwrap(),
+    );
+    let mut names = a.names();
+    names.sort();
+    let mut names_b = b.names();
+    names_b.sort();
+    assert_eq!(names, names_b);
+    for name in &names {
+        let (x, y) = (a.tensor(name).unwrap(), b.tensor(name).unwrap());
+        assert_eq!(x.shape(), y.shape(), "{name}");
+        assert_eq!(x.data(), y.data(), "{name}");
+    }
+    // The reference's names, its (out, in) linear weights, and the moved running means.
+    assert!(names.contains(&"online_encoder.net.layer4.1.bn2.running_mean"));
+    assert!(names.contains(&"target_encoder.projector.3.weight"));
+    assert!(names.contains(&"online_predictor.0.weight"));
+    assert_eq!(
+        a.tensor("online_predictor.0.weight").unwrap().shape(),
+        [256, 256]
+    );
+    assert_eq!(
+        a.tensor("online_encoder.projector.0.weight")
+            .unwrap()
+            .shape(),
+        [256, 32 * 24]
+    );
+    let mean = a.tensor("online_encoder.net.bn1.running_mean").unwrap();
+    assert!(mean.data().iter().any(|&b| b != 0));
+}
+
+#[test]
+fn another_width_microphone_count_or_a_damaged_file_is_refused_by_name() {
+    let device = Device::flex().autodiff();
+    let c = config(2, 0.0625);
+    let path = scratch("narrow.safetensors");
+    checkpoint::save(
+        &path,
+        &c.init_online(&device),
+        &c.init_target(&device),
+        HashMap::new(),
+    )
+    .unwrap();
+    let wide = config(2, 0.125);
+    match checkpoint::load(&path, wide.init_online(&device), wide.init_target(&device)) {
+        Err(CheckpointError::Shape { name, .. }) => {
+            assert_eq!(name, "online_encoder.net.conv1.weight")
+        }
+        other => panic!("{:?}", other.err()),
+    }
+    let one_mic = config(1, 0.0625);
+    let err = checkpoint::load(
+        &path,
+        one_mic.init_online(&device),
+        one_mic.init_target(&device),
+    )
+    .err()
+    .unwrap();
+    assert!(err.to_string().contains("microphone count"), "{err}");
+    let latent = ByolConfig {
+        representation: Representation::Latent,
+        ..c.clone()
+    };
+    let err = checkpoint::load(
+        &path,
+        latent.init_online(&device),
+        latent.init_target(&device),
+    )
+    .err()
+    .unwrap();
+    assert!(
+        err.to_string()
+            .contains("online_encoder.projector.0.weight"),
+        "{err}"
+    );
+
+    let damaged = scratch("damaged.safetensors");
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&damaged, &bytes).unwrap();
+    assert!(matches!(
+        checkpoint::load(&damaged, c.init_online(&device), c.init_target(&device)),
+        Err(CheckpointError::Format { .. })
+    ));
+}
