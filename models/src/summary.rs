@@ -62,8 +62,8 @@ pub fn encoder(model: &ResNetish18, input: [usize; 4], device: &Device) -> Vec<R
     rows
 }
 
-/// An MLP head's layers, named under `prefix` as the reference names them (`net.0`, `net.1`,
-/// `net.3`: linear, BatchNorm, ReLU, linear).
+/// An MLP head's layers, named under `prefix` as the reference's `Sequential` indexes them
+/// (`0`, `1`, `3`: linear, BatchNorm, ReLU, linear).
 pub fn mlp(prefix: &str, model: &Mlp, batch: usize, input: usize, device: &Device) -> Vec<Row> {
     let x = Tensor::<2>::zeros([batch, input], device);
     let h = model.fc1.forward(x);
@@ -72,17 +72,17 @@ pub fn mlp(prefix: &str, model: &Mlp, batch: usize, input: usize, device: &Devic
     let y = model.fc2.forward(burn::tensor::activation::relu(h));
     vec![
         Row {
-            name: format!("{prefix}.net.0"),
+            name: format!("{prefix}.0"),
             output: hidden.clone(),
             params: trainable_params(&model.fc1),
         },
         Row {
-            name: format!("{prefix}.net.1"),
+            name: format!("{prefix}.1"),
             output: hidden,
             params: trainable_params(&model.bn),
         },
         Row {
-            name: format!("{prefix}.net.3"),
+            name: format!("{prefix}.3"),
             output: y.dims().to_vec(),
             params: trainable_params(&model.fc2),
         },

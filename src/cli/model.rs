@@ -42,14 +42,14 @@ fn print(title: &str, rows: &[Row]) -> usize {
     println!("{title}");
     for r in rows {
         println!(
-            "  {:<24} {:<22} {:>12}",
+            "  {:<28} {:<22} {:>12}",
             r.name,
             format!("{:?}", r.output),
             r.params
         );
     }
     let total = rows.iter().map(|r| r.params).sum();
-    println!("  {:<24} {:<22} {:>12}", "total", "", total);
+    println!("  {:<28} {:<22} {:>12}", "total", "", total);
     total
 }
 
@@ -83,7 +83,7 @@ pub fn run(args: ModelArgs) -> Result<()> {
         if mics == 1 { "" } else { "s" }
     );
     let mut total = print(
-        "encoder (resnetish-18)",
+        "encoder (resnetish-18; the reference names it online_encoder.net)",
         &summary::encoder(&encoder, [1, mics, h, w], &device),
     );
     let hidden = aurl_models::ByolConfig {
@@ -109,17 +109,17 @@ pub fn run(args: ModelArgs) -> Result<()> {
     .init(&device);
     total += print(
         "BYOL projector",
-        &summary::mlp("projector", &projector, 2, input, &device),
+        &summary::mlp("online_encoder.projector", &projector, 2, input, &device),
     );
     total += print(
         "BYOL predictor",
-        &summary::mlp("predictor", &predictor, 2, PROJECTION, &device),
+        &summary::mlp("online_predictor", &predictor, 2, PROJECTION, &device),
     );
     let head = burn::nn::LinearConfig::new(aurl_models::encoder::LATENT, spec.action_space.dim())
         .init(&device);
     let head_params = trainable_params(&head);
     println!(
-        "probe head\n  {:<24} {:<22} {:>12}",
+        "probe head\n  {:<28} {:<22} {:>12}",
         "head",
         format!("[1, {}]", spec.action_space.dim()),
         head_params
