@@ -515,7 +515,16 @@ impl RobotBackend for RealBackend {
             Ok(s) => s,
             Err(e) => return Err(self.stopped("the episode", e)),
         };
-        let program_start = first.t - (peak(&first.qd_target) / first_acc).min(period);
+        // It began after the last package that showed the arm at rest: a late first package
+        // (a busy host) is placed by the speed it shows, within that bound.
+        let at_rest = self
+            .states_since(before.t)
+            .iter()
+            .filter(|s| s.t < first.t)
+            .map(|s| s.t)
+            .fold(before.t, f64::max);
+        let program_start =
+            first.t - (peak(&first.qd_target) / first_acc).min(first.t - at_rest);
         let clip_end = program_start - self.config.pre_roll_s + task.clip_seconds;
         let deadline = passed.duration_s + 5.0;
         // The program's end, then the clip's.
