@@ -3,7 +3,7 @@
 //! learning-rate schedule ([`schedule`]), and one pretraining step of all of them
 //! ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
 //! ([`baselines`]); BYOL's random resized crop ([`crop`]); checkpoints under the reference
-//! model's tensor names ([`checkpoint`]).
+//! model's tensor names ([`checkpoint`]); the linear probe on frozen features ([`probe`]).
 
 pub mod actions;
 pub mod baselines;
@@ -13,6 +13,7 @@ pub mod crop;
 pub mod ema;
 pub mod lars;
 pub mod pretrain;
+pub mod probe;
 pub mod schedule;
 
 pub use lars::{Lars, LarsConfig};

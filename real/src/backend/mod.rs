@@ -523,8 +523,7 @@ impl RobotBackend for RealBackend {
             .filter(|s| s.t < first.t)
             .map(|s| s.t)
             .fold(before.t, f64::max);
-        let program_start =
-            first.t - (peak(&first.qd_target) / first_acc).min(first.t - at_rest);
+        let program_start = first.t - (peak(&first.qd_target) / first_acc).min(first.t - at_rest);
         let clip_end = program_start - self.config.pre_roll_s + task.clip_seconds;
         let deadline = passed.duration_s + 5.0;
         // The program's end, then the clip's.
