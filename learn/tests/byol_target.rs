@@ -4,17 +4,13 @@
 
 use aurl_learn::train::byol::{regression_loss, symmetric_loss};
 use aurl_learn::train::ema::{self, EmaError, named_parameters};
-use aurl_models::{ByolConfig, EncoderConfig, Representation};
+use aurl_models::ByolConfig;
+
+mod common;
 use burn::tensor::{Device, Distribution, Tensor};
 
 fn config() -> ByolConfig {
-    ByolConfig {
-        encoder: EncoderConfig {
-            in_channels: 2,
-            width: 0.0625,
-        },
-        representation: Representation::Pooled,
-    }
+    common::small_byol()
 }
 
 fn values(t: Tensor<1>) -> Vec<f32> {

@@ -4,17 +4,13 @@
 use aurl_learn::train::lars::LarsConfig;
 use aurl_learn::train::pretrain::{PretrainError, Pretrainer};
 use aurl_learn::train::schedule::WarmupCosine;
-use aurl_models::{ByolConfig, EncoderConfig, Representation};
+use aurl_models::ByolConfig;
+
+mod common;
 use burn::tensor::{Device, Distribution, Tensor};
 
 fn config() -> ByolConfig {
-    ByolConfig {
-        encoder: EncoderConfig {
-            in_channels: 2,
-            width: 0.0625,
-        },
-        representation: Representation::Pooled,
-    }
+    common::small_byol()
 }
 
 /// Two noisy views of the same structured inputs (each row a band pattern of its own): the

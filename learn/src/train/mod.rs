@@ -17,4 +17,16 @@ pub mod probe;
 pub mod schedule;
 
 pub use lars::{Lars, LarsConfig};
+
+/// The value of a one-element tensor (a loss), NaN if it has none: what training checks
+/// before it applies a step.
+pub(crate) fn scalar(t: &burn::tensor::Tensor<1>) -> f32 {
+    t.clone()
+        .into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .ok()
+        .and_then(|v| v.first().copied())
+        .unwrap_or(f32::NAN)
+}
 pub use schedule::WarmupCosine;

@@ -92,13 +92,7 @@ impl Pretrainer {
             self.target.forward(view_1),
             self.target.forward(view_2),
         );
-        let value = loss
-            .clone()
-            .into_data()
-            .try_to_vec::<f32>()
-            .ok()
-            .and_then(|v| v.first().copied())
-            .unwrap_or(f32::NAN);
+        let value = super::scalar(&loss);
         if !value.is_finite() {
             return Err(PretrainError::NotFinite {
                 step: self.step,

@@ -113,13 +113,7 @@ pub fn fit(
                 device,
             );
             let l = loss(head.forward(x), y);
-            let value = l
-                .clone()
-                .into_data()
-                .try_to_vec::<f32>()
-                .ok()
-                .and_then(|v| v.first().copied())
-                .unwrap_or(f32::NAN);
+            let value = super::scalar(&l);
             if !value.is_finite() {
                 return Err(ProbeError::NotFinite { epoch, loss: value });
             }
