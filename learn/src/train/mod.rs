@@ -3,7 +3,8 @@
 //! learning-rate schedule ([`schedule`]), and one pretraining step of all of them
 //! ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
 //! ([`baselines`]); BYOL's random resized crop ([`crop`]); checkpoints under the reference
-//! model's tensor names ([`checkpoint`]); the linear probe on frozen features ([`probe`]).
+//! model's tensor names ([`checkpoint`]); the linear probe on frozen features ([`probe`]); the
+//! two views of each sample by the paper's variants, as batches ([`views`]).
 
 pub mod actions;
 pub mod baselines;
@@ -15,6 +16,7 @@ pub mod lars;
 pub mod pretrain;
 pub mod probe;
 pub mod schedule;
+pub mod views;
 
 pub use lars::{Lars, LarsConfig};
 
