@@ -5,7 +5,8 @@
 //! - `aa`: two recordings of the same action, each cropped.
 //!
 //! (`all`, pretraining on every task's recordings together, is a choice of dataset, not of
-//! views.) Features are normalised per channel by the statistics given (the pretraining set's),
+//! views; its one- and two-microphone tasks share one two-channel encoder through [`widen`].)
+//! Features are normalised per channel by the statistics given (the pretraining set's),
 //! then cropped. Every sample's crops draw from a generator seeded by the run's seed, the epoch,
 //! the sample and the view, so that a batch is the same whichever thread builds it and after a
 //! resume.
@@ -86,6 +87,29 @@ pub fn pairs<R: Rng + ?Sized>(
                 })
         })
         .collect()
+}
+
+#[derive(Debug, Error, PartialEq)]
+#[error("a clip of {from} channels cannot feed an encoder of {to}: only more channels are made")]
+pub struct WidenError {
+    pub from: usize,
+    pub to: usize,
+}
+
+/// A clip of `from` channels as one of `to`, its channels repeated in turn: how the `all`
+/// variant's one-microphone tasks (rattling, shaking) feed the two-channel encoder the
+/// two-microphone tasks need. Repeating, not padding with zeros: a zero channel has no
+/// variance, so per-channel normalisation over the union would be set by the two-microphone
+/// tasks alone and the zeros would become a constant that names the task; a repeated channel
+/// is sound like the others, and the stem's filters see the contact sound on both inputs.
+pub fn widen(clip: &[f32], from: usize, to: usize) -> Result<Vec<f32>, WidenError> {
+    if to < from || from == 0 || !clip.len().is_multiple_of(from) {
+        return Err(WidenError { from, to });
+    }
+    let per = clip.len() / from;
+    Ok((0..to)
+        .flat_map(|c| clip[(c % from) * per..(c % from + 1) * per].iter().copied())
+        .collect())
 }
 
 /// The generator of one sample's view: the run's seed, the epoch, the sample and the view,
@@ -179,6 +203,22 @@ mod tests {
             features,
             moments,
         }
+    }
+
+    #[test]
+    fn a_one_microphone_clip_feeds_a_two_channel_encoder_on_both_inputs() {
+        let mono = [1.0, 2.0, 3.0];
+        assert_eq!(
+            widen(&mono, 1, 2).unwrap(),
+            vec![1.0, 2.0, 3.0, 1.0, 2.0, 3.0]
+        );
+        let stereo = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(widen(&stereo, 2, 2).unwrap(), stereo.to_vec());
+        assert_eq!(
+            widen(&stereo, 2, 1).unwrap_err(),
+            WidenError { from: 2, to: 1 }
+        );
+        assert!(widen(&[1.0, 2.0, 3.0], 2, 2).is_err());
     }
 
     #[test]
