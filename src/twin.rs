@@ -3,9 +3,9 @@
 //! lives in the command, not in `aurl-real`, which must not depend on the simulator.
 
 use aurl_gym::robot::{JointVector, UR10_CB3};
-use aurl_gym::ur::{Motion, Program};
+use aurl_gym::ur::{Motion, Program, follow};
 use aurl_gym::{RobotBackend, SAMPLE_RATE, SpeedjRow, TaskSpec, Trajectory};
-use aurl_real::emulator::{Plant, PlantRun, follow};
+use aurl_real::emulator::{Plant, PlantRun};
 use aurl_sim::{SimBackend, SimConfig};
 
 /// The capture-to-command latency the twin's simulator is given, s: the real backend's
@@ -63,7 +63,10 @@ impl Plant for SimPlant {
         if moves {
             // A reset: the controller model moves the arm; the scene is then the simulator's
             // own reset at home, with the loose parts settled.
-            let run = follow(&UR10_CB3, program, from)?;
+            let run = PlantRun::from(
+                follow(&UR10_CB3, program.motions.iter().copied(), from)
+                    .map_err(|e| e.to_string())?,
+            );
             let end = run.joints.last().map_or(*from, |s| s.q);
             if run.fault.is_none() {
                 if !close(&end, &home, 1e-6) {

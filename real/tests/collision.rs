@@ -2,10 +2,10 @@
 //! paper's motions from home pass, a motion into the cell is refused with what would hit what.
 
 use aurl_gym::robot::UR10_CB3;
+use aurl_gym::ur::follow;
 use aurl_gym::ur::program;
 use aurl_gym::{TaskId, TaskSpec, trajectory};
 use aurl_real::collision::CellCollision;
-use aurl_real::emulator::follow;
 use rand::SeedableRng;
 
 mod common;
@@ -16,14 +16,9 @@ fn model(spec: &TaskSpec, margin: f64) -> CellCollision {
 }
 
 fn path(spec: &TaskSpec, motions: Vec<aurl_gym::ur::Motion>) -> Vec<(f64, [f64; 6])> {
-    let p = aurl_gym::ur::Program {
-        name: "p".into(),
-        motions,
-        watchdog: None,
-    };
-    follow(&UR10_CB3, &p, &spec.home)
+    follow(&UR10_CB3, motions, &spec.home)
         .unwrap()
-        .joints
+        .samples
         .iter()
         .map(|s| (s.t, s.q))
         .collect()

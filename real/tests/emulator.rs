@@ -3,11 +3,11 @@
 //! sound (the joint log, the timing, a host-clock sound card, the robot's modes) work against it.
 
 use aurl_gym::robot::UR10_CB3;
-use aurl_gym::ur::{Program, program};
+use aurl_gym::ur::{follow, program};
 use aurl_gym::{Audio, RobotBackend, TaskId, trajectory};
 use aurl_real::backend::{AudioInput, RealBackend, RealConfig, RealError};
 use aurl_real::dashboard::{Command, DashboardClient};
-use aurl_real::emulator::{Emulator, EmulatorConfig, ModelPlant, Outcome, follow};
+use aurl_real::emulator::{Emulator, EmulatorConfig, ModelPlant, Outcome};
 use aurl_real::rtde::{ClientError, RtdeClient, RtdeError};
 use std::io::Write;
 use std::net::TcpStream;
@@ -131,24 +131,15 @@ fn an_episode_follows_the_controller_model_and_a_host_clock_card_is_cut_whole() 
         );
     }
 
-    let model = follow(
-        &UR10_CB3,
-        &Program {
-            name: "m".into(),
-            motions: program(&t),
-            watchdog: None,
-        },
-        &spec.home,
-    )
-    .unwrap();
+    let model = follow(&UR10_CB3, program(&t), &spec.home).unwrap();
     let start = episode.timing.program_start;
     let mut worst = 0.0f64;
     for s in &episode.joints.samples {
         let i = ((s.t - start) / UR10_CB3.control_period).floor();
-        if i < 0.0 || i as usize + 1 >= model.joints.len() {
+        if i < 0.0 || i as usize + 1 >= model.samples.len() {
             continue;
         }
-        let (a, b) = (&model.joints[i as usize], &model.joints[i as usize + 1]);
+        let (a, b) = (&model.samples[i as usize], &model.samples[i as usize + 1]);
         let f = (s.t - start) / UR10_CB3.control_period - i;
         for j in 0..6 {
             let q = a.q[j] + f * (b.q[j] - a.q[j]);
@@ -161,7 +152,7 @@ fn an_episode_follows_the_controller_model_and_a_host_clock_card_is_cut_whole() 
         // The model's row ends: where its target reaches each row's speed.
         let mut ends = Vec::new();
         let mut k = 0;
-        for s in &model.joints {
+        for s in &model.samples {
             if k < t.rows.len()
                 && s.qd
                     .iter()

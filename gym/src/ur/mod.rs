@@ -12,12 +12,14 @@ pub mod controller;
 pub mod fault;
 pub mod kinematics;
 pub mod preflight;
+pub mod run;
 pub mod safety;
 pub mod urscript;
 
 pub use controller::{Motion, Segment, TickReport, UrController, program};
 pub use fault::{Fault, deserialize_optional_fault};
 pub use kinematics::{DhJoint, Pose, UR10_DH, base_in_base_link, flange_pose, ur_pose};
-pub use preflight::{Preflight, Violation, Workspace, preflight};
+pub use preflight::{Preflight, Violation, Workspace, preflight, preflight_motions};
+pub use run::{Endless, MAX_PROGRAM_S, ModelRun, follow};
 pub use safety::{ForceLimit, ForceMonitor, UR_DEFAULT_FORCE_LIMIT};
 pub use urscript::{Program, ScriptError, Watchdog, episode_script, parse, reset_script};

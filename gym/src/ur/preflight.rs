@@ -2,15 +2,16 @@
 //! acceleration within the arm's limits (the controller would clamp them silently; a client
 //! that asks for more than the arm does has a bug, and is refused), and the motion the
 //! controller model makes of it, tick by tick from the pose it starts at, inside every joint's
-//! range and, with a workspace, the flange inside its box. They are what the real backend is to
-//! run on every trajectory before sending it (not built yet); the simulator's controller model
+//! range and, with a workspace, the flange inside its box. The real backend runs them on every
+//! program before sending it; the simulator's controller model
 //! is the same one, so a trajectory that passes here moves there as it will on the arm.
 
 use crate::primitive::Trajectory;
 use crate::robot::{JointVector, RobotLimits};
-use crate::ur::controller::{UrController, program};
+use crate::ur::controller::{Motion, program};
 use crate::ur::fault::Fault;
 use crate::ur::kinematics::{DhJoint, flange_pose};
+use crate::ur::run::{ModelRun, follow};
 use thiserror::Error;
 
 /// A box the flange must stay in, in the controller's base frame, m.
@@ -76,10 +77,9 @@ pub struct Preflight {
     /// The flange's lowest and highest point over the motion, base frame, m.
     pub flange_min: [f64; 3],
     pub flange_max: [f64; 3],
+    /// The controller model's run it was checked on: what a collision check sweeps.
+    pub run: ModelRun,
 }
-
-/// The longest program the check follows, s: the primitives' programs last a few seconds.
-const MAX_PROGRAM_S: f64 = 60.0;
 
 /// Checks `trajectory` from `start` against `limits` and, if given, `workspace`, following the
 /// controller model with the arm `dh` tick by tick.
@@ -90,11 +90,6 @@ pub fn preflight(
     dh: &[DhJoint; 6],
     workspace: Option<&Workspace>,
 ) -> Result<Preflight, Violation> {
-    if let Some((joint, _)) = start.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(Violation::NotFinite {
-            what: format!("the start pose's joint {joint}"),
-        });
-    }
     for (row, r) in trajectory.rows.iter().enumerate() {
         for (joint, &speed) in r.qd.iter().enumerate() {
             if !speed.is_finite() {
@@ -126,18 +121,35 @@ pub fn preflight(
             limit: limits.acceleration,
         });
     }
-    let mut controller = UrController::new(*limits, *start);
-    controller.load(program(trajectory));
-    let period = controller.period();
+    preflight_motions(&program(trajectory), start, limits, dh, workspace)
+}
+
+/// The motion checks of [`preflight`] for any program of `motions` (a reset's `movej`s, an
+/// episode's rows): the controller model's run from `start`, every tick inside the joints'
+/// ranges and the flange inside `workspace`, to its end.
+pub fn preflight_motions(
+    motions: &[Motion],
+    start: &JointVector,
+    limits: &RobotLimits,
+    dh: &[DhJoint; 6],
+    workspace: Option<&Workspace>,
+) -> Result<Preflight, Violation> {
+    if let Some((joint, _)) = start.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(Violation::NotFinite {
+            what: format!("the start pose's joint {joint}"),
+        });
+    }
+    let run = follow(limits, motions.iter().copied(), start)
+        .map_err(|e| Violation::Endless { seconds: e.seconds })?;
     let position = |q: &JointVector| {
         let p = flange_pose(dh, q).translation.vector;
         [p.x, p.y, p.z]
     };
     let first = position(start);
     let (mut lo, mut hi) = (first, first);
-    let mut t = 0.0;
-    loop {
-        let q = controller.q();
+    let stopped_at = run.fault.as_ref().map_or(f64::INFINITY, |f| f.0);
+    for s in run.samples.iter().filter(|s| s.t <= stopped_at) {
+        let (t, q) = (s.t, s.q);
         if let Some((joint, &v)) = q
             .iter()
             .enumerate()
@@ -165,36 +177,29 @@ pub fn preflight(
                 max: w.max,
             });
         }
-        if controller.is_idle() {
-            break;
-        }
-        if t > MAX_PROGRAM_S {
-            return Err(Violation::Endless { seconds: t });
-        }
-        let (_, report) = controller.tick();
-        if let Some(fault) = report.fault {
-            return Err(match fault {
-                // The model's own stop: a target beyond a joint's range.
-                Fault::JointLimit {
-                    joint,
-                    target_rad,
-                    limit_rad,
-                } => Violation::Position {
-                    t,
-                    joint,
-                    q: target_rad,
-                    limit: limit_rad,
-                },
-                other => Violation::Stopped { t, fault: other },
-            });
-        }
-        t += period;
+    }
+    if let Some((t, fault)) = run.fault.clone() {
+        return Err(match fault {
+            // The model's own stop: a target beyond a joint's range.
+            Fault::JointLimit {
+                joint,
+                target_rad,
+                limit_rad,
+            } => Violation::Position {
+                t,
+                joint,
+                q: target_rad,
+                limit: limit_rad,
+            },
+            other => Violation::Stopped { t, fault: other },
+        });
     }
     Ok(Preflight {
-        duration_s: t,
-        end: controller.q(),
+        duration_s: run.program_end,
+        end: run.samples.last().map_or(*start, |s| s.q),
         flange_min: lo,
         flange_max: hi,
+        run,
     })
 }
 

@@ -15,15 +15,14 @@ pub use crate::audio::AudioInput;
 use crate::audio::{AudioError, Recorder};
 use crate::collision::{CellCollision, Clearance, Collision};
 use crate::dashboard::{Command, DashboardClient, DashboardError, Reply, RobotMode, SafetyMode};
-use crate::emulator::follow;
 use crate::rtde::RUNTIME_PLAYING;
 use crate::rtde::{ClientError, RtdeClient};
 use crate::secondary::{SecondaryError, send_program};
 use aurl_gym::backend::BackendFailure;
 use aurl_gym::robot::{JointVector, UR10_CB3};
 use aurl_gym::ur::{
-    Fault, Motion, Program, ScriptError, UR10_DH, Violation, Watchdog, Workspace, episode_script,
-    preflight, reset_script,
+    Fault, Motion, Preflight, Program, ScriptError, UR10_DH, Violation, Watchdog, Workspace,
+    episode_script, preflight, preflight_motions, reset_script,
 };
 use aurl_gym::{Audio, Episode, JointLog, JointSample, RobotBackend, TaskSpec, Timing, Trajectory};
 use link::Link;
@@ -140,7 +139,7 @@ pub struct DryRun {
     /// The program that would go to the controller.
     pub script: String,
     /// The controller model's run of it: its length and where the flange goes.
-    pub preflight: aurl_gym::ur::Preflight,
+    pub preflight: Preflight,
     /// Where the arm and the tool's rigid parts come closest to the cell.
     pub clearance: Clearance,
 }
@@ -352,21 +351,10 @@ impl RealBackend {
         error
     }
 
-    /// The collision check of `motions` from `from`, along the controller model's path.
-    fn check_collisions(
-        config: &RealConfig,
-        motions: &[Motion],
-        from: &JointVector,
-    ) -> Result<Clearance, RealError> {
-        let program = Program {
-            name: "check".into(),
-            motions: motions.to_vec(),
-            watchdog: None,
-        };
-        let run = follow(&UR10_CB3, &program, from).map_err(RealError::Timeout)?;
-        Ok(config
-            .collision
-            .check_path(run.joints.iter().map(|s| (s.t, s.q)))?)
+    /// The collision check along the controller model's run the pre-flight checks followed.
+    fn check_collisions(config: &RealConfig, passed: &Preflight) -> Result<Clearance, RealError> {
+        let path = passed.run.samples.iter().map(|s| (s.t, s.q));
+        Ok(config.collision.check_path(path)?)
     }
 
     /// The checks and the URScript of `trajectory` from the pose of the last reset, with nothing
@@ -383,7 +371,7 @@ impl RealBackend {
             &UR10_DH,
             config.workspace.as_ref(),
         )?;
-        let clearance = Self::check_collisions(config, &aurl_gym::ur::program(trajectory), from)?;
+        let clearance = Self::check_collisions(config, &passed)?;
         Ok(DryRun {
             script: episode_script(trajectory, Some(&config.watchdog))?,
             preflight: passed,
@@ -442,29 +430,20 @@ impl RobotBackend for RealBackend {
         self.reset = None;
         let start = self.ready()?;
         let motions: Vec<Motion> = task.reset_moves.iter().map(|m| Motion::Movej(*m)).collect();
-        let model = follow(
-            &UR10_CB3,
-            &Program {
-                name: "aurl_reset".into(),
-                motions: motions.clone(),
-                watchdog: None,
-            },
+        let passed = preflight_motions(
+            &motions,
             &start.q,
-        )
-        .map_err(RealError::Timeout)?;
-        if let Some(fault) = model.fault {
-            return Err(RealError::Unsafe(Violation::Stopped {
-                t: model.program_end,
-                fault,
-            }));
-        }
-        Self::check_collisions(&self.config, &motions, &start.q)?;
+            &UR10_CB3,
+            &UR10_DH,
+            self.config.workspace.as_ref(),
+        )?;
+        Self::check_collisions(&self.config, &passed)?;
         let target = task.reset_moves.last().map_or(start.q, |m| m.q);
         let sent = Instant::now();
         self.send(&reset_script(task)?)?;
         let mut seen_playing = false;
         let tolerance = self.config.home_tolerance_rad;
-        let result = self.wait_for("the reset", model.program_end + 10.0, |s| {
+        let result = self.wait_for("the reset", passed.duration_s + 10.0, |s| {
             seen_playing |= s.runtime_state == RUNTIME_PLAYING;
             let home =
                 s.q.iter()

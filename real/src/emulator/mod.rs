@@ -15,7 +15,7 @@
 mod plant;
 mod state;
 
-pub use plant::{ModelPlant, Plant, PlantRun, follow};
+pub use plant::{ModelPlant, Plant, PlantRun};
 pub use state::{InjectedFault, Injection, Outcome, ProgramRecord};
 
 use crate::dashboard::{SafetyMode, serve_with};

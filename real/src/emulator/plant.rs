@@ -5,7 +5,7 @@
 
 use aurl_gym::JointSample;
 use aurl_gym::robot::{JointVector, RobotLimits};
-use aurl_gym::ur::{Fault, Program, UrController};
+use aurl_gym::ur::{Fault, ModelRun, Program, follow};
 
 /// One program as the plant ran it.
 #[derive(Clone, Debug, Default)]
@@ -42,9 +42,6 @@ pub struct ModelPlant {
     pub channels: Vec<String>,
 }
 
-/// The longest program the model follows, s.
-const MAX_PROGRAM_S: f64 = 60.0;
-
 impl Plant for ModelPlant {
     fn sample_rate(&self) -> u32 {
         self.sample_rate
@@ -55,55 +52,25 @@ impl Plant for ModelPlant {
     }
 
     fn run(&mut self, program: &Program, from: &JointVector) -> Result<PlantRun, String> {
-        let run = follow(&self.limits, program, from)?;
-        let frames =
-            (run.joints.last().map_or(0.0, |s| s.t) * f64::from(self.sample_rate)) as usize + 1;
+        let run = follow(&self.limits, program.motions.iter().copied(), from)
+            .map_err(|e| e.to_string())?;
+        let frames = (run.program_end * f64::from(self.sample_rate)) as usize + 1;
         Ok(PlantRun {
             audio: vec![vec![0.0; frames]; self.channels.len()],
-            ..run
+            ..PlantRun::from(run)
         })
     }
 }
 
-/// The controller model's motion for `program` from `from`: one sample a tick from the program's
-/// start (t = 0) until it ends, then a tick at rest. A joint-limit stop ends it with its fault.
-pub fn follow(
-    limits: &RobotLimits,
-    program: &Program,
-    from: &JointVector,
-) -> Result<PlantRun, String> {
-    let mut controller = UrController::new(*limits, *from);
-    controller.load(program.motions.iter().copied());
-    let period = controller.period();
-    let mut joints = Vec::new();
-    let mut fault = None;
-    let mut t = 0.0;
-    loop {
-        let (q, qd) = (controller.q(), controller.qd());
-        joints.push(JointSample {
-            t,
-            q,
-            qd,
-            q_target: q,
-            qd_target: qd,
-        });
-        if controller.is_idle() || fault.is_some() {
-            break;
+impl From<ModelRun> for PlantRun {
+    /// The model's run as a plant's, silent, its program starting at once.
+    fn from(run: ModelRun) -> Self {
+        PlantRun {
+            joints: run.samples,
+            audio: Vec::new(),
+            program_start: 0.0,
+            program_end: run.program_end,
+            fault: run.fault.map(|(_, f)| f),
         }
-        if t > MAX_PROGRAM_S {
-            return Err(format!(
-                "the program has not ended after {MAX_PROGRAM_S} s of controller time"
-            ));
-        }
-        let (_, report) = controller.tick();
-        fault = report.fault;
-        t += period;
     }
-    Ok(PlantRun {
-        program_end: t,
-        joints,
-        audio: Vec::new(),
-        program_start: 0.0,
-        fault,
-    })
 }
