@@ -148,15 +148,19 @@ pub fn run(args: TwinArgs) -> Result<()> {
             "sound_card": p.sound_card,
         })
     );
+    // Records before `first` have ended and are printed: they change no more.
+    let mut first = 0;
     let mut seen: Vec<ProgramRecord> = Vec::new();
     loop {
-        let records = twin.programs();
-        for (i, r) in records.iter().enumerate() {
-            if seen.get(i) != Some(r) {
-                println!("{}", record_json(i, r));
+        let records = twin.programs_from(first);
+        for (k, r) in records.iter().enumerate() {
+            if seen.get(k) != Some(r) {
+                println!("{}", record_json(first + k, r));
             }
         }
-        seen = records;
+        let ended = records.iter().take_while(|r| r.ended_s.is_some()).count();
+        first += ended;
+        seen = records[ended..].to_vec();
         std::thread::sleep(Duration::from_millis(10));
     }
 }

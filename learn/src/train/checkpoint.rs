@@ -11,8 +11,9 @@
 //! Reading goes the other way and checks every tensor by name and shape: a checkpoint of
 //! another architecture, width or microphone count is an error that names the tensor.
 
+use aurl_models::params::named_tensors;
 use aurl_models::{Online, Target};
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::module::{Module, ModuleMapper, Param};
 use burn::tensor::{Tensor, TensorData};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use std::collections::HashMap;
@@ -92,32 +93,6 @@ pub fn reference_name(path: &str, target: bool) -> String {
     })
 }
 
-/// Every float tensor, running statistics included, by burn path, flat, with its shape.
-#[derive(Default)]
-struct All {
-    path: Vec<String>,
-    out: Vec<(String, Vec<usize>, Vec<f32>)>,
-}
-
-impl ModuleVisitor for All {
-    fn enter_module(&mut self, name: &str, _: &str) {
-        self.path.push(name.into());
-    }
-    fn exit_module(&mut self, _: &str, _: &str) {
-        self.path.pop();
-    }
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let value = param.val();
-        let shape = value.dims().to_vec();
-        let data = value
-            .into_data()
-            .convert::<f32>()
-            .try_to_vec::<f32>()
-            .unwrap_or_default();
-        self.out.push((self.path.join("."), shape, data));
-    }
-}
-
 /// (out, in) from burn's (in, out), row-major.
 fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
     let mut out = vec![0.0; data.len()];
@@ -135,10 +110,17 @@ fn is_linear_weight(path: &str, shape: &[usize]) -> bool {
 }
 
 fn tensors_of<M: Module>(module: &M, target: bool) -> Vec<(String, Vec<usize>, Vec<f32>)> {
-    let mut all = All::default();
-    module.visit(&mut all);
-    all.out
+    named_tensors(module)
         .into_iter()
+        .map(|t| {
+            let data = t
+                .value
+                .into_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .unwrap_or_default();
+            (t.path, t.shape, data)
+        })
         .map(|(path, shape, data)| {
             let name = reference_name(&path, target);
             if is_linear_weight(&path, &shape) {

@@ -4,8 +4,8 @@
 //! tensors like any other; they are told apart by name). The new values are detached, so that
 //! no gradient ever reaches the target.
 
-use aurl_models::params::is_running_statistic;
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use aurl_models::params::{is_running_statistic, named_tensors};
+use burn::module::{Module, ModuleMapper, Param};
 use burn::tensor::Tensor;
 use std::collections::HashMap;
 use thiserror::Error;
@@ -24,30 +24,13 @@ pub enum EmaError {
     Decay(f64),
 }
 
-/// The float parameters of a module by path, flattened (a reshape, not a copy).
-#[derive(Default)]
-struct Collect {
-    path: Vec<String>,
-    params: HashMap<String, (Tensor<1>, Vec<usize>)>,
-}
-
-impl ModuleVisitor for Collect {
-    fn enter_module(&mut self, name: &str, _: &str) {
-        self.path.push(name.into());
-    }
-    fn exit_module(&mut self, _: &str, _: &str) {
-        self.path.pop();
-    }
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        if self.path.last().is_some_and(|n| is_running_statistic(n)) {
-            return;
-        }
-        let value = param.val().detach();
-        let shape = value.dims().to_vec();
-        let n: usize = shape.iter().product();
-        self.params
-            .insert(self.path.join("."), (value.reshape([n]), shape));
-    }
+/// The float parameters of a module by path, flattened, detached, with their shapes.
+fn parameters<M: Module>(module: &M) -> HashMap<String, (Tensor<1>, Vec<usize>)> {
+    named_tensors(module)
+        .into_iter()
+        .filter(|t| !t.running)
+        .map(|t| (t.path, (t.value.detach(), t.shape)))
+        .collect()
 }
 
 struct Average<'a> {
@@ -95,10 +78,7 @@ impl ModuleMapper for Average<'_> {
 /// Every parameter of `module` (running statistics left out) by its module path
 /// (`encoder.blocks.0.conv1.weight`), flattened, with its shape, in path order.
 pub fn named_parameters<M: Module>(module: &M) -> Vec<(String, Tensor<1>, Vec<usize>)> {
-    let mut collect = Collect::default();
-    module.visit(&mut collect);
-    let mut out: Vec<_> = collect
-        .params
+    let mut out: Vec<_> = parameters(module)
         .into_iter()
         .map(|(name, (t, shape))| (name, t, shape))
         .collect();
@@ -113,11 +93,10 @@ pub fn update<T: Module, O: Module>(target: T, online: &O, decay: f64) -> Result
     if !(0.0..=1.0).contains(&decay) {
         return Err(EmaError::Decay(decay));
     }
-    let mut collect = Collect::default();
-    online.visit(&mut collect);
+    let online = parameters(online);
     let mut average = Average {
         path: Vec::new(),
-        online: &collect.params,
+        online: &online,
         decay,
         error: None,
     };

@@ -286,10 +286,16 @@ impl Emulator {
 
     /// Every program it was sent, in order, and what became of it.
     pub fn programs(&self) -> Vec<ProgramRecord> {
+        self.programs_from(0)
+    }
+
+    /// The programs from the `first`-th on: what a watcher polls once the earlier ones have
+    /// ended (an ended record no longer changes), without copying a session's whole history.
+    pub fn programs_from(&self, first: usize) -> Vec<ProgramRecord> {
         let mut st = self.shared.lock().expect("the controller");
         let now = st.now();
         st.update(now);
-        st.records()
+        st.records_from(first)
     }
 
     /// Whether a program waits or plays now.

@@ -106,6 +106,8 @@ pub(crate) struct Shared {
     pub(crate) link_generation: u64,
     disturbances: Vec<Disturbance>,
     clip: Option<Clip>,
+    /// The arm's state for the RTDE package being read, and its time.
+    package: Option<(f64, JointSample)>,
 }
 
 use crate::rtde::{RUNTIME_PLAYING, RUNTIME_STOPPED};
@@ -134,6 +136,7 @@ impl Shared {
             link_generation: 0,
             disturbances: Vec::new(),
             clip: None,
+            package: None,
         }
     }
 
@@ -142,8 +145,10 @@ impl Shared {
         self.epoch.elapsed().as_secs_f64()
     }
 
-    pub(crate) fn records(&self) -> Vec<ProgramRecord> {
-        self.records.clone()
+    pub(crate) fn records_from(&self, first: usize) -> Vec<ProgramRecord> {
+        self.records
+            .get(first..)
+            .map_or_else(Vec::new, <[_]>::to_vec)
     }
 
     pub(crate) fn inject(&mut self, injection: Injection) {
@@ -452,9 +457,19 @@ impl Shared {
 }
 
 impl StateSource for Shared {
-    fn output(&mut self, name: &str, t: f64) -> Value {
+    fn begin_package(&mut self, t: f64) {
         self.update(t);
-        let s = self.sample(t);
+        self.package = Some((t, self.sample(t)));
+    }
+
+    fn output(&mut self, name: &str, t: f64) -> Value {
+        let s = match self.package {
+            Some((at, s)) if at == t => s,
+            _ => {
+                self.begin_package(t);
+                self.sample(t)
+            }
+        };
         let acc = |s: &Shared| {
             let (a, b) = (s.sample(t), s.sample(t + s.period));
             std::array::from_fn(|j| (b.qd_target[j] - a.qd_target[j]) / s.period)

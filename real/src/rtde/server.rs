@@ -73,6 +73,11 @@ pub trait StateSource: Send {
     fn output(&mut self, name: &str, t: f64) -> Value;
     /// The client wrote input `name`.
     fn input(&mut self, name: &str, value: Value);
+    /// A package of outputs at controller time `t` is about to be read, field by field: what
+    /// every field shares is computed here, once a package. Nothing by default.
+    fn begin_package(&mut self, t: f64) {
+        let _ = t;
+    }
     /// What goes wrong with the package due at `t`, for fault injection; nothing by default.
     fn disturbance(&mut self, t: f64) -> Option<Disturbance> {
         let _ = t;
@@ -290,6 +295,7 @@ fn session<S: StateSource>(
             }
             let values: Vec<Value> = {
                 let mut s = source.lock().expect("the state source");
+                s.begin_package(t);
                 recipe
                     .fields
                     .iter()
