@@ -40,6 +40,19 @@ enum Command {
     Robot(cli::robot::RobotArgs),
     /// The learning side's networks: `summary` lists their layers, shapes and parameters.
     Model(cli::model::ModelArgs),
+    /// BYOL self-supervised pretraining of the encoder on a task's sound (or every task's),
+    /// into a run directory that the same command resumes.
+    Pretrain(cli::pretrain::PretrainArgs),
+    /// A linear probe on a pretrained encoder's frozen latent (or `--finetune` the encoder, or
+    /// `--random-encoder`), scored on the task's test split.
+    Probe(cli::evaluate::ProbeArgs),
+    /// The encoder and a linear head trained from scratch on the train split (Sup; `--augment`:
+    /// Sup+Aug), scored on the test split.
+    Supervised(cli::evaluate::SupervisedArgs),
+    /// Table 1's Random and Oracle rows on a task's test split.
+    Baseline(cli::evaluate::BaselineArgs),
+    /// The action a trained model hears in a recording, as JSON.
+    Predict(cli::predict::PredictArgs),
     /// An emulated UR10 controller backed by the simulator, on this machine's controller ports:
     /// RTDE, programs, the dashboard and a sound card, with faults to inject.
     Twin(cli::twin::TwinArgs),
@@ -71,5 +84,10 @@ fn main() -> Result<()> {
         Command::Robot(args) => cli::robot::run(args),
         Command::Model(args) => cli::model::run(args),
         Command::Twin(args) => cli::twin::run(args),
+        Command::Pretrain(args) => cli::pretrain::run(args),
+        Command::Probe(args) => cli::evaluate::probe(args),
+        Command::Supervised(args) => cli::evaluate::supervised(args),
+        Command::Baseline(args) => cli::evaluate::baseline(args),
+        Command::Predict(args) => cli::predict::run(args),
     }
 }

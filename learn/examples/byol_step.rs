@@ -6,6 +6,7 @@
 //!
 //!     cargo run --release -p aurl-learn --example byol_step -- [STEPS] [WIDTH]
 
+use aurl_learn::train::ema::Decay;
 use aurl_learn::train::lars::LarsConfig;
 use aurl_learn::train::pretrain::Pretrainer;
 use aurl_learn::train::schedule::WarmupCosine;
@@ -28,8 +29,14 @@ fn main() {
             representation: Representation::Pooled,
         };
         let schedule = WarmupCosine::paper(batch, 10, 100);
-        let mut trainer =
-            Pretrainer::new(&config, &LarsConfig::new(), schedule, 0.99, &device).unwrap();
+        let mut trainer = Pretrainer::new(
+            &config,
+            &LarsConfig::new(),
+            schedule,
+            Decay::constant(0.99),
+            &device,
+        )
+        .unwrap();
         let view = || {
             Tensor::<4>::random(
                 [batch, 2, bands, frames],

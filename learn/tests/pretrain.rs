@@ -1,6 +1,7 @@
 //! BYOL steps on a small problem: the loss falls, the step count and schedule advance, and a
 //! loss that is not a number stops training at its step.
 
+use aurl_learn::train::ema::Decay;
 use aurl_learn::train::lars::LarsConfig;
 use aurl_learn::train::pretrain::{PretrainError, Pretrainer};
 use aurl_learn::train::schedule::WarmupCosine;
@@ -24,8 +25,14 @@ fn the_byol_loss_falls_on_two_views_of_the_same_inputs() {
         warmup_steps: 5,
         total_steps: 60,
     };
-    let mut trainer =
-        Pretrainer::new(&config(), &LarsConfig::new(), schedule, 0.99, &device).unwrap();
+    let mut trainer = Pretrainer::new(
+        &config(),
+        &LarsConfig::new(),
+        schedule,
+        Decay::constant(0.99),
+        &device,
+    )
+    .unwrap();
     let base = Tensor::<4>::random([16, 2, 4, 14], Distribution::Normal(0.0, 1.0), &device);
     let mut losses = Vec::new();
     for _ in 0..60 {
@@ -50,8 +57,14 @@ fn a_loss_that_is_not_a_number_stops_at_its_step() {
         warmup_steps: 1,
         total_steps: 10,
     };
-    let mut trainer =
-        Pretrainer::new(&config(), &LarsConfig::new(), schedule, 0.99, &device).unwrap();
+    let mut trainer = Pretrainer::new(
+        &config(),
+        &LarsConfig::new(),
+        schedule,
+        Decay::constant(0.99),
+        &device,
+    )
+    .unwrap();
     let x = Tensor::<4>::random([4, 2, 4, 14], Distribution::Normal(0.0, 1.0), &device);
     trainer.step(x.clone(), x.clone()).unwrap();
     let nan = x.clone().mul_scalar(f32::NAN);

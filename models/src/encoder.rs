@@ -184,6 +184,19 @@ impl ResNetish18 {
         Encoded { pooled, latent }
     }
 
+    /// Every BatchNorm of the encoder, stem first, block by block.
+    pub fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm> {
+        let mut out = vec![&mut self.bn1];
+        for block in &mut self.blocks {
+            out.push(&mut block.bn1);
+            out.push(&mut block.bn2);
+            if let Some(d) = &mut block.downsample {
+                out.push(&mut d.bn);
+            }
+        }
+        out
+    }
+
     /// The pooled 12 288-d features alone (the final linear layer unused).
     pub fn features(&self, x: Tensor<4>) -> Tensor<2> {
         let mut y = self

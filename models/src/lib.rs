@@ -1,5 +1,5 @@
 //! aurl-models: the burn modules of AuRL: the resnetish-18 encoder ([`encoder`]), BYOL's
-//! projector and predictor and the probe's linear head ([`heads`]), and a summary of their
+//! projector and predictor ([`heads`]), the encoder with a linear action head ([`regressor`]), and a summary of their
 //! layers, shapes and parameters ([`summary`]) to compare with the PyTorch reference. Training
 //! lives in `aurl-learn`; this crate only defines the networks.
 
@@ -7,9 +7,11 @@ pub mod byol;
 pub mod encoder;
 pub mod heads;
 pub mod params;
+pub mod regressor;
 pub mod summary;
 
 pub use byol::{ByolConfig, Online, Representation, Target};
 pub use encoder::{EncoderConfig, ResNetish18};
 pub use heads::{Mlp, MlpConfig};
 pub use params::trainable_params;
+pub use regressor::Regressor;

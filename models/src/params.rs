@@ -4,7 +4,7 @@
 //! touch parameters only) and so must a comparison with the reference's parameter counts:
 //! both go by the tensor's name, the one thing that distinguishes them.
 
-use burn::module::{Module, ModuleVisitor, Param};
+use burn::module::{Module, ModuleVisitor, Param, ParamId};
 use burn::tensor::Tensor;
 
 /// Whether the tensor named `name` (its field) is a BatchNorm running statistic.
@@ -16,6 +16,8 @@ pub fn is_running_statistic(name: &str) -> bool {
 /// it is a running statistic, its shape, and its value flattened (a reshape, not a copy).
 pub struct Named {
     pub path: String,
+    /// The parameter's id, by which an optimiser keeps its state.
+    pub id: ParamId,
     pub running: bool,
     pub shape: Vec<usize>,
     pub value: Tensor<1>,
@@ -43,6 +45,7 @@ impl ModuleVisitor for Walk {
         let n: usize = shape.iter().product();
         self.out.push(Named {
             path: self.path.join("."),
+            id: param.id,
             running: self.path.last().is_some_and(|n| is_running_statistic(n)),
             shape,
             value: value.reshape([n]),

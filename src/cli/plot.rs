@@ -121,3 +121,44 @@ pub fn plot_audio(path: &Path, audio: &Audio, title: &str) -> Result<()> {
         .map_err(|e| anyhow!("{}: {e}", path.display()))?;
     Ok(())
 }
+
+/// A training curve: `points` (step, loss), on a log scale where every loss is positive (BYOL's
+/// loss falls by orders of magnitude), else linear.
+pub fn plot_loss(path: &Path, title: &str, x_label: &str, points: &[(f64, f64)]) -> Result<()> {
+    register_font();
+    let finite: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let x_max = finite.iter().map(|p| p.0).fold(1.0f64, f64::max);
+    let (lo, hi) = finite.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        (lo.min(p.1), hi.max(p.1))
+    });
+    let (lo, hi) = if finite.is_empty() {
+        (0.1, 1.0)
+    } else {
+        (lo, hi)
+    };
+    let mut builder = ChartBuilder::on(&root);
+    let chart = builder
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(70);
+    if lo > 0.0 {
+        let mut c = chart.build_cartesian_2d(0.0..x_max, (lo * 0.9..hi * 1.1).log_scale())?;
+        c.configure_mesh().x_desc(x_label).y_desc("loss").draw()?;
+        c.draw_series(LineSeries::new(finite, BLUE.stroke_width(1)))?;
+    } else {
+        let pad = ((hi - lo) * 0.05).max(1e-6);
+        let mut c = chart.build_cartesian_2d(0.0..x_max, lo - pad..hi + pad)?;
+        c.configure_mesh().x_desc(x_label).y_desc("loss").draw()?;
+        c.draw_series(LineSeries::new(finite, BLUE.stroke_width(1)))?;
+    }
+    root.present()
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(())
+}

@@ -10,10 +10,14 @@
 //!
 //! Reading goes the other way and checks every tensor by name and shape: a checkpoint of
 //! another architecture, width or microphone count is an error that names the tensor.
+//!
+//! The metadata also keeps each tensor's burn parameter id (under [`PARAM_IDS`]), and reading
+//! gives the tensors those ids again: burn's optimisers key their state (LARS's momentum) by
+//! id, so that a resumed run finds its optimiser state only if its parameters keep their ids.
 
 use aurl_models::params::named_tensors;
-use aurl_models::{Online, Target};
-use burn::module::{Module, ModuleMapper, Param};
+use aurl_models::{Online, Regressor, Target};
+use burn::module::{Module, ModuleMapper, Param, ParamId};
 use burn::tensor::{Tensor, TensorData};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use std::collections::HashMap;
@@ -109,7 +113,14 @@ fn is_linear_weight(path: &str, shape: &[usize]) -> bool {
     shape.len() == 2 && path.ends_with(".weight")
 }
 
-fn tensors_of<M: Module>(module: &M, target: bool) -> Vec<(String, Vec<usize>, Vec<f32>)> {
+/// The metadata key of the tensors' parameter ids (JSON: reference name to id).
+pub const PARAM_IDS: &str = "aurl.param_ids";
+
+/// Each tensor of `module` by reference name: shape, values and parameter id.
+fn tensors_of<M: Module>(
+    module: &M,
+    name_of: &dyn Fn(&str) -> String,
+) -> Vec<(String, Vec<usize>, Vec<f32>, u64)> {
     named_tensors(module)
         .into_iter()
         .map(|t| {
@@ -119,39 +130,95 @@ fn tensors_of<M: Module>(module: &M, target: bool) -> Vec<(String, Vec<usize>, V
                 .convert::<f32>()
                 .try_to_vec::<f32>()
                 .unwrap_or_default();
-            (t.path, t.shape, data)
-        })
-        .map(|(path, shape, data)| {
-            let name = reference_name(&path, target);
-            if is_linear_weight(&path, &shape) {
-                let (i, o) = (shape[0], shape[1]);
-                (name, vec![o, i], transpose(&data, i, o))
+            let name = name_of(&t.path);
+            let id = t.id.val();
+            if is_linear_weight(&t.path, &t.shape) {
+                let (i, o) = (t.shape[0], t.shape[1]);
+                (name, vec![o, i], transpose(&data, i, o), id)
             } else {
-                (name, shape, data)
+                (name, t.shape, data, id)
             }
         })
         .collect()
 }
 
-/// Writes both networks to `path` (atomically), with `metadata` (the run's configuration).
+/// A regressor's tensor (`encoder.*` as the reference's `net.*`, `head.*` as it is).
+pub fn regressor_name(path: &str) -> String {
+    let (part, rest) = path.split_once('.').unwrap_or((path, ""));
+    leaf(match part {
+        "encoder" => format!("encoder.{}", encoder_name(rest)),
+        other => format!("{other}.{rest}"),
+    })
+}
+
+/// Writes both BYOL networks to `path` (atomically), with `metadata` (the run's
+/// configuration).
 pub fn save(
     path: &Path,
     online: &Online,
     target: &Target,
     metadata: HashMap<String, String>,
 ) -> Result<(), CheckpointError> {
+    // burn applies a BatchNorm's latest running-statistics update lazily, at the next update
+    // or when the module changes mode; `valid` applies it, so that the file holds the
+    // statistics as they are now.
+    let mut tensors = tensors_of(&online.valid(), &|p| reference_name(p, false));
+    tensors.extend(tensors_of(&target.valid(), &|p| reference_name(p, true)));
+    write(path, tensors, metadata)
+}
+
+/// Writes a regressor (encoder and action head) to `path`, atomically.
+pub fn save_regressor(
+    path: &Path,
+    model: &Regressor,
+    metadata: HashMap<String, String>,
+) -> Result<(), CheckpointError> {
+    write(path, tensors_of(&model.valid(), &regressor_name), metadata)
+}
+
+/// Reads a regressor [`save_regressor`] wrote into `model` (of the same architecture).
+pub fn load_regressor(
+    path: &Path,
+    model: Regressor,
+) -> Result<(Regressor, HashMap<String, String>), CheckpointError> {
+    let (bytes, where_) = read(path)?;
+    let (file, metadata, ids) = parse(&bytes, &where_)?;
+    let mut load = Load {
+        ids,
+        name_of: &regressor_name,
+        path: Vec::new(),
+        file: &file,
+        where_,
+        error: None,
+    };
+    let model = model.map(&mut load);
+    match load.error {
+        Some(e) => Err(e),
+        None => Ok((model, metadata)),
+    }
+}
+
+fn write(
+    path: &Path,
+    tensors: Vec<(String, Vec<usize>, Vec<f32>, u64)>,
+    metadata: HashMap<String, String>,
+) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io {
         path: path.display().to_string(),
         source,
     };
-    // burn applies a BatchNorm's latest running-statistics update lazily, at the next update
-    // or when the module changes mode; `valid` applies it, so that the file holds the
-    // statistics as they are now.
-    let mut tensors = tensors_of(&online.valid(), false);
-    tensors.extend(tensors_of(&target.valid(), true));
+    let ids: serde_json::Map<String, serde_json::Value> = tensors
+        .iter()
+        .map(|(n, _, _, id)| (n.clone(), (*id).into()))
+        .collect();
+    let mut metadata = metadata;
+    metadata.insert(
+        PARAM_IDS.to_string(),
+        serde_json::Value::Object(ids).to_string(),
+    );
     let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
         .into_iter()
-        .map(|(n, s, d)| (n, s, d.iter().flat_map(|x| x.to_le_bytes()).collect()))
+        .map(|(n, s, d, _)| (n, s, d.iter().flat_map(|x| x.to_le_bytes()).collect()))
         .collect();
     let views: Vec<(String, TensorView)> = bytes
         .iter()
@@ -171,9 +238,12 @@ pub fn save(
 }
 
 struct Load<'a> {
+    /// Parameter ids by reference name, as saved.
+    ids: HashMap<String, u64>,
+    /// The file's name of a tensor at a burn path.
+    name_of: &'a dyn Fn(&str) -> String,
     path: Vec<String>,
     file: &'a SafeTensors<'a>,
-    target: bool,
     where_: String,
     error: Option<CheckpointError>,
 }
@@ -190,7 +260,7 @@ impl ModuleMapper for Load<'_> {
             return param;
         }
         let burn_path = self.path.join(".");
-        let name = reference_name(&burn_path, self.target);
+        let name = (self.name_of)(&burn_path);
         let view = match self.file.tensor(&name) {
             Ok(v) => v,
             Err(_) => {
@@ -227,11 +297,49 @@ impl ModuleMapper for Load<'_> {
         } else {
             data
         };
-        param.map(|t| {
-            let device = t.device();
-            Tensor::from_data(TensorData::new(data, shape.clone()), &device)
-        })
+        let (id, old, mapper) = param.consume();
+        let id = self
+            .ids
+            .get(&name)
+            .map_or(id, |&saved| ParamId::from(saved));
+        let mut value = Tensor::from_data(TensorData::new(data, shape), &old.device());
+        if old.is_require_grad() {
+            value = value.require_grad();
+        }
+        Param::from_mapped_value(id, value, mapper)
     }
+}
+
+type Parsed<'a> = (
+    SafeTensors<'a>,
+    HashMap<String, String>,
+    HashMap<String, u64>,
+);
+
+fn read(path: &Path) -> Result<(Vec<u8>, String), CheckpointError> {
+    let where_ = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: where_.clone(),
+        source,
+    })?;
+    Ok((bytes, where_))
+}
+
+/// The file's tensors, metadata and saved parameter ids.
+fn parse<'a>(bytes: &'a [u8], where_: &str) -> Result<Parsed<'a>, CheckpointError> {
+    let format = |e: safetensors::SafeTensorError| CheckpointError::Format {
+        path: where_.to_string(),
+        detail: e.to_string(),
+    };
+    let file = SafeTensors::deserialize(bytes).map_err(format)?;
+    let (_, header) = SafeTensors::read_metadata(bytes).map_err(format)?;
+    let metadata = header.metadata().clone().unwrap_or_default();
+    // Absent (a file another tool wrote): the fresh modules keep their own ids.
+    let ids: HashMap<String, u64> = metadata
+        .get(PARAM_IDS)
+        .and_then(|text| serde_json::from_str(text).ok())
+        .unwrap_or_default();
+    Ok((file, metadata, ids))
 }
 
 /// Reads `path` into the networks (of the same architecture), replacing every tensor.
@@ -240,29 +348,20 @@ pub fn load(
     online: Online,
     target: Target,
 ) -> Result<(Online, Target, HashMap<String, String>), CheckpointError> {
-    let where_ = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
-        path: where_.clone(),
-        source,
-    })?;
-    let file = SafeTensors::deserialize(&bytes).map_err(|e| CheckpointError::Format {
-        path: where_.clone(),
-        detail: e.to_string(),
-    })?;
-    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| CheckpointError::Format {
-        path: where_.clone(),
-        detail: e.to_string(),
-    })?;
-    let metadata = header.metadata().clone().unwrap_or_default();
+    let (bytes, where_) = read(path)?;
+    let (file, metadata, ids) = parse(&bytes, &where_)?;
+    let online_name = |p: &str| reference_name(p, false);
+    let target_name = |p: &str| reference_name(p, true);
     let mut load = Load {
+        ids,
+        name_of: &online_name,
         path: Vec::new(),
         file: &file,
-        target: false,
         where_,
         error: None,
     };
     let online = online.map(&mut load);
-    load.target = true;
+    load.name_of = &target_name;
     let target = target.map(&mut load);
     match load.error {
         Some(e) => Err(e),

@@ -86,6 +86,58 @@ pub fn named_parameters<M: Module>(module: &M) -> Vec<(String, Tensor<1>, Vec<us
     out
 }
 
+/// How the decay moves over a run: constant (the reference code's 0.99 every step), or the
+/// BYOL paper's cosine from the base to 1, `1 - (1 - base) (cos(pi k / K) + 1) / 2` at step
+/// `k` of `K`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DecaySchedule {
+    #[default]
+    Constant,
+    Cosine,
+}
+
+impl std::str::FromStr for DecaySchedule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "constant" => Ok(DecaySchedule::Constant),
+            "cosine" => Ok(DecaySchedule::Cosine),
+            other => Err(format!("{other:?} is neither constant nor cosine")),
+        }
+    }
+}
+
+/// The decay of each step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Decay {
+    pub base: f64,
+    pub schedule: DecaySchedule,
+    pub total_steps: usize,
+}
+
+impl Decay {
+    /// The reference code's: 0.99 at every step.
+    pub fn constant(base: f64) -> Self {
+        Decay {
+            base,
+            schedule: DecaySchedule::Constant,
+            total_steps: 0,
+        }
+    }
+
+    /// The decay after step `step` (0 the first).
+    pub fn at(&self, step: usize) -> f64 {
+        match self.schedule {
+            DecaySchedule::Constant => self.base,
+            DecaySchedule::Cosine => {
+                let done = step.min(self.total_steps) as f64 / self.total_steps.max(1) as f64;
+                1.0 - (1.0 - self.base) * ((std::f64::consts::PI * done).cos() + 1.0) / 2.0
+            }
+        }
+    }
+}
+
 /// `target` moved toward `online` by `1 - decay`; with `decay` 0, a copy. Every parameter of
 /// the target must have one of the same path and shape in `online` (which may have more: the
 /// predictor).
@@ -104,5 +156,32 @@ pub fn update<T: Module, O: Module>(target: T, online: &O, decay: f64) -> Result
     match average.error {
         Some(e) => Err(e),
         None => Ok(target),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row by row: the constant decay, and BYOL's cosine from the base at the first step,
+    /// half way at the middle, to 1 at the end and after.
+    #[test]
+    fn decay_schedules() {
+        let cosine = Decay {
+            base: 0.99,
+            schedule: DecaySchedule::Cosine,
+            total_steps: 100,
+        };
+        let rows = [
+            (Decay::constant(0.99), 0, 0.99),
+            (Decay::constant(0.99), 10_000, 0.99),
+            (cosine, 0, 0.99),
+            (cosine, 50, 0.995),
+            (cosine, 100, 1.0),
+            (cosine, 150, 1.0),
+        ];
+        for (decay, step, want) in rows {
+            assert!((decay.at(step) - want).abs() < 1e-12, "{decay:?} {step}");
+        }
     }
 }

@@ -8,6 +8,7 @@
 
 pub mod actions;
 pub mod baselines;
+pub mod batchnorm;
 pub mod byol;
 pub mod checkpoint;
 pub mod crop;
@@ -15,7 +16,9 @@ pub mod ema;
 pub mod lars;
 pub mod pretrain;
 pub mod probe;
+pub mod run;
 pub mod schedule;
+pub mod supervised;
 pub mod views;
 
 pub use lars::{Lars, LarsConfig};

@@ -5,12 +5,15 @@
 //! stops training at the step that made it, before anything is updated with it.
 
 use super::byol::symmetric_loss;
-use super::ema;
+use super::checkpoint::{self, CheckpointError};
+use super::ema::{self, Decay};
 use super::lars::LarsConfig;
 use super::schedule::WarmupCosine;
 use aurl_models::{ByolConfig, Online, Target};
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
+use std::collections::HashMap;
+use std::path::Path;
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -25,7 +28,15 @@ pub enum PretrainError {
     },
     #[error("BYOL's target update: {0}")]
     Ema(#[from] ema::EmaError),
+    #[error("checkpoint: {0}")]
+    Checkpoint(#[from] CheckpointError),
+    #[error("{path}: the optimiser's state: {detail}")]
+    Optimiser { path: String, detail: String },
 }
+
+/// A checkpoint directory's files.
+pub const MODEL_FILE: &str = "model.safetensors";
+pub const OPTIMISER_FILE: &str = "optimiser.bpk";
 
 /// What one step did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,7 +54,7 @@ pub struct Pretrainer {
     optim: ModuleOptimizer,
     schedule: WarmupCosine,
     /// The target's decay (0.99 in the reference code, every step).
-    decay: f64,
+    decay: Decay,
     step: usize,
 }
 
@@ -53,7 +64,7 @@ impl Pretrainer {
         config: &ByolConfig,
         lars: &LarsConfig,
         schedule: WarmupCosine,
-        decay: f64,
+        decay: Decay,
         device: &Device,
     ) -> Result<Self, PretrainError> {
         let online = config.init_online(device);
@@ -66,6 +77,52 @@ impl Pretrainer {
             decay,
             step: 0,
         })
+    }
+
+    /// Networks, optimiser state and step as [`Pretrainer::save`] left them in `dir`.
+    pub fn restore(
+        config: &ByolConfig,
+        lars: &LarsConfig,
+        schedule: WarmupCosine,
+        decay: Decay,
+        device: &Device,
+        dir: &Path,
+        step: usize,
+    ) -> Result<Self, PretrainError> {
+        let (online, target, _) = checkpoint::load(
+            &dir.join(MODEL_FILE),
+            config.init_online(device),
+            config.init_target(device),
+        )?;
+        let path = dir.join(OPTIMISER_FILE);
+        let optim = lars
+            .init()
+            .load(&path)
+            .map_err(|e| PretrainError::Optimiser {
+                path: path.display().to_string(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok(Pretrainer {
+            online,
+            target,
+            optim,
+            schedule,
+            decay,
+            step,
+        })
+    }
+
+    /// Writes the networks (under the reference's names, with `metadata`) and the optimiser's
+    /// state into `dir`, which exists.
+    pub fn save(&self, dir: &Path, metadata: HashMap<String, String>) -> Result<(), PretrainError> {
+        checkpoint::save(&dir.join(MODEL_FILE), &self.online, &self.target, metadata)?;
+        let path = dir.join(OPTIMISER_FILE);
+        self.optim
+            .save(&path)
+            .map_err(|e| PretrainError::Optimiser {
+                path: path.display().to_string(),
+                detail: format!("{e:?}"),
+            })
     }
 
     pub fn steps_done(&self) -> usize {
@@ -102,12 +159,13 @@ impl Pretrainer {
         let grads = GradientsParams::from_grads(loss.backward(), &self.online);
         let lr = self.schedule.at(self.step);
         self.online = self.optim.step(lr, self.online.clone(), grads);
-        self.target = ema::update(self.target.clone(), &self.online, self.decay)?;
+        let decay = self.decay.at(self.step);
+        self.target = ema::update(self.target.clone(), &self.online, decay)?;
         let report = StepReport {
             step: self.step,
             loss: value,
             lr,
-            decay: self.decay,
+            decay,
         };
         self.step += 1;
         Ok(report)

@@ -1,0 +1,573 @@
+//! `aurl probe`, `aurl supervised` and `aurl baseline`: one method scored on one task's test
+//! split, into a directory of its own. It holds the configuration (`config.toml`), the dataset
+//! it read (`datasets.json`), each training epoch's loss (`metrics.jsonl`), the test split's
+//! predictions (`predictions.csv`: one row per test episode, true and predicted actions in task
+//! units and normalised), the score (`result.json`) and, for the learned methods, the model
+//! (`model.safetensors`, encoder and linear head) with what `aurl predict` needs to use it
+//! (`model.json`: task, preset, normalisation statistics and action range).
+//!
+//! Everything is as FACTS's evaluation: actions min-max normalised by the train split's
+//! range; inputs normalised by the train split's per-channel statistics; the error summed over
+//! action dimensions, averaged over test episodes, in normalised units, after each prediction
+//! is made executable (clamped into the task's space, integer dimensions rounded half-up). The
+//! score is the last epoch's model, never the best on the test split (the reference code's
+//! model selection on its test set is not reproduced).
+
+use super::config::{CropSize, PretrainConfig};
+use super::{DatasetRecord, RunDir, RunError, io};
+use crate::dataset::{Layout, Metadata, Split, read_manifest, read_metadata, read_split};
+use crate::features::{ChannelStats, FeatureCache, Preset, load_or_build};
+use crate::train::actions::{ActionScaler, mse};
+use crate::train::baselines;
+use crate::train::checkpoint::{self, CheckpointError};
+use crate::train::pretrain::MODEL_FILE;
+use crate::train::probe::{self, ProbeConfig};
+use crate::train::supervised::{self, RegressionConfig, SupervisedError};
+use crate::train::views::Pool;
+use aurl_gym::TaskSpec;
+use aurl_models::{EncoderConfig, Regressor, ResNetish18};
+use burn::tensor::Device;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The rows of Table 1 this module computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// A linear probe on a pretrained encoder's frozen latent.
+    Probe,
+    /// The pretrained encoder and a linear head, trained together.
+    Finetune,
+    /// A linear probe on a randomly initialised frozen encoder: what the architecture alone
+    /// gives.
+    RandomEncoder,
+    /// The encoder and head from scratch.
+    Supervised,
+    /// The same, with BYOL's crops.
+    SupAug,
+    /// A random train action.
+    Random,
+    /// The train action nearest the truth.
+    Oracle,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Probe => "probe",
+            Method::Finetune => "finetune",
+            Method::RandomEncoder => "random-encoder",
+            Method::Supervised => "supervised",
+            Method::SupAug => "sup-aug",
+            Method::Random => "random",
+            Method::Oracle => "oracle",
+        }
+    }
+
+    /// Whether it reads a pretraining run.
+    pub fn pretrained(self) -> bool {
+        matches!(self, Method::Probe | Method::Finetune)
+    }
+
+    /// Whether it trains a network (and so has a model to save).
+    pub fn learns(self) -> bool {
+        !matches!(self, Method::Random | Method::Oracle)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    pub method: Method,
+    pub dataset: PathBuf,
+    pub preset: String,
+    /// The pretraining run (probe, finetune).
+    pub pretrained: Option<PathBuf>,
+    /// The encoder's width where no pretraining run gives it.
+    pub width: f64,
+    pub epochs: usize,
+    pub batch: usize,
+    pub lr: f64,
+    pub weight_decay: f32,
+    /// Seeds the fresh networks, the data order and the crops (and Random's draws).
+    pub seed: u64,
+    /// Sup+Aug's crop: resized back to the input's size by default, so that its train and test
+    /// inputs are alike.
+    pub crop_size: CropSize,
+}
+
+impl EvalConfig {
+    /// The paper's probe and baselines: Adam at lr 1e-4, weight decay 1e-4, batch 1 024.
+    pub fn paper(method: Method, dataset: PathBuf, epochs: usize) -> Self {
+        let p = ProbeConfig::paper(epochs);
+        EvalConfig {
+            method,
+            dataset,
+            preset: "paper".into(),
+            pretrained: None,
+            width: 1.0,
+            epochs,
+            batch: p.batch,
+            lr: p.lr,
+            weight_decay: p.weight_decay,
+            seed: 0,
+            crop_size: CropSize::SameSize,
+        }
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if self.method.pretrained() != self.pretrained.is_some() {
+            return Err(format!(
+                "method {}: {}",
+                self.method.name(),
+                if self.method.pretrained() {
+                    "give the pretraining run (--run)"
+                } else {
+                    "reads no pretraining run"
+                }
+            ));
+        }
+        if self.method.learns() {
+            if self.epochs == 0 || self.batch < 2 {
+                return Err("epochs: at least 1; batch: at least 2".into());
+            }
+            if !(self.lr.is_finite() && self.lr > 0.0 && self.weight_decay.is_finite()) {
+                return Err("lr: a positive number; weight_decay: a number".into());
+            }
+            if !(self.width.is_finite() && self.width > 0.0 && self.width <= 4.0) {
+                return Err("width: in (0, 4]".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What `model.json` holds: how to turn a recording into the model's input and its output
+/// into an action.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelCard {
+    pub task: String,
+    pub preset: String,
+    pub encoder: EncoderConfig,
+    pub stats: ChannelStats,
+    pub scaler: ActionScaler,
+    pub method: Method,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalResult {
+    pub method: Method,
+    pub task: String,
+    /// FACTS's error on the test split, normalised units.
+    pub mse: f64,
+    pub test_episodes: usize,
+    pub train_episodes: usize,
+    /// The pretraining checkpoint read, and its step.
+    pub checkpoint: Option<String>,
+    pub checkpoint_step: Option<usize>,
+    pub final_train_loss: Option<f32>,
+    pub seconds: f64,
+}
+
+/// One epoch's line of `metrics.jsonl`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochMetrics {
+    pub epoch: usize,
+    pub loss: f32,
+}
+
+/// A task's dataset, its split and its actions, as every method reads them.
+pub struct TaskData {
+    pub spec: TaskSpec,
+    pub metadata: Metadata,
+    pub split: Split,
+    pub cache: FeatureCache,
+    /// By cache index, the episode's action (task units).
+    pub actions: Vec<Vec<f64>>,
+    pub train: Vec<usize>,
+    pub test: Vec<usize>,
+}
+
+impl TaskData {
+    pub fn load(
+        dir: &Path,
+        preset: &Preset,
+        jobs: usize,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<Self, RunError> {
+        let layout = Layout::new(dir);
+        let metadata = read_metadata(&layout)?;
+        let spec = metadata.spec().map_err(|detail| RunError::Format {
+            path: layout.metadata().display().to_string(),
+            detail,
+        })?;
+        if !layout.split().exists() {
+            return Err(RunError::Format {
+                path: layout.split().display().to_string(),
+                detail: "no split: make one with `aurl dataset split`".into(),
+            });
+        }
+        let split = read_split(&layout)?;
+        let problems = split.check(&metadata);
+        if !problems.is_empty() {
+            return Err(RunError::Format {
+                path: layout.split().display().to_string(),
+                detail: format!(
+                    "the split does not match the dataset: {}",
+                    problems.join("; ")
+                ),
+            });
+        }
+        let (cache, _) = load_or_build(dir, preset, jobs, progress)?;
+        let records: HashMap<usize, Vec<f64>> = read_manifest(&layout, &metadata)?
+            .into_iter()
+            .map(|r| (r.episode, r.action))
+            .collect();
+        let actions = cache
+            .episodes
+            .iter()
+            .map(|e| {
+                records.get(e).cloned().ok_or_else(|| RunError::Format {
+                    path: layout.manifest().display().to_string(),
+                    detail: format!("episode {e} has features but no manifest row"),
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let index: HashMap<usize, usize> = cache
+            .episodes
+            .iter()
+            .enumerate()
+            .map(|(i, &e)| (e, i))
+            .collect();
+        let side = |episodes: &[usize]| -> Result<Vec<usize>, RunError> {
+            episodes
+                .iter()
+                .map(|e| {
+                    index.get(e).copied().ok_or_else(|| RunError::Format {
+                        path: layout.split().display().to_string(),
+                        detail: format!("episode {e} of the split has no features"),
+                    })
+                })
+                .collect()
+        };
+        let (train, test) = (side(&split.train_episodes)?, side(&split.test_episodes)?);
+        Ok(TaskData {
+            spec,
+            metadata,
+            split,
+            cache,
+            actions,
+            train,
+            test,
+        })
+    }
+}
+
+/// The encoder of a pretraining run's newest checkpoint, its configuration and the checkpoint.
+pub fn pretrained_encoder(
+    run: &Path,
+    device: &Device,
+) -> Result<(ResNetish18, PretrainConfig, PathBuf, usize), RunError> {
+    let dir = RunDir::new(run);
+    let path = dir.config();
+    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let config = PretrainConfig::from_toml(&text).map_err(|detail| RunError::Format {
+        path: path.display().to_string(),
+        detail,
+    })?;
+    let (folder, state) = dir.latest_checkpoint()?.ok_or(RunError::NoCheckpoint {
+        path: run.display().to_string(),
+    })?;
+    if state.step < state.total_steps {
+        tracing::warn!(
+            "{}: the pretraining stopped at step {} of {}; using that checkpoint",
+            run.display(),
+            state.step,
+            state.total_steps
+        );
+    }
+    // The microphones the encoder was built for: its first convolution's inputs.
+    let file = folder.join(MODEL_FILE);
+    let channels = checkpoint_channels(&file)?;
+    let byol = config.byol(channels);
+    let (online, _, _) =
+        checkpoint::load(&file, byol.init_online(device), byol.init_target(device))?;
+    Ok((online.encoder, config, file, state.step))
+}
+
+/// The input channels of a BYOL checkpoint's encoder.
+fn checkpoint_channels(path: &Path) -> Result<usize, RunError> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    let file = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| RunError::Format {
+        path: path.display().to_string(),
+        detail: e.to_string(),
+    })?;
+    let name = "online_encoder.net.conv1.weight";
+    let shape = file
+        .tensor(name)
+        .map_err(|_| {
+            RunError::Pretrain(
+                CheckpointError::Missing {
+                    path: path.display().to_string(),
+                    name: name.into(),
+                }
+                .into(),
+            )
+        })?
+        .shape()
+        .to_vec();
+    Ok(shape.get(1).copied().unwrap_or(0))
+}
+
+/// Runs `config` into `dir`: trains (if the method learns), predicts the test split, scores
+/// and writes everything. `on_epoch(epoch, loss)` after each training epoch.
+pub fn evaluate(
+    dir: RunDir,
+    config: &EvalConfig,
+    jobs: usize,
+    device: &Device,
+    on_epoch: &mut dyn FnMut(usize, f32),
+) -> Result<EvalResult, RunError> {
+    let start = std::time::Instant::now();
+    config.check().map_err(RunError::Config)?;
+    let _lock = dir.lock(&format!("aurl {}", config.method.name()))?;
+    let preset = Preset::named(&config.preset)?;
+    // A pretrained encoder was trained on features of one preset: the probe must read the same.
+    let pretrained = match &config.pretrained {
+        Some(run) => {
+            let (encoder, pre, file, step) = pretrained_encoder(run, device)?;
+            if pre.data.preset != config.preset {
+                return Err(RunError::Config(format!(
+                    "{} was pretrained on features of preset {}, and this evaluation reads {}: give --preset {}",
+                    run.display(),
+                    pre.data.preset,
+                    config.preset,
+                    pre.data.preset
+                )));
+            }
+            Some((encoder, pre, file, step))
+        }
+        None => None,
+    };
+    let text = toml::to_string_pretty(config).expect("configurations serialise");
+    dir.claim_config(&text)?;
+    let record = DatasetRecord::of(&config.dataset)?;
+    dir.claim_datasets(std::slice::from_ref(&record))?;
+    let data = TaskData::load(&config.dataset, &preset, jobs, &|_, _| {})?;
+
+    // A pretrained encoder keeps its inputs (two for the `all` variant's, which a
+    // one-microphone task's clips are widened to); a fresh one takes the task's.
+    let encoder_config = match &pretrained {
+        Some((encoder, pre, _, _)) => EncoderConfig {
+            in_channels: encoder_channels(encoder).unwrap_or(data.cache.shape[1]),
+            width: pre.model.width,
+        },
+        None => EncoderConfig {
+            in_channels: data.cache.shape[1],
+            width: config.width,
+        },
+    };
+    let (checkpoint, checkpoint_step) = match &pretrained {
+        Some((_, _, file, step)) => (Some(file.display().to_string()), Some(*step)),
+        None => (None, None),
+    };
+    let pool = Pool::new(vec![&data.cache])?.widened_to(encoder_config.in_channels)?;
+    // The probe's statistics: the train split's.
+    let stats = Pool::with_clips(
+        vec![&data.cache],
+        data.train.iter().map(|&i| (0, i)).collect(),
+    )?
+    .widened_to(encoder_config.in_channels)?
+    .stats();
+    let train_actions: Vec<Vec<f64>> = data
+        .train
+        .iter()
+        .map(|&i| data.actions[i].clone())
+        .collect();
+    let test_actions: Vec<Vec<f64>> = data.test.iter().map(|&i| data.actions[i].clone()).collect();
+    let scaler = ActionScaler::fit(&train_actions).map_err(|e| RunError::Config(e.to_string()))?;
+    let targets: Vec<Vec<f32>> = train_actions
+        .iter()
+        .map(|a| scaler.normalise(a).into_iter().map(|v| v as f32).collect())
+        .collect();
+    let regression = RegressionConfig {
+        lr: config.lr,
+        weight_decay: config.weight_decay,
+        batch: config.batch,
+        epochs: config.epochs,
+        seed: config.seed,
+    };
+    let mut curve = Vec::new();
+    let mut on = |epoch: usize, loss: f32| {
+        curve.push(EpochMetrics { epoch, loss });
+        on_epoch(epoch, loss);
+    };
+    let supervised_error = |e: SupervisedError| RunError::Config(e.to_string());
+    let dim = scaler.dim();
+    // Predictions in normalised units (before they are made executable), and the model.
+    let (predicted, model): (Vec<Vec<f64>>, Option<Regressor>) = match config.method {
+        Method::Random | Method::Oracle => {
+            let chosen = if config.method == Method::Random {
+                baselines::random(&train_actions, test_actions.len(), config.seed)
+            } else {
+                baselines::oracle(&train_actions, &test_actions, &scaler)
+            };
+            (chosen.iter().map(|a| scaler.normalise(a)).collect(), None)
+        }
+        Method::Probe | Method::RandomEncoder => {
+            let encoder = match pretrained {
+                Some((encoder, ..)) => encoder,
+                None => {
+                    device.seed(config.seed);
+                    encoder_config.init(device)
+                }
+            };
+            let batch = config.batch;
+            let encoder = crate::train::batchnorm::recalibrate(
+                encoder,
+                &pool,
+                &data.train,
+                &stats,
+                batch,
+                device,
+            )?;
+            let train_x = supervised::latents(&encoder, &pool, &data.train, &stats, batch, device)?;
+            let test_x = supervised::latents(&encoder, &pool, &data.test, &stats, batch, device)?;
+            let probe_config = ProbeConfig {
+                lr: config.lr,
+                weight_decay: config.weight_decay,
+                batch,
+                epochs: config.epochs,
+                seed: config.seed,
+            };
+            let (head, losses) = probe::fit(&train_x, &targets, &probe_config, device)
+                .map_err(|e| RunError::Config(e.to_string()))?;
+            for (epoch, loss) in losses.into_iter().enumerate() {
+                on(epoch, loss);
+            }
+            let predicted = probe::predict(&head, &test_x, device)
+                .map_err(|e| RunError::Config(e.to_string()))?;
+            (predicted, Some(Regressor { encoder, head }))
+        }
+        Method::Finetune | Method::Supervised | Method::SupAug => {
+            device.seed(config.seed);
+            let mut model = Regressor::init(&encoder_config, dim, device);
+            if let Some((encoder, ..)) = pretrained {
+                model.encoder = encoder;
+            }
+            let [_, _, bands, frames] = data.cache.shape;
+            let crop =
+                (config.method == Method::SupAug).then(|| config.crop_size.config(bands, frames));
+            let (model, _) = supervised::fit(
+                model,
+                &pool,
+                &data.train,
+                &targets,
+                &stats,
+                crop.as_ref(),
+                &regression,
+                device,
+                &mut on,
+            )
+            .map_err(supervised_error)?;
+            let predicted =
+                supervised::predict(&model, &pool, &data.test, &stats, config.batch, device)?;
+            (predicted, Some(model))
+        }
+    };
+    dir.rewrite_metrics(&curve)?;
+    let space = &data.spec.action_space;
+    let executable: Vec<Vec<f64>> = predicted
+        .iter()
+        .map(|p| scaler.executable(space, p))
+        .collect();
+    let truth: Vec<Vec<f64>> = test_actions.iter().map(|a| scaler.normalise(a)).collect();
+    let scored: Vec<Vec<f64>> = executable.iter().map(|a| scaler.normalise(a)).collect();
+    let error = mse(&truth, &scored).map_err(|e| RunError::Config(e.to_string()))?;
+    let path = dir.root().join("predictions.csv");
+    let csv = predictions_csv(&data, &test_actions, &executable, &truth, &scored);
+    aurl_gym::wav::write_atomic(&path, csv.as_bytes()).map_err(io(&path))?;
+    if let Some(model) = &model {
+        let card = ModelCard {
+            task: data.spec.name.to_string(),
+            preset: config.preset.clone(),
+            encoder: encoder_config.clone(),
+            stats: stats.clone(),
+            scaler: scaler.clone(),
+            method: config.method,
+        };
+        let card_text = serde_json::to_string_pretty(&card).expect("cards serialise");
+        let meta = HashMap::from([("aurl.model".to_string(), card_text.clone())]);
+        checkpoint::save_regressor(&dir.root().join(MODEL_FILE), model, meta)?;
+        let path = dir.root().join("model.json");
+        aurl_gym::wav::write_atomic(&path, card_text.as_bytes()).map_err(io(&path))?;
+    }
+    let result = EvalResult {
+        method: config.method,
+        task: data.spec.name.to_string(),
+        mse: error,
+        test_episodes: data.test.len(),
+        train_episodes: data.train.len(),
+        checkpoint,
+        checkpoint_step,
+        final_train_loss: curve.last().map(|m| m.loss),
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    let path = dir.root().join("result.json");
+    let text = serde_json::to_string_pretty(&result).expect("results serialise");
+    aurl_gym::wav::write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
+    Ok(result)
+}
+
+/// The encoder's input channels, from its first convolution's weight.
+fn encoder_channels(encoder: &ResNetish18) -> Option<usize> {
+    encoder.conv1.weight.val().dims().get(1).copied()
+}
+
+/// `predictions.csv`: one row per test episode. Written by hand: every field is a number or
+/// one of the task's action names (identifiers), so nothing needs quoting.
+fn predictions_csv(
+    data: &TaskData,
+    truth: &[Vec<f64>],
+    predicted: &[Vec<f64>],
+    truth_normalised: &[Vec<f64>],
+    predicted_normalised: &[Vec<f64>],
+) -> String {
+    let names = &data.spec.action_space.names;
+    let mut header = vec!["episode".to_string(), "action_id".into(), "repeat".into()];
+    for prefix in [
+        "true",
+        "predicted",
+        "true_normalised",
+        "predicted_normalised",
+    ] {
+        header.extend(names.iter().map(|n| format!("{prefix}_{n}")));
+    }
+    header.push("squared_error".into());
+    let mut out = header.join(",");
+    out.push('\n');
+    for (k, &i) in data.test.iter().enumerate() {
+        let episode = data.cache.episodes[i];
+        let (action_id, repeat) = data.metadata.place(episode);
+        let _ = write!(out, "{episode},{action_id},{repeat}");
+        for row in [
+            &truth[k],
+            &predicted[k],
+            &truth_normalised[k],
+            &predicted_normalised[k],
+        ] {
+            for v in row {
+                let _ = write!(out, ",{v}");
+            }
+        }
+        let e: f64 = truth_normalised[k]
+            .iter()
+            .zip(&predicted_normalised[k])
+            .map(|(a, b)| (a - b).powi(2))
+            .sum();
+        let _ = writeln!(out, ",{e}");
+    }
+    out
+}

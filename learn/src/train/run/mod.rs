@@ -1,0 +1,386 @@
+//! Runs are directories. A pretraining run holds its whole configuration (`config.toml`), the
+//! datasets it read (`datasets.json`: path, task, fingerprint, split), one JSON line of
+//! metrics per step (`metrics.jsonl`) and its checkpoints (`checkpoints/step-NNNNNNNN/`: the
+//! networks under the reference model's names, the optimiser's state and `state.json`).
+//!
+//! A checkpoint is written into a hidden partial directory and renamed into place, so that a
+//! run killed at any moment leaves either the whole checkpoint or none; the same command then
+//! resumes from the newest one (networks, optimiser, schedule position; the data order and
+//! every crop are functions of the seed, epoch and sample, so nothing else needs keeping), and
+//! drops the metrics lines written after it. One process trains a run at a time (the
+//! directory's lock).
+
+pub mod config;
+pub mod evaluate;
+pub mod predict;
+pub mod pretrain;
+
+pub use config::PretrainConfig;
+
+use crate::dataset::{DatasetError, DatasetLock, Layout, read_metadata, sha256_hex};
+use crate::features::FeatureError;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum RunError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {detail}")]
+    Format { path: String, detail: String },
+    #[error("the configuration: {0}")]
+    Config(String),
+    #[error(
+        "{path} was started with another configuration; it differs in: {}. Resume it with the same settings, or start a new run directory",
+        differences.join(", ")
+    )]
+    OtherConfig {
+        path: String,
+        differences: Vec<String>,
+    },
+    #[error(
+        "{path} was trained on other data: {detail}. Start a new run directory for the new data"
+    )]
+    OtherData { path: String, detail: String },
+    #[error("{0}")]
+    Dataset(#[from] DatasetError),
+    #[error("{0}")]
+    Features(#[from] FeatureError),
+    #[error("{0}")]
+    Pool(#[from] super::views::PoolError),
+    #[error("{0}")]
+    Views(#[from] super::views::ViewError),
+    #[error("{0}")]
+    Pretrain(#[from] super::pretrain::PretrainError),
+    #[error("{0}")]
+    Checkpoint(#[from] super::checkpoint::CheckpointError),
+    #[error(
+        "a batch of {batch} from {samples} clips: the batch must not be larger than the data (give a smaller --batch)"
+    )]
+    BatchTooLarge { batch: usize, samples: usize },
+    #[error("{path}: no checkpoint yet")]
+    NoCheckpoint { path: String },
+}
+
+pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |source| RunError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Where a run keeps what.
+#[derive(Clone, Debug)]
+pub struct RunDir {
+    root: PathBuf,
+}
+
+/// What `checkpoints/step-N/state.json` says.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointState {
+    /// Steps done.
+    pub step: usize,
+    pub total_steps: usize,
+    pub loss: f32,
+}
+
+/// Checkpoints a run keeps (the newest ones).
+pub const KEEP_CHECKPOINTS: usize = 2;
+
+impl RunDir {
+    pub fn new(root: impl Into<PathBuf>) -> Self {
+        RunDir { root: root.into() }
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    pub fn config(&self) -> PathBuf {
+        self.root.join("config.toml")
+    }
+
+    pub fn datasets(&self) -> PathBuf {
+        self.root.join("datasets.json")
+    }
+
+    pub fn metrics(&self) -> PathBuf {
+        self.root.join("metrics.jsonl")
+    }
+
+    pub fn loss_plot(&self) -> PathBuf {
+        self.root.join("loss.png")
+    }
+
+    pub fn checkpoints(&self) -> PathBuf {
+        self.root.join("checkpoints")
+    }
+
+    pub fn checkpoint(&self, step: usize) -> PathBuf {
+        self.checkpoints().join(format!("step-{step:08}"))
+    }
+
+    /// The run's lock: one process writes into a run at a time.
+    pub fn lock(&self, command: &str) -> Result<DatasetLock, RunError> {
+        Ok(DatasetLock::exclusive(&self.root, command)?)
+    }
+
+    /// The newest whole checkpoint: its directory and state.
+    pub fn latest_checkpoint(&self) -> Result<Option<(PathBuf, CheckpointState)>, RunError> {
+        let folder = self.checkpoints();
+        if !folder.exists() {
+            return Ok(None);
+        }
+        let mut steps: Vec<(usize, PathBuf)> = std::fs::read_dir(&folder)
+            .map_err(io(&folder))?
+            .filter_map(Result::ok)
+            .filter_map(|e| {
+                let name = e.file_name().into_string().ok()?;
+                let step = name.strip_prefix("step-")?.parse::<usize>().ok()?;
+                Some((step, e.path()))
+            })
+            .collect();
+        steps.sort();
+        match steps.pop() {
+            None => Ok(None),
+            Some((_, dir)) => {
+                let path = dir.join("state.json");
+                let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+                let state = serde_json::from_str(&text).map_err(|e| RunError::Format {
+                    path: path.display().to_string(),
+                    detail: e.to_string(),
+                })?;
+                Ok(Some((dir, state)))
+            }
+        }
+    }
+
+    /// Writes a checkpoint of step `state.step` by `write` (into a fresh directory), then
+    /// renames it into place and removes all but the newest [`KEEP_CHECKPOINTS`].
+    pub fn write_checkpoint(
+        &self,
+        state: &CheckpointState,
+        write: impl FnOnce(&Path) -> Result<(), RunError>,
+    ) -> Result<PathBuf, RunError> {
+        let folder = self.checkpoints();
+        let done = self.checkpoint(state.step);
+        let partial = folder.join(format!(".step-{:08}.partial", state.step));
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
+        }
+        std::fs::create_dir_all(&partial).map_err(io(&partial))?;
+        write(&partial)?;
+        let path = partial.join("state.json");
+        let text = serde_json::to_string_pretty(state).expect("states serialise");
+        aurl_gym::wav::write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
+        if done.exists() {
+            std::fs::remove_dir_all(&done).map_err(io(&done))?;
+        }
+        std::fs::rename(&partial, &done).map_err(io(&done))?;
+        self.prune()?;
+        Ok(done)
+    }
+
+    /// Removes partial checkpoints and all but the newest whole ones.
+    fn prune(&self) -> Result<(), RunError> {
+        let folder = self.checkpoints();
+        let mut whole = Vec::new();
+        for entry in std::fs::read_dir(&folder).map_err(io(&folder))? {
+            let entry = entry.map_err(io(&folder))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.ends_with(".partial") {
+                std::fs::remove_dir_all(entry.path()).map_err(io(&entry.path()))?;
+            } else if name.starts_with("step-") {
+                whole.push(entry.path());
+            }
+        }
+        whole.sort();
+        let old = whole.len().saturating_sub(KEEP_CHECKPOINTS);
+        for dir in &whole[..old] {
+            std::fs::remove_dir_all(dir).map_err(io(dir))?;
+        }
+        Ok(())
+    }
+
+    /// Writes `config` as the run's, or checks it against the one there.
+    pub fn claim_config(&self, config: &str) -> Result<(), RunError> {
+        let path = self.config();
+        if path.exists() {
+            let there = std::fs::read_to_string(&path).map_err(io(&path))?;
+            let differences = config::differences(&there, config);
+            if !differences.is_empty() {
+                return Err(RunError::OtherConfig {
+                    path: self.root.display().to_string(),
+                    differences,
+                });
+            }
+            return Ok(());
+        }
+        aurl_gym::wav::write_atomic(&path, config.as_bytes()).map_err(io(&path))
+    }
+
+    /// Writes `datasets` as the run's, or checks them against those there.
+    pub fn claim_datasets(&self, datasets: &[DatasetRecord]) -> Result<(), RunError> {
+        let path = self.datasets();
+        let text = serde_json::to_string_pretty(datasets).expect("records serialise");
+        if path.exists() {
+            let there = std::fs::read_to_string(&path).map_err(io(&path))?;
+            let there: Vec<DatasetRecord> =
+                serde_json::from_str(&there).map_err(|e| RunError::Format {
+                    path: path.display().to_string(),
+                    detail: e.to_string(),
+                })?;
+            if let Some(detail) = record_difference(&there, datasets) {
+                return Err(RunError::OtherData {
+                    path: self.root.display().to_string(),
+                    detail,
+                });
+            }
+            return Ok(());
+        }
+        aurl_gym::wav::write_atomic(&path, text.as_bytes()).map_err(io(&path))
+    }
+
+    /// The metrics lines, parsed; a torn last line (a run killed while writing it) is left out.
+    pub fn read_metrics<T: for<'de> Deserialize<'de>>(&self) -> Result<Vec<T>, RunError> {
+        let path = self.metrics();
+        if !path.exists() {
+            return Ok(Vec::new());
+        }
+        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+        let lines: Vec<&str> = text.lines().collect();
+        let mut out = Vec::with_capacity(lines.len());
+        for (k, line) in lines.iter().enumerate() {
+            match serde_json::from_str(line) {
+                Ok(row) => out.push(row),
+                Err(_) if k + 1 == lines.len() && !text.ends_with('\n') => break,
+                Err(e) => {
+                    return Err(RunError::Format {
+                        path: format!("{}:{}", path.display(), k + 1),
+                        detail: e.to_string(),
+                    });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Rewrites the metrics with `rows` only (what a resumed run keeps).
+    pub fn rewrite_metrics<T: Serialize>(&self, rows: &[T]) -> Result<(), RunError> {
+        let path = self.metrics();
+        let mut text = String::new();
+        for row in rows {
+            text.push_str(&serde_json::to_string(row).expect("rows serialise"));
+            text.push('\n');
+        }
+        aurl_gym::wav::write_atomic(&path, text.as_bytes()).map_err(io(&path))
+    }
+
+    /// Appends one metrics line.
+    pub fn append_metrics<T: Serialize>(
+        &self,
+        file: &mut std::fs::File,
+        row: &T,
+    ) -> Result<(), RunError> {
+        let mut line = serde_json::to_string(row).expect("rows serialise");
+        line.push('\n');
+        file.write_all(line.as_bytes()).map_err(io(&self.metrics()))
+    }
+
+    pub fn open_metrics(&self) -> Result<std::fs::File, RunError> {
+        let path = self.metrics();
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(io(&path))
+    }
+}
+
+/// A dataset as a run read it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetRecord {
+    pub path: String,
+    pub task: String,
+    /// [`crate::features::cache::fingerprint`]: the metadata's and manifest's hash.
+    pub fingerprint: String,
+    pub episodes: usize,
+    pub microphones: usize,
+    /// The split beside it, if any.
+    pub split: Option<SplitRecord>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SplitRecord {
+    pub seed: u64,
+    pub test_actions: usize,
+    pub train_actions: usize,
+    /// SHA-256 of `split.json`.
+    pub sha256: String,
+}
+
+impl DatasetRecord {
+    /// What `dir` holds now.
+    pub fn of(dir: &Path) -> Result<Self, RunError> {
+        let layout = Layout::new(dir);
+        let metadata = read_metadata(&layout)?;
+        let split = if layout.split().exists() {
+            let split = crate::dataset::read_split(&layout)?;
+            let problems = split.check(&metadata);
+            if !problems.is_empty() {
+                return Err(RunError::Format {
+                    path: layout.split().display().to_string(),
+                    detail: format!(
+                        "the split does not match the dataset: {}",
+                        problems.join("; ")
+                    ),
+                });
+            }
+            let bytes = std::fs::read(layout.split()).map_err(io(&layout.split()))?;
+            Some(SplitRecord {
+                seed: split.seed,
+                test_actions: split.test_actions.len(),
+                train_actions: split.train_actions.len(),
+                sha256: sha256_hex(&bytes),
+            })
+        } else {
+            None
+        };
+        Ok(DatasetRecord {
+            path: dir.display().to_string(),
+            task: metadata.task.clone(),
+            fingerprint: crate::features::cache::fingerprint(dir)?,
+            episodes: crate::dataset::episode_ids(&metadata).count(),
+            microphones: metadata.microphones.len(),
+            split,
+        })
+    }
+}
+
+/// How two lists of datasets differ, if they do (the path aside: data may move).
+fn record_difference(there: &[DatasetRecord], now: &[DatasetRecord]) -> Option<String> {
+    if there.len() != now.len() {
+        return Some(format!("{} datasets then, {} now", there.len(), now.len()));
+    }
+    there.iter().zip(now).find_map(|(a, b)| {
+        if a.task != b.task {
+            Some(format!("{}: task {} then, {} now", b.path, a.task, b.task))
+        } else if a.fingerprint != b.fingerprint {
+            Some(format!(
+                "{}: its episodes changed (fingerprint {} then, {} now)",
+                b.path,
+                &a.fingerprint[..12.min(a.fingerprint.len())],
+                &b.fingerprint[..12.min(b.fingerprint.len())]
+            ))
+        } else if a.split != b.split {
+            Some(format!("{}: its split.json changed", b.path))
+        } else {
+            None
+        }
+    })
+}

@@ -1,0 +1,105 @@
+//! `aurl predict`: the action a trained model (an evaluation directory's `model.safetensors`
+//! and `model.json`) hears in a recording: the recording's features by the model's preset,
+//! normalised by its train split's statistics, through the encoder and head, made executable
+//! in the task's units.
+
+use super::evaluate::ModelCard;
+use super::{RunError, io};
+use crate::features::{Extractor, Preset};
+use crate::train::actions::ActionScaler;
+use crate::train::checkpoint;
+use crate::train::pretrain::MODEL_FILE;
+use crate::train::views::{normalised, widen};
+use aurl_gym::{Audio, TaskSpec};
+use aurl_models::Regressor;
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+use serde::Serialize;
+use std::path::Path;
+
+pub struct Predictor {
+    card: ModelCard,
+    spec: TaskSpec,
+    preset: Preset,
+    model: Regressor,
+    device: Device,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Prediction {
+    pub task: String,
+    /// Name and value, in the task's units, as the robot would execute it.
+    pub action: Vec<(String, f64)>,
+    /// The head's output, in the train split's normalised units.
+    pub normalised: Vec<f64>,
+}
+
+impl Predictor {
+    /// The model in `dir`, on `device` (inference only).
+    pub fn open(dir: &Path, device: &Device) -> Result<Self, RunError> {
+        let path = dir.join("model.json");
+        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+        let card: ModelCard = serde_json::from_str(&text).map_err(|e| RunError::Format {
+            path: path.display().to_string(),
+            detail: e.to_string(),
+        })?;
+        let spec = card
+            .task
+            .parse::<aurl_gym::TaskId>()
+            .map_err(|e| RunError::Format {
+                path: path.display().to_string(),
+                detail: e.to_string(),
+            })?
+            .spec();
+        let preset = Preset::named(&card.preset)?;
+        let fresh = Regressor::init(&card.encoder, card.scaler.dim(), device);
+        let (model, _) = checkpoint::load_regressor(&dir.join(MODEL_FILE), fresh)?;
+        Ok(Predictor {
+            card,
+            spec,
+            preset,
+            model: model.valid(),
+            device: device.clone(),
+        })
+    }
+
+    pub fn scaler(&self) -> &ActionScaler {
+        &self.card.scaler
+    }
+
+    /// The action heard in `audio` (the task's microphones, at any rate the preset resamples).
+    pub fn predict(&self, audio: &Audio) -> Result<Prediction, RunError> {
+        let extractor = Extractor::new(&self.preset, &self.spec, audio.sample_rate);
+        let features = extractor.extract(audio)?;
+        let [channels, bands, frames] = extractor.shape();
+        let inputs = self.card.encoder.in_channels;
+        let clip =
+            widen(&features, channels, inputs).map_err(|e| RunError::Config(e.to_string()))?;
+        let x = normalised(&clip, inputs, &self.card.stats);
+        let x =
+            Tensor::<4>::from_data(TensorData::new(x, [1, inputs, bands, frames]), &self.device);
+        let y: Vec<f64> = self
+            .model
+            .forward(x)
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .unwrap_or_default()
+            .into_iter()
+            .map(f64::from)
+            .collect();
+        let action = self.card.scaler.executable(&self.spec.action_space, &y);
+        Ok(Prediction {
+            task: self.spec.name.to_string(),
+            action: self
+                .spec
+                .action_space
+                .names
+                .iter()
+                .cloned()
+                .zip(action)
+                .collect(),
+            normalised: y,
+        })
+    }
+}

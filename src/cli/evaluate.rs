@@ -1,0 +1,198 @@
+//! `aurl probe`, `aurl supervised` and `aurl baseline`: one method scored on a task's test
+//! split, into its own directory (predictions, score, model).
+
+use super::device::DeviceArgs;
+use super::plot::plot_loss;
+use anyhow::{Context, Result, bail};
+use aurl_learn::features::PRESETS;
+use aurl_learn::train::run::RunDir;
+use aurl_learn::train::run::config::{CropSize, PretrainConfig};
+use aurl_learn::train::run::evaluate::{EpochMetrics, EvalConfig, Method, evaluate};
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+/// What every evaluation takes.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// The task's dataset directory (with a split: `aurl dataset split`).
+    #[arg(long)]
+    dataset: PathBuf,
+    /// Where the predictions, score and model go.
+    #[arg(long)]
+    out: PathBuf,
+    /// The feature preset (default: the pretraining run's, else paper).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(PRESETS))]
+    preset: Option<String>,
+    /// Training epochs.
+    #[arg(long, default_value_t = 100)]
+    epochs: usize,
+    /// The paper's 1 024.
+    #[arg(long, default_value_t = 1024)]
+    batch: usize,
+    /// Adam's rate (the paper's 1e-4).
+    #[arg(long, default_value_t = 1e-4)]
+    lr: f64,
+    #[arg(long, default_value_t = 1e-4)]
+    weight_decay: f32,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Workers for the feature cache, where it must be computed.
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    jobs: usize,
+    #[command(flatten)]
+    device: DeviceArgs,
+}
+
+#[derive(Args)]
+pub struct ProbeArgs {
+    /// The pretraining run whose encoder is probed (its newest checkpoint).
+    #[arg(long, required_unless_present = "random_encoder")]
+    run: Option<PathBuf>,
+    /// Train the whole encoder with the head (the reference code's default) instead of a
+    /// linear probe on the frozen latent.
+    #[arg(long, conflicts_with = "random_encoder")]
+    finetune: bool,
+    /// Probe a randomly initialised frozen encoder (what the architecture alone gives).
+    #[arg(long, conflicts_with = "run")]
+    random_encoder: bool,
+    /// The random encoder's width.
+    #[arg(long, default_value_t = 1.0)]
+    width: f64,
+    #[command(flatten)]
+    eval: EvalArgs,
+}
+
+#[derive(Args)]
+pub struct SupervisedArgs {
+    /// Train with BYOL's crops (Sup+Aug).
+    #[arg(long)]
+    augment: bool,
+    /// Sup+Aug's crop: `same-size` (back to the input's size) or `reference`.
+    #[arg(long, default_value = "same-size")]
+    crop_size: CropSize,
+    /// The encoder's width multiplier.
+    #[arg(long, default_value_t = 1.0)]
+    width: f64,
+    #[command(flatten)]
+    eval: EvalArgs,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Baseline {
+    Random,
+    Oracle,
+}
+
+#[derive(Args)]
+pub struct BaselineArgs {
+    /// `random` (a random train action) or `oracle` (the train action nearest the truth).
+    method: Baseline,
+    #[command(flatten)]
+    eval: EvalArgs,
+}
+
+fn config(eval: &EvalArgs, method: Method, pretrained: Option<PathBuf>) -> Result<EvalConfig> {
+    let preset = match (&eval.preset, &pretrained) {
+        (Some(p), _) => p.clone(),
+        (None, Some(run)) => {
+            let path = RunDir::new(run).config();
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("{}: not a pretraining run", run.display()))?;
+            PretrainConfig::from_toml(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+                .data
+                .preset
+        }
+        (None, None) => "paper".into(),
+    };
+    Ok(EvalConfig {
+        preset,
+        pretrained,
+        epochs: eval.epochs,
+        batch: eval.batch,
+        lr: eval.lr,
+        weight_decay: eval.weight_decay,
+        seed: eval.seed,
+        ..EvalConfig::paper(method, eval.dataset.clone(), eval.epochs)
+    })
+}
+
+fn execute(eval: &EvalArgs, config: EvalConfig) -> Result<()> {
+    let device = eval.device.device()?;
+    let dir = RunDir::new(&eval.out);
+    let learns = config.method.learns();
+    let bar = ProgressBar::new(if learns { config.epochs as u64 } else { 0 }).with_style(
+        ProgressStyle::with_template("{prefix} [{bar:40}] epoch {pos}/{len}, {msg}, ETA {eta}")
+            .expect("the template is valid")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(config.method.name());
+    let result = evaluate(
+        dir.clone(),
+        &config,
+        eval.jobs,
+        &device,
+        &mut |epoch, loss| {
+            bar.set_position(epoch as u64 + 1);
+            bar.set_message(format!("loss {loss:.5}"));
+        },
+    );
+    bar.finish_and_clear();
+    let result = result?;
+    if learns {
+        let rows: Vec<EpochMetrics> = dir.read_metrics()?;
+        let points: Vec<(f64, f64)> = rows
+            .iter()
+            .map(|m| (m.epoch as f64, f64::from(m.loss)))
+            .collect();
+        let title = format!("{} on {}: train loss", config.method.name(), result.task);
+        if let Err(e) = plot_loss(&dir.loss_plot(), &title, "epoch", &points) {
+            tracing::warn!("{}: {e}", dir.loss_plot().display());
+        }
+    }
+    println!(
+        "{} on {}: test MSE {:.5} over {} test episodes ({} train), {:.1} s; {}",
+        config.method.name(),
+        result.task,
+        result.mse,
+        result.test_episodes,
+        result.train_episodes,
+        result.seconds,
+        eval.out.join("predictions.csv").display()
+    );
+    Ok(())
+}
+
+pub fn probe(args: ProbeArgs) -> Result<()> {
+    let (method, run) = match (args.random_encoder, args.finetune, args.run) {
+        (true, _, _) => (Method::RandomEncoder, None),
+        (false, true, Some(run)) => (Method::Finetune, Some(run)),
+        (false, false, Some(run)) => (Method::Probe, Some(run)),
+        (false, _, None) => bail!("give the pretraining run (--run) or --random-encoder"),
+    };
+    let mut c = config(&args.eval, method, run)?;
+    c.width = args.width;
+    execute(&args.eval, c)
+}
+
+pub fn supervised(args: SupervisedArgs) -> Result<()> {
+    let method = if args.augment {
+        Method::SupAug
+    } else {
+        Method::Supervised
+    };
+    let mut c = config(&args.eval, method, None)?;
+    c.width = args.width;
+    c.crop_size = args.crop_size;
+    execute(&args.eval, c)
+}
+
+pub fn baseline(args: BaselineArgs) -> Result<()> {
+    let method = match args.method {
+        Baseline::Random => Method::Random,
+        Baseline::Oracle => Method::Oracle,
+    };
+    let c = config(&args.eval, method, None)?;
+    execute(&args.eval, c)
+}

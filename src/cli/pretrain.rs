@@ -1,0 +1,185 @@
+//! `aurl pretrain`: BYOL on one task's dataset (or, variant `all`, several) into a run
+//! directory; the same command (or `aurl pretrain --run DIR` alone) resumes it.
+
+use super::device::DeviceArgs;
+use super::plot::plot_loss;
+use anyhow::{Context, Result};
+use aurl_learn::features::PRESETS;
+use aurl_learn::train::ema::DecaySchedule;
+use aurl_learn::train::run::config::CropSize;
+use aurl_learn::train::run::pretrain::{PretrainRun, StepMetrics};
+use aurl_learn::train::run::{PretrainConfig, RunDir};
+use aurl_learn::train::views::{Boxes, Variant};
+use aurl_models::Representation;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct PretrainArgs {
+    /// The run directory (created; resumed where it holds a run).
+    #[arg(long)]
+    run: PathBuf,
+    /// A dataset directory; several for `--variant all`. Default: the run's.
+    #[arg(long = "dataset")]
+    datasets: Vec<PathBuf>,
+    /// `aurl` (two crops of a clip), `act` (two recordings of an action), `aa` (both), `all`
+    /// (`aurl` over several tasks). Default: aurl, or the run's.
+    #[arg(long)]
+    variant: Option<Variant>,
+    /// The feature preset. Default: paper, or the run's.
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(PRESETS))]
+    preset: Option<String>,
+    /// Default: the paper's 1 000.
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Default: the paper's 1 024.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// The peak learning rate is base-lr x batch / 256 (default 0.2).
+    #[arg(long)]
+    base_lr: Option<f64>,
+    #[arg(long)]
+    warmup_epochs: Option<usize>,
+    /// The encoder's width multiplier (1: the paper's; 0.25 trains in minutes on a CPU).
+    #[arg(long)]
+    width: Option<f64>,
+    /// What BYOL's projector reads: `pooled` (the reference code's, the default) or `latent`.
+    #[arg(long)]
+    representation: Option<Representation>,
+    /// The target's decay (default 0.99).
+    #[arg(long)]
+    ema_decay: Option<f64>,
+    /// `constant` (the reference code's) or `cosine` (to 1, BYOL's paper).
+    #[arg(long)]
+    ema_schedule: Option<DecaySchedule>,
+    /// `reference` (bands / 4 x frames / 8) or `same-size`.
+    #[arg(long)]
+    crop_size: Option<CropSize>,
+    /// `per-sample`, or `per-batch` (the reference code's one box per batch).
+    #[arg(long)]
+    crop_boxes: Option<Boxes>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// A checkpoint every this many steps (default 100).
+    #[arg(long)]
+    checkpoint_every: Option<usize>,
+    /// Workers for the feature cache, where it must be computed.
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    jobs: usize,
+    #[command(flatten)]
+    device: DeviceArgs,
+}
+
+impl PretrainArgs {
+    /// The run's configuration: the directory's (or the paper's), with the flags given.
+    fn config(&self) -> Result<PretrainConfig> {
+        let dir = RunDir::new(&self.run);
+        let mut c = if dir.config().exists() {
+            let text = std::fs::read_to_string(dir.config())
+                .with_context(|| dir.config().display().to_string())?;
+            PretrainConfig::from_toml(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", dir.config().display()))?
+        } else {
+            PretrainConfig::paper(Vec::new(), Variant::Aurl)
+        };
+        if !self.datasets.is_empty() {
+            c.data.datasets = self.datasets.clone();
+        }
+        fn set<T: Copy>(slot: &mut T, value: Option<T>) {
+            if let Some(v) = value {
+                *slot = v;
+            }
+        }
+        set(&mut c.augment.variant, self.variant);
+        set(&mut c.optim.epochs, self.epochs);
+        set(&mut c.optim.batch, self.batch);
+        set(&mut c.optim.warmup_epochs, self.warmup_epochs);
+        set(&mut c.checkpoint_every, self.checkpoint_every);
+        set(&mut c.seed, self.seed);
+        if let Some(v) = self.base_lr {
+            c.optim.base_lr = v;
+        }
+        if let Some(v) = self.width {
+            c.model.width = v;
+        }
+        if let Some(v) = self.ema_decay {
+            c.optim.ema_decay = v;
+        }
+        if let Some(v) = self.representation {
+            c.model.representation = v;
+        }
+        if let Some(v) = self.ema_schedule {
+            c.optim.ema_schedule = v;
+        }
+        if let Some(v) = self.crop_size {
+            c.augment.crop_size = v;
+        }
+        if let Some(v) = self.crop_boxes {
+            c.augment.crop_boxes = v;
+        }
+        if let Some(v) = &self.preset {
+            c.data.preset = v.clone();
+        }
+        Ok(c)
+    }
+}
+
+/// `loss.png` from the run's metrics.
+pub fn plot_run(dir: &RunDir) -> Result<()> {
+    let rows: Vec<StepMetrics> = dir.read_metrics()?;
+    let points: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|m| (m.step as f64, f64::from(m.loss)))
+        .collect();
+    plot_loss(&dir.loss_plot(), "BYOL loss", "step", &points)
+}
+
+pub fn run(args: PretrainArgs) -> Result<()> {
+    let config = args.config()?;
+    let device = args.device.device()?;
+    let dir = RunDir::new(&args.run);
+    let features = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template("features [{bar:40}] {pos}/{len} episodes, ETA {eta}")
+            .expect("the template is valid"),
+    );
+    let mut run = PretrainRun::open(dir.clone(), config, args.jobs, &|done, total| {
+        features.set_length(total as u64);
+        features.set_position(done as u64);
+    })?;
+    features.finish_and_clear();
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template("pretrain [{bar:40}] step {pos}/{len}, {msg}, ETA {eta}")
+            .expect("the template is valid")
+            .progress_chars("=> "),
+    );
+    let result = run.train(&device, &mut |p| {
+        bar.set_length(p.total_steps as u64);
+        bar.set_position(p.step as u64);
+        bar.set_message(format!(
+            "epoch {}, loss {:.4}, {:.1} samples/s",
+            p.epoch, p.loss, p.samples_per_s
+        ));
+    });
+    bar.finish_and_clear();
+    // The curve so far, whether it ended or stopped.
+    if let Err(e) = plot_run(&dir) {
+        tracing::warn!("{}: {e}", dir.loss_plot().display());
+    }
+    let summary = result?;
+    let from = if summary.resumed_from > 0 {
+        format!(" (resumed at step {})", summary.resumed_from)
+    } else {
+        String::new()
+    };
+    println!(
+        "{}: {} steps{from}, final loss {}; checkpoint {}",
+        args.run.display(),
+        summary.steps,
+        summary
+            .final_loss
+            .map_or("(no step run)".into(), |l| format!("{l:.5}")),
+        summary.checkpoint.display()
+    );
+    Ok(())
+}

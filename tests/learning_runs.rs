@@ -1,0 +1,245 @@
+//! Pretraining runs as a user drives them: killed with SIGKILL and resumed by the same command,
+//! they continue the run (on one thread, bit for bit); the bad inputs of a run each fail with a
+//! message that names what is wrong, and leave what was written.
+
+mod cli;
+
+use cli::{assert_fails_naming, aurl, scratch, text};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// The AuRL fixture of striking horizontally (9 episodes, two microphones), imported, split
+/// and with its reference-code features.
+fn dataset(name: &str) -> PathBuf {
+    let dir = scratch("learning", name);
+    let src =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/aurl/striking-horizontal");
+    for args in [
+        vec![
+            "dataset".into(),
+            "import-aurl".into(),
+            src.display().to_string(),
+            dir.display().to_string(),
+            "--task".into(),
+            "striking-horizontal".into(),
+        ],
+        vec![
+            "dataset".into(),
+            "split".into(),
+            dir.display().to_string(),
+            "--test-actions".into(),
+            "1".into(),
+        ],
+    ] {
+        let out = aurl(&args);
+        assert!(out.status.success(), "{}", text(&out));
+    }
+    dir
+}
+
+/// `aurl pretrain` of a small, one-thread run of `epochs` epochs.
+fn pretrain_args(data: &Path, run: &Path, epochs: usize) -> Vec<String> {
+    [
+        "pretrain",
+        "--run",
+        &run.display().to_string(),
+        "--dataset",
+        &data.display().to_string(),
+        "--preset",
+        "reference-code",
+        "--width",
+        "0.0625",
+        "--batch",
+        "4",
+        "--epochs",
+        &epochs.to_string(),
+        "--checkpoint-every",
+        "2",
+        "--threads",
+        "1",
+        "--jobs",
+        "1",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// Every metrics line's loss, as written.
+fn losses(run: &Path) -> Vec<(u64, String)> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["step"].as_u64().unwrap(), v["loss"].to_string())
+        })
+        .collect()
+}
+
+fn checkpoint_steps(run: &Path) -> Vec<usize> {
+    let Ok(entries) = std::fs::read_dir(run.join("checkpoints")) else {
+        return Vec::new();
+    };
+    let mut steps: Vec<usize> = entries
+        .filter_map(|e| {
+            e.ok()?
+                .file_name()
+                .to_str()?
+                .strip_prefix("step-")?
+                .parse()
+                .ok()
+        })
+        .collect();
+    steps.sort();
+    steps
+}
+
+#[test]
+fn a_run_killed_with_sigkill_resumes_and_its_losses_equal_an_uninterrupted_run_s() {
+    let data = dataset("resume");
+    // 9 clips at batch 4: 2 steps an epoch.
+    let epochs = 60;
+    let whole = scratch("learning", "whole-run");
+    let out = aurl(pretrain_args(&data, &whole, epochs));
+    assert!(out.status.success(), "{}", text(&out));
+    let reference = losses(&whole);
+    assert_eq!(reference.len(), 2 * epochs);
+
+    let killed = scratch("learning", "killed-run");
+    let mut child = Command::new(cli::AURL)
+        .args(pretrain_args(&data, &killed, epochs))
+        .env("RUST_LOG", "error")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Killed once a few checkpoints are down, while it trains on.
+    let start = Instant::now();
+    while checkpoint_steps(&killed).last().is_none_or(|&s| s < 10) {
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "no checkpoint at step 10"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    let at_kill = checkpoint_steps(&killed);
+    assert!(
+        !status.success(),
+        "the run finished before it was killed: make it longer"
+    );
+    assert!(*at_kill.last().unwrap() < 2 * epochs, "{at_kill:?}");
+
+    let out = aurl(pretrain_args(&data, &killed, epochs));
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("resumed at step"), "{}", text(&out));
+    assert_eq!(losses(&killed), reference);
+    // Only the newest checkpoints are kept.
+    assert_eq!(checkpoint_steps(&killed), vec![2 * epochs - 2, 2 * epochs]);
+    // And the final networks agree, bit for bit (the metadata differs: each run's parameter
+    // ids are its own).
+    let last = format!("checkpoints/step-{:08}/model.safetensors", 2 * epochs);
+    let (a, b) = (
+        std::fs::read(killed.join(&last)).unwrap(),
+        std::fs::read(whole.join(&last)).unwrap(),
+    );
+    let (a, b) = (
+        safetensors::SafeTensors::deserialize(&a).unwrap(),
+        safetensors::SafeTensors::deserialize(&b).unwrap(),
+    );
+    let mut names = a.names();
+    names.sort();
+    assert!(names.len() > 100, "{}", names.len());
+    for name in names {
+        assert_eq!(
+            a.tensor(name).unwrap().data(),
+            b.tensor(name).unwrap().data(),
+            "{name}"
+        );
+    }
+    assert!(killed.join("loss.png").exists());
+}
+
+#[test]
+fn bad_inputs_to_a_run_are_errors_that_name_the_problem() {
+    let data = dataset("bad");
+    let run = scratch("learning", "bad-run");
+    // A batch larger than the data (9 clips).
+    let mut args = pretrain_args(&data, &run, 1);
+    let batch = args.iter().position(|a| a == "--batch").unwrap() + 1;
+    args[batch] = "16".into();
+    assert_fails_naming(
+        &aurl(&args),
+        "a batch larger than the data",
+        &["batch of 16 from 9 clips"],
+    );
+    std::fs::remove_dir_all(&run).unwrap();
+
+    // A finished run asked to go on with another configuration.
+    let out = aurl(pretrain_args(&data, &run, 2));
+    assert!(out.status.success(), "{}", text(&out));
+    let before = std::fs::read(run.join("metrics.jsonl")).unwrap();
+    assert_fails_naming(
+        &aurl(pretrain_args(&data, &run, 3)),
+        "another configuration",
+        &["differs in", "optim.epochs"],
+    );
+    // The data changed under it: another split.
+    let out = aurl([
+        "dataset",
+        "split",
+        &data.display().to_string(),
+        "--test-actions",
+        "1",
+        "--seed",
+        "7",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_fails_naming(
+        &aurl(pretrain_args(&data, &run, 2)),
+        "a changed split",
+        &["trained on other data", "split.json changed"],
+    );
+    assert_eq!(std::fs::read(run.join("metrics.jsonl")).unwrap(), before);
+
+    // A probe on features of another preset than the pretraining's.
+    let probe = scratch("learning", "bad-probe");
+    let probe_args = |preset: &str| {
+        vec![
+            "probe".to_string(),
+            "--run".into(),
+            run.display().to_string(),
+            "--dataset".into(),
+            data.display().to_string(),
+            "--out".into(),
+            probe.display().to_string(),
+            "--preset".into(),
+            preset.into(),
+            "--batch".into(),
+            "4".into(),
+            "--epochs".into(),
+            "2".into(),
+        ]
+    };
+    assert_fails_naming(
+        &aurl(probe_args("paper")),
+        "a probe of another preset",
+        &["pretrained on features of preset reference-code"],
+    );
+    // A probe on a dataset without a split.
+    std::fs::remove_file(data.join("split.json")).unwrap();
+    assert_fails_naming(
+        &aurl(probe_args("reference-code")),
+        "no split",
+        &["split.json", "aurl dataset split"],
+    );
+
+    // A loss that is not a number stops the run at its step and keeps the checkpoints before.
+    let nan = scratch("learning", "nan-run");
+    let mut args = pretrain_args(&data, &nan, 50);
+    args.extend(["--base-lr".into(), "1e30".into()]);
+    let out = aurl(&args);
+    assert_fails_naming(&out, "a diverging run", &["the BYOL loss is", "step"]);
+}
