@@ -99,13 +99,15 @@ pub fn sample_box<R: Rng + ?Sized>(
 }
 
 /// Where output index `o` of `out` samples an input of `size` (PyTorch's half-pixel rule,
-/// `align_corners=False`, clamped at 0): the two neighbours and the second's weight.
+/// `align_corners=False`, clamped at 0): the two neighbours and the second's weight. In
+/// `f32`, as PyTorch computes it for `f32` images: in `f64` the weights differ from its by up
+/// to a few parts in a million at the far end of an upsampled row.
 fn source(o: usize, out: usize, size: usize) -> (usize, usize, f32) {
-    let scale = size as f64 / out as f64;
-    let x = ((o as f64 + 0.5) * scale - 0.5).max(0.0);
+    let scale = size as f32 / out as f32;
+    let x = (scale * (o as f32 + 0.5) - 0.5).max(0.0);
     let i0 = (x.floor() as usize).min(size - 1);
     let i1 = (i0 + 1).min(size - 1);
-    (i0, i1, (x - i0 as f64) as f32)
+    (i0, i1, (x - i0 as f32).clamp(0.0, 1.0))
 }
 
 /// The box of `input` ((channels, height, width), row-major) resampled bilinearly to
