@@ -9,12 +9,19 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// The AuRL fixture of striking horizontally (9 episodes, two microphones), imported, split
-/// and with its reference-code features.
+/// The AuRL fixture of striking horizontally (9 episodes, two microphones), imported and
+/// split.
 fn dataset(name: &str) -> PathBuf {
+    fixture("striking-horizontal", name)
+}
+
+/// An AuRL fixture (`striking-horizontal`, or `rattling`: 5 episodes, one microphone),
+/// imported and split.
+fn fixture(task: &str, name: &str) -> PathBuf {
     let dir = scratch("learning", name);
-    let src =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/aurl/striking-horizontal");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("learn/tests/fixtures/aurl")
+        .join(task);
     for args in [
         vec![
             "dataset".into(),
@@ -22,7 +29,7 @@ fn dataset(name: &str) -> PathBuf {
             src.display().to_string(),
             dir.display().to_string(),
             "--task".into(),
-            "striking-horizontal".into(),
+            task.into(),
         ],
         vec![
             "dataset".into(),
@@ -242,4 +249,73 @@ fn bad_inputs_to_a_run_are_errors_that_name_the_problem() {
     args.extend(["--base-lr".into(), "1e30".into()]);
     let out = aurl(&args);
     assert_fails_naming(&out, "a diverging run", &["the BYOL loss is", "step"]);
+}
+
+/// The `all` variant: one encoder pretrained on a one-microphone and a two-microphone task
+/// together; probing it on the one-microphone task feeds its clips to both inputs, and its
+/// model hears a one-microphone recording.
+#[test]
+fn the_all_variant_shares_one_encoder_between_one_and_two_microphone_tasks() {
+    let (rattling, striking) = (
+        fixture("rattling", "all-rattling"),
+        fixture("striking-horizontal", "all-striking"),
+    );
+    let run = scratch("learning", "all-run");
+    let mut args = pretrain_args(&striking, &run, 2);
+    args.extend([
+        "--dataset".into(),
+        rattling.display().to_string(),
+        "--variant".into(),
+        "all".into(),
+    ]);
+    let out = aurl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    let datasets: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("datasets.json")).unwrap()).unwrap();
+    assert_eq!(datasets[0]["microphones"], 2);
+    assert_eq!(datasets[1]["microphones"], 1);
+    // 14 clips at batch 4: 3 steps an epoch.
+    assert_eq!(losses(&run).len(), 6);
+
+    let probe = scratch("learning", "all-probe");
+    let out = aurl([
+        "probe",
+        "--run",
+        &run.display().to_string(),
+        "--dataset",
+        &rattling.display().to_string(),
+        "--out",
+        &probe.display().to_string(),
+        "--batch",
+        "2",
+        "--epochs",
+        "3",
+        "--threads",
+        "1",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let card: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(probe.join("model.json")).unwrap()).unwrap();
+    assert_eq!(card["encoder"]["in_channels"], 2);
+    assert_eq!(card["task"], "rattling");
+    let wav = rattling.join("episodes").join("000000.wav");
+    let out = aurl([
+        "predict",
+        &probe.display().to_string(),
+        &wav.display().to_string(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(p["task"], "rattling");
+    // A two-microphone recording is not a rattling recording.
+    let other = striking.join("episodes").join("000000.wav");
+    assert_fails_naming(
+        &aurl([
+            "predict",
+            &probe.display().to_string(),
+            &other.display().to_string(),
+        ]),
+        "a recording of another task",
+        &["2 channels", "1 microphones"],
+    );
 }
