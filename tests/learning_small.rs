@@ -172,7 +172,7 @@ fn byol_features_let_a_linear_probe_recover_the_action() {
             let v: f64 = value.parse().unwrap();
             let raw = heard["normalised"][k].as_f64().unwrap();
             // The CSV's values are made executable (clamped, rounded); the raw output is
-            // not: compare where no clamp or rounding applies, else just the range.
+            // not: they are compared where neither applies.
             if action != "n" && (0.0..=1.0).contains(&raw) {
                 assert!(
                     (raw - v).abs() < 1e-4,
@@ -180,15 +180,15 @@ fn byol_features_let_a_linear_probe_recover_the_action() {
                 );
             }
         }
-        if let Some(action) = name.strip_prefix("predicted_") {
-            if !action.starts_with("normalised_") {
-                let v: f64 = value.parse().unwrap();
-                let heard = heard["action"][action].as_f64().unwrap();
-                assert!(
-                    (heard - v).abs() < 1e-4,
-                    "{action}: {heard} heard, {v} predicted"
-                );
-            }
+        if let Some(action) = name.strip_prefix("predicted_")
+            && !action.starts_with("normalised_")
+        {
+            let v: f64 = value.parse().unwrap();
+            let heard = heard["action"][action].as_f64().unwrap();
+            assert!(
+                (heard - v).abs() < 1e-4,
+                "{action}: {heard} heard, {v} predicted"
+            );
         }
     }
 }
