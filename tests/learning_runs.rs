@@ -319,3 +319,84 @@ fn the_all_variant_shares_one_encoder_between_one_and_two_microphone_tasks() {
         &["2 channels", "1 microphones"],
     );
 }
+
+/// Every method of Table 1 writes one row of predictions per test episode and its score;
+/// the ones that learn write a model that `aurl predict` reads.
+#[test]
+fn every_method_writes_its_test_predictions_and_score() {
+    let data = dataset("methods");
+    let run = scratch("learning", "methods-run");
+    let out = aurl(pretrain_args(&data, &run, 2));
+    assert!(out.status.success(), "{}", text(&out));
+    let d = data.display().to_string();
+    let r = run.display().to_string();
+    let common = ["--batch", "2", "--epochs", "2", "--threads", "1"];
+    let methods: [(&str, Vec<&str>); 6] = [
+        ("probe", vec!["probe", "--run", &r]),
+        ("finetune", vec!["probe", "--run", &r, "--finetune"]),
+        (
+            "random-encoder",
+            vec![
+                "probe",
+                "--random-encoder",
+                "--width",
+                "0.0625",
+                "--preset",
+                "reference-code",
+            ],
+        ),
+        (
+            "sup-aug",
+            vec![
+                "supervised",
+                "--augment",
+                "--width",
+                "0.0625",
+                "--preset",
+                "reference-code",
+            ],
+        ),
+        (
+            "random",
+            vec!["baseline", "random", "--preset", "reference-code"],
+        ),
+        (
+            "oracle",
+            vec!["baseline", "oracle", "--preset", "reference-code"],
+        ),
+    ];
+    for (method, args) in methods {
+        let out_dir = scratch("learning", &format!("method-{method}"));
+        let o = out_dir.display().to_string();
+        let mut all = args.clone();
+        all.extend(["--dataset", &d, "--out", &o]);
+        if method != "random" && method != "oracle" {
+            all.extend(common);
+        }
+        let out = aurl(&all);
+        assert!(out.status.success(), "{method}: {}", text(&out));
+        let result: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("result.json")).unwrap())
+                .unwrap();
+        assert_eq!(result["method"], method);
+        assert!(result["mse"].as_f64().unwrap().is_finite());
+        let csv = std::fs::read_to_string(out_dir.join("predictions.csv")).unwrap();
+        // One test action of three repeats; the header names the task's seven dimensions.
+        assert_eq!(csv.lines().count(), 1 + 3, "{method}");
+        assert_eq!(
+            csv.lines().next().unwrap().split(',').count(),
+            3 + 4 * 7 + 1
+        );
+        let learns = !matches!(method, "random" | "oracle");
+        assert_eq!(
+            out_dir.join("model.safetensors").exists(),
+            learns,
+            "{method}"
+        );
+        if learns {
+            let wav = data.join("episodes").join("000000.wav");
+            let out = aurl(["predict", &o, &wav.display().to_string()]);
+            assert!(out.status.success(), "{method}: {}", text(&out));
+        }
+    }
+}

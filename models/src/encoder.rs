@@ -9,6 +9,7 @@
 //! `width` scales every stage's channels (0.25: 16/32/64/128), so that tests and CPU demos
 //! train the same architecture in minutes; 1.0 is the paper's.
 
+use crate::conv::TapConv;
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{AdaptiveAvgPool2d, AdaptiveAvgPool2dConfig, MaxPool2d, MaxPool2dConfig};
@@ -114,9 +115,9 @@ fn conv(
 /// changes the resolution or the channels.
 #[derive(Module, Debug)]
 pub struct BasicBlock {
-    pub conv1: Conv2d,
+    pub conv1: TapConv,
     pub bn1: BatchNorm,
-    pub conv2: Conv2d,
+    pub conv2: TapConv,
     pub bn2: BatchNorm,
     pub downsample: Option<Downsample>,
     relu: Relu,
@@ -124,20 +125,20 @@ pub struct BasicBlock {
 
 #[derive(Module, Debug)]
 pub struct Downsample {
-    pub conv: Conv2d,
+    pub conv: TapConv,
     pub bn: BatchNorm,
 }
 
 impl BasicBlock {
     fn new(in_channels: usize, out_channels: usize, stride: usize, device: &Device) -> Self {
         let downsample = (stride != 1 || in_channels != out_channels).then(|| Downsample {
-            conv: conv(in_channels, out_channels, 1, stride, 0, device),
+            conv: TapConv::new(in_channels, out_channels, 1, stride, 0, device),
             bn: BatchNormConfig::new(out_channels).init(device),
         });
         BasicBlock {
-            conv1: conv(in_channels, out_channels, 3, stride, 1, device),
+            conv1: TapConv::new(in_channels, out_channels, 3, stride, 1, device),
             bn1: BatchNormConfig::new(out_channels).init(device),
-            conv2: conv(out_channels, out_channels, 3, 1, 1, device),
+            conv2: TapConv::new(out_channels, out_channels, 3, 1, 1, device),
             bn2: BatchNormConfig::new(out_channels).init(device),
             downsample,
             relu: Relu::new(),

@@ -4,6 +4,7 @@
 //! lives in `aurl-learn`; this crate only defines the networks.
 
 pub mod byol;
+pub mod conv;
 pub mod encoder;
 pub mod heads;
 pub mod params;
