@@ -143,6 +143,8 @@ mod tests {
             (3, 2, 1, [2, 2, 1, 8]),
             (1, 2, 0, [2, 4, 4, 15]),
             (1, 1, 0, [1, 3, 2, 2]),
+            // The stem on a reference crop.
+            (7, 1, 3, [3, 2, 4, 14]),
             // Past BURN_FROM_POSITIONS: burn's own lowering.
             (3, 1, 1, [2, 2, 16, 20]),
         ];

@@ -5,17 +5,15 @@
 //! a linear map of the pooled 12 288 values to the 512-d latent. Convolutions carry no bias
 //! (BatchNorm follows each), as torchvision's ResNet, which the authors' model builds on, and
 //! start as the authors' do: Kaiming-normal over the fan-out, BatchNorm at scale 1, shift 0.
+//! Every convolution is a [`TapConv`], lowered batch-wide where a sample has few positions.
 //!
 //! `width` scales every stage's channels (0.25: 16/32/64/128), so that tests and CPU demos
 //! train the same architecture in minutes; 1.0 is the paper's.
 
 use crate::conv::TapConv;
 use burn::module::Module;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{AdaptiveAvgPool2d, AdaptiveAvgPool2dConfig, MaxPool2d, MaxPool2dConfig};
-use burn::nn::{
-    BatchNorm, BatchNormConfig, Initializer, Linear, LinearConfig, PaddingConfig2d, Relu,
-};
+use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig2d, Relu};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
@@ -75,7 +73,7 @@ impl EncoderConfig {
             }
         }
         ResNetish18 {
-            conv1: conv(self.in_channels, stem, 7, 1, 3, device),
+            conv1: TapConv::new(self.in_channels, stem, 7, 1, 3, device),
             bn1: BatchNormConfig::new(stem).init(device),
             relu: Relu::new(),
             maxpool: MaxPool2dConfig::new([3, 3])
@@ -87,28 +85,6 @@ impl EncoderConfig {
             fc: LinearConfig::new(self.pooled_features(), LATENT).init(device),
         }
     }
-}
-
-fn conv(
-    in_channels: usize,
-    out_channels: usize,
-    kernel: usize,
-    stride: usize,
-    padding: usize,
-    device: &Device,
-) -> Conv2d {
-    // As the reference: Kaiming normal over the fan-out, for ReLU (std sqrt(2 / fan_out)).
-    Conv2dConfig::new([in_channels, out_channels], [kernel, kernel])
-        .with_stride([stride, stride])
-        .with_padding(PaddingConfig2d::Explicit(
-            padding, padding, padding, padding,
-        ))
-        .with_bias(false)
-        .with_initializer(Initializer::KaimingNormal {
-            gain: std::f64::consts::SQRT_2,
-            fan_out_only: true,
-        })
-        .init(device)
 }
 
 /// Two 3x3 convolutions with a shortcut; a 1x1 convolution on the shortcut where the block
@@ -158,7 +134,7 @@ impl BasicBlock {
 
 #[derive(Module, Debug)]
 pub struct ResNetish18 {
-    pub conv1: Conv2d,
+    pub conv1: TapConv,
     pub bn1: BatchNorm,
     pub relu: Relu,
     pub maxpool: MaxPool2d,

@@ -14,7 +14,7 @@
 //! split is never seen. The same is done for a randomly initialised encoder, whose running
 //! statistics (0 and 1) describe no input at all.
 
-use super::views::{Boxes, Pool, PoolError, ViewConfig, view};
+use super::views::{Pool, PoolError, ViewConfig, view};
 use crate::features::ChannelStats;
 use aurl_models::ResNetish18;
 use burn::module::Module;
@@ -39,13 +39,7 @@ pub fn recalibrate(
         .iter()
         .map(|b| b.momentum)
         .collect();
-    let views = ViewConfig {
-        stats,
-        crop: None,
-        boxes: Boxes::PerSample,
-        seed: 0,
-        epoch: 0,
-    };
+    let views = ViewConfig::whole(stats);
     // Batches of one have no variance: the last is folded into the one before.
     let size = batch.max(2);
     let mut chunks: Vec<Vec<usize>> = indices.chunks(size).map(<[usize]>::to_vec).collect();
@@ -107,13 +101,7 @@ mod tests {
         .init(&device);
         let all: Vec<usize> = (0..n).collect();
         let pairs: Vec<(usize, usize)> = all.iter().map(|&i| (i, i)).collect();
-        let config = ViewConfig {
-            stats: &stats,
-            crop: None,
-            boxes: Boxes::PerSample,
-            seed: 0,
-            epoch: 0,
-        };
+        let config = ViewConfig::whole(&stats);
         let x = view(&pool, &pairs, 0, &config, &device).unwrap();
         let training = values(encoder.clone().train().features(x.clone()));
         let stale = values(encoder.valid().features(x.clone()));

@@ -10,7 +10,7 @@
 //! statistics (inference mode).
 
 use super::crop::CropConfig;
-use super::views::{Boxes, Pool, PoolError, ViewConfig, view, view_rng};
+use super::views::{Boxes, EPOCH_STREAM, Pool, PoolError, ViewConfig, view, view_rng};
 use crate::features::ChannelStats;
 use aurl_models::{Regressor, ResNetish18};
 use burn::module::Module;
@@ -88,7 +88,7 @@ pub fn fit(
     let mut order: Vec<usize> = (0..train.len()).collect();
     for epoch in 0..config.epochs {
         order.sort_unstable();
-        order.shuffle(&mut view_rng(config.seed, epoch, usize::MAX, 0));
+        order.shuffle(&mut view_rng(config.seed, epoch, EPOCH_STREAM, 0));
         let views = ViewConfig {
             stats,
             crop,
@@ -150,13 +150,7 @@ fn map_batches(
     device: &Device,
     f: &dyn Fn(Tensor<4>) -> Tensor<2>,
 ) -> Result<Vec<Vec<f32>>, PoolError> {
-    let views = ViewConfig {
-        stats,
-        crop: None,
-        boxes: Boxes::PerSample,
-        seed: 0,
-        epoch: 0,
-    };
+    let views = ViewConfig::whole(stats);
     let mut out = Vec::with_capacity(indices.len());
     for chunk in indices.chunks(batch.max(1)) {
         let x = view(pool, &identity(chunk), 0, &views, device)?.detach();

@@ -330,6 +330,23 @@ pub struct ViewConfig<'a> {
     pub epoch: usize,
 }
 
+impl<'a> ViewConfig<'a> {
+    /// Whole clips, normalised by `stats`: what the probe, the supervised baselines' test
+    /// inputs and BatchNorm's recalibration see.
+    pub fn whole(stats: &'a ChannelStats) -> Self {
+        ViewConfig {
+            stats,
+            crop: None,
+            boxes: Boxes::PerSample,
+            seed: 0,
+            epoch: 0,
+        }
+    }
+}
+
+/// The sample index no clip has: it seeds each epoch's data order (and same-action pairs).
+pub const EPOCH_STREAM: usize = usize::MAX;
+
 /// The batch of `samples` (pairs by pool index) as two tensors (batch, channels, bands,
 /// frames), normalised by the statistics and, with a crop, cropped per sample (or batch) and
 /// view.

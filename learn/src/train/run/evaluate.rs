@@ -15,7 +15,7 @@
 
 use super::config::{CropSize, PretrainConfig};
 use super::{DatasetRecord, RunDir, RunError, io};
-use crate::dataset::{Layout, Metadata, Split, read_manifest, read_metadata, read_split};
+use crate::dataset::{Layout, Metadata, Split, read_manifest, read_metadata};
 use crate::features::{ChannelStats, FeatureCache, Preset, load_or_build};
 use crate::train::actions::{ActionScaler, mse};
 use crate::train::baselines;
@@ -209,17 +209,7 @@ impl TaskData {
                 detail: "no split: make one with `aurl dataset split`".into(),
             });
         }
-        let split = read_split(&layout)?;
-        let problems = split.check(&metadata);
-        if !problems.is_empty() {
-            return Err(RunError::Format {
-                path: layout.split().display().to_string(),
-                detail: format!(
-                    "the split does not match the dataset: {}",
-                    problems.join("; ")
-                ),
-            });
-        }
+        let split = super::checked_split(&layout, &metadata)?;
         let (cache, _) = load_or_build(dir, preset, jobs, progress)?;
         let records: HashMap<usize, Vec<f64>> = read_manifest(&layout, &metadata)?
             .into_iter()

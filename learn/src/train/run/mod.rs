@@ -330,17 +330,7 @@ impl DatasetRecord {
         let layout = Layout::new(dir);
         let metadata = read_metadata(&layout)?;
         let split = if layout.split().exists() {
-            let split = crate::dataset::read_split(&layout)?;
-            let problems = split.check(&metadata);
-            if !problems.is_empty() {
-                return Err(RunError::Format {
-                    path: layout.split().display().to_string(),
-                    detail: format!(
-                        "the split does not match the dataset: {}",
-                        problems.join("; ")
-                    ),
-                });
-            }
+            let split = checked_split(&layout, &metadata)?;
             let bytes = std::fs::read(layout.split()).map_err(io(&layout.split()))?;
             Some(SplitRecord {
                 seed: split.seed,
@@ -360,6 +350,25 @@ impl DatasetRecord {
             split,
         })
     }
+}
+
+/// `split.json` of the dataset at `layout`, checked against its metadata.
+pub fn checked_split(
+    layout: &Layout,
+    metadata: &crate::dataset::Metadata,
+) -> Result<crate::dataset::Split, RunError> {
+    let split = crate::dataset::read_split(layout)?;
+    let problems = split.check(metadata);
+    if !problems.is_empty() {
+        return Err(RunError::Format {
+            path: layout.split().display().to_string(),
+            detail: format!(
+                "the split does not match the dataset: {}",
+                problems.join("; ")
+            ),
+        });
+    }
+    Ok(split)
 }
 
 /// How two lists of datasets differ, if they do (the path aside: data may move).

@@ -9,7 +9,7 @@ use super::{CheckpointState, DatasetRecord, RunDir, RunError, io};
 use crate::dataset::{Layout, read_metadata};
 use crate::features::{FeatureCache, Preset, load_or_build};
 use crate::train::pretrain::{Pretrainer, StepReport};
-use crate::train::views::{Pool, ViewConfig, batch, pairs, view_rng};
+use crate::train::views::{EPOCH_STREAM, Pool, ViewConfig, batch, pairs, view_rng};
 use burn::tensor::Device;
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
@@ -50,9 +50,6 @@ pub struct Summary {
     pub final_loss: Option<f32>,
     pub checkpoint: std::path::PathBuf,
 }
-
-/// The sample index no clip has: it seeds each epoch's data order and same-action pairs.
-const EPOCH_STREAM: usize = usize::MAX;
 
 /// A pretraining run, opened and holding its directory's lock.
 pub struct PretrainRun {
