@@ -33,8 +33,10 @@ pub struct EvalArgs {
     /// Adam's rate (the paper's 1e-4).
     #[arg(long, default_value_t = 1e-4)]
     lr: f64,
+    /// Adam's weight decay (the paper's 1e-4).
     #[arg(long, default_value_t = 1e-4)]
     weight_decay: f32,
+    /// Seeds the fresh networks, the data order, the crops and Random's draws.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Workers for the feature cache, where it must be computed.

@@ -39,6 +39,7 @@ pub struct PretrainArgs {
     /// The peak learning rate is base-lr x batch / 256 (default 0.2).
     #[arg(long)]
     base_lr: Option<f64>,
+    /// Epochs of linear warm-up before the cosine (default 10).
     #[arg(long)]
     warmup_epochs: Option<usize>,
     /// The encoder's width multiplier (1: the paper's; 0.25 trains in minutes on a CPU).
@@ -59,6 +60,7 @@ pub struct PretrainArgs {
     /// `per-sample`, or `per-batch` (the reference code's one box per batch).
     #[arg(long)]
     crop_boxes: Option<Boxes>,
+    /// Seeds the initial networks, the data order, the pairs and the crops (default 0).
     #[arg(long)]
     seed: Option<u64>,
     /// A checkpoint every this many steps (default 100).
