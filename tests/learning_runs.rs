@@ -63,6 +63,8 @@ fn pretrain_args(data: &Path, run: &Path, epochs: usize) -> Vec<String> {
         &epochs.to_string(),
         "--checkpoint-every",
         "2",
+        "--warmup-epochs",
+        "0",
         "--threads",
         "1",
         "--jobs",

@@ -1,6 +1,6 @@
 //! Checkpoints round-trip bit for bit, running statistics included, under the reference
-//! model's names; one of another width, microphone count or a damaged file is refused, naming
-//! what does not fit.
+//! model's names; one of another width, microphone count or precision, or a damaged file, is
+//! refused, naming what does not fit.
 
 use aurl_learn::train::checkpoint::{self, CheckpointError};
 use aurl_learn::train::ema;
@@ -126,6 +126,39 @@ fn another_width_microphone_count_or_a_damaged_file_is_refused_by_name() {
             .contains("online_encoder.projector.0.weight"),
         "{err}"
     );
+
+    // The same tensors at double precision: the file is whole, its dtype is not the model's.
+    let bytes = std::fs::read(&path).unwrap();
+    let file = SafeTensors::deserialize(&bytes).unwrap();
+    let widened: Vec<(String, Vec<usize>, Vec<u8>)> = file
+        .tensors()
+        .into_iter()
+        .map(|(name, view)| {
+            let data = view
+                .data()
+                .chunks_exact(4)
+                .flat_map(|b| (f32::from_le_bytes(b.try_into().unwrap()) as f64).to_le_bytes())
+                .collect();
+            (name, view.shape().to_vec(), data)
+        })
+        .collect();
+    let views: Vec<(String, safetensors::tensor::TensorView)> = widened
+        .iter()
+        .map(|(name, shape, data)| {
+            let view =
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F64, shape.clone(), data)
+                    .unwrap();
+            (name.clone(), view)
+        })
+        .collect();
+    let double = scratch("double.safetensors");
+    safetensors::serialize_to_file(views, None, &double).unwrap();
+    match checkpoint::load(&double, c.init_online(&device), c.init_target(&device)) {
+        Err(e @ CheckpointError::Dtype { .. }) => {
+            assert!(e.to_string().contains("F64"), "{e}")
+        }
+        other => panic!("{:?}", other.err()),
+    }
 
     let damaged = scratch("damaged.safetensors");
     let mut bytes = std::fs::read(&path).unwrap();

@@ -1,4 +1,4 @@
-//! The networks are the architecture FACTS and the reference describe: their parameter counts
+//! The networks are the architecture the paper and its reference code describe: their parameter counts
 //! equal the arithmetic of the layers, and their shapes follow the paper's inputs.
 
 use aurl_models::encoder::{EncoderConfig, LATENT};

@@ -3,6 +3,7 @@
 
 use super::device::DeviceArgs;
 use super::plot::plot_loss;
+use super::pretrain::absolute;
 use anyhow::{Context, Result, bail};
 use aurl_learn::features::PRESETS;
 use aurl_learn::train::run::RunDir;
@@ -110,13 +111,13 @@ fn config(eval: &EvalArgs, method: Method, pretrained: Option<PathBuf>) -> Resul
     };
     Ok(EvalConfig {
         preset,
-        pretrained,
+        pretrained: pretrained.as_deref().map(absolute).transpose()?,
         epochs: eval.epochs,
         batch: eval.batch,
         lr: eval.lr,
         weight_decay: eval.weight_decay,
         seed: eval.seed,
-        ..EvalConfig::paper(method, eval.dataset.clone(), eval.epochs)
+        ..EvalConfig::paper(method, absolute(&eval.dataset)?, eval.epochs)
     })
 }
 

@@ -86,7 +86,11 @@ impl PretrainArgs {
             PretrainConfig::paper(Vec::new(), Variant::Aurl)
         };
         if !self.datasets.is_empty() {
-            c.data.datasets = self.datasets.clone();
+            c.data.datasets = self
+                .datasets
+                .iter()
+                .map(|d| absolute(d))
+                .collect::<Result<_>>()?;
         }
         fn set<T: Copy>(slot: &mut T, value: Option<T>) {
             if let Some(v) = value {
@@ -125,6 +129,12 @@ impl PretrainArgs {
         }
         Ok(c)
     }
+}
+
+/// `path` as an absolute path without `.` or `..`, so that a run names its data the same
+/// whatever directory it is resumed from and however the path is spelled.
+pub fn absolute(path: &std::path::Path) -> Result<PathBuf> {
+    std::fs::canonicalize(path).with_context(|| format!("{}: not a directory here", path.display()))
 }
 
 /// `loss.png` from the run's metrics.

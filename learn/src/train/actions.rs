@@ -1,6 +1,6 @@
 //! Actions as the probe and the paper's Table 1 see them: min-max normalised per dimension with
 //! the train split's statistics (so that every dimension weighs alike in the error), the mean
-//! squared error of FACTS (squared error summed over the dimensions, averaged over the test
+//! squared error of the paper (squared error summed over the dimensions, averaged over the test
 //! samples, in normalised units), and a prediction made executable again (back in task units,
 //! clamped into the task's space, integer dimensions rounded half-up, by `Space::project`).
 
@@ -100,7 +100,7 @@ impl ActionScaler {
     }
 }
 
-/// FACTS's error: per sample the squared error summed over the dimensions, then the mean over
+/// the paper's error: per sample the squared error summed over the dimensions, then the mean over
 /// samples; both in the same (normalised) units.
 pub fn mse(truth: &[Vec<f64>], predicted: &[Vec<f64>]) -> Result<f64, ActionError> {
     if truth.len() != predicted.len() {

@@ -44,6 +44,12 @@ pub enum CheckpointError {
         found: Vec<usize>,
         expected: Vec<usize>,
     },
+    #[error("{path}: {name} holds {found}, not f32: a checkpoint saved at another precision")]
+    Dtype {
+        path: String,
+        name: String,
+        found: String,
+    },
 }
 
 /// The reference's name of the encoder's tensor at burn path `path` (inside the encoder).
@@ -278,7 +284,15 @@ impl ModuleMapper for Load<'_> {
         } else {
             shape.clone()
         };
-        if view.shape() != expected.as_slice() || view.dtype() != Dtype::F32 {
+        if view.dtype() != Dtype::F32 {
+            self.error = Some(CheckpointError::Dtype {
+                path: self.where_.clone(),
+                name,
+                found: format!("{:?}", view.dtype()),
+            });
+            return param;
+        }
+        if view.shape() != expected.as_slice() {
             self.error = Some(CheckpointError::Shape {
                 path: self.where_.clone(),
                 name,

@@ -1,6 +1,6 @@
 //! The linear probe: a linear map from frozen features (the encoder's 512-d latent) to the
 //! normalised action, fitted with Adam as the paper does (lr 1e-4, weight decay 1e-4, batch
-//! 1 024) on the train split, the loss FACTS's error (squared error summed over the action's
+//! 1 024) on the train split, the loss the paper's error (squared error summed over the action's
 //! dimensions, averaged over the batch). The features come in as plain rows, so that the probe
 //! neither knows nor changes the encoder that made them: frozen means frozen here, including
 //! its BatchNorm statistics (the reference code's probe let them drift).
@@ -71,7 +71,7 @@ fn matrix(rows: &[&Vec<f32>], width: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(data, [rows.len(), width]), device)
 }
 
-/// FACTS's error of a batch: squared error summed over dimensions, mean over samples.
+/// the paper's error of a batch: squared error summed over dimensions, mean over samples.
 fn loss(prediction: Tensor<2>, target: Tensor<2>) -> Tensor<1> {
     (prediction - target).square().sum_dim(1).mean()
 }

@@ -1,7 +1,7 @@
 //! Training the encoder and a linear action head together on the train split: the
 //! supervised baselines (from scratch; Sup+Aug with BYOL's crops) and the fine-tuned probe
 //! (from a pretrained encoder, the reference code's default). Adam as the probe (the paper's
-//! lr 1e-4, weight decay 1e-4), the loss FACTS's error (squared error summed over the action's
+//! lr 1e-4, weight decay 1e-4), the loss the paper's error (squared error summed over the action's
 //! dimensions, averaged over the batch). Each epoch's order is drawn from the seed and the
 //! epoch; each crop from the seed, the epoch and the sample, as pretraining's.
 //!

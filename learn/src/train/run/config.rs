@@ -149,6 +149,14 @@ impl PretrainConfig {
             ),
             (o.epochs == 0, "optim.epochs: at least 1"),
             (
+                o.warmup_epochs > 0 && o.warmup_epochs >= o.epochs,
+                "optim.warmup_epochs: fewer than optim.epochs (else the rate never reaches its peak and never decays; 0 starts at the peak)",
+            ),
+            (
+                a.variant.pools_tasks() && a.crop_boxes == Boxes::PerBatch,
+                "augment.crop_boxes: per-batch needs clips of one length, and variant all mixes tasks of several",
+            ),
+            (
                 o.batch < 2,
                 "optim.batch: at least 2 (BatchNorm needs two samples)",
             ),
@@ -306,12 +314,13 @@ mod tests {
     fn configurations_that_make_no_run_name_their_field() {
         let base = PretrainConfig::paper(vec!["d".into()], Variant::Aurl);
         type Change = fn(&mut PretrainConfig);
-        let rows: [(Change, &str); 5] = [
+        let rows: [(Change, &str); 6] = [
             (|c| c.optim.batch = 1, "optim.batch"),
             (|c| c.optim.base_lr = f64::NAN, "optim.base_lr"),
             (|c| c.augment.variant = Variant::All, "data.datasets"),
             (|c| c.model.width = 0.0, "model.width"),
             (|c| c.augment.scale = (0.5, 0.1), "augment.scale"),
+            (|c| c.optim.epochs = 5, "optim.warmup_epochs"),
         ];
         for (change, field) in rows {
             let mut c = base.clone();

@@ -6,7 +6,7 @@
 //! (`model.safetensors`, encoder and linear head) with what `aurl predict` needs to use it
 //! (`model.json`: task, preset, normalisation statistics and action range).
 //!
-//! Everything is as FACTS's evaluation: actions min-max normalised by the train split's
+//! Everything is as the paper's evaluation: actions min-max normalised by the train split's
 //! range; inputs normalised by the train split's per-channel statistics; the error summed over
 //! action dimensions, averaged over test episodes, in normalised units, after each prediction
 //! is made executable (clamped into the task's space, integer dimensions rounded half-up). The
@@ -160,7 +160,7 @@ pub struct ModelCard {
 pub struct EvalResult {
     pub method: Method,
     pub task: String,
-    /// FACTS's error on the test split, normalised units.
+    /// the paper's error on the test split, normalised units.
     pub mse: f64,
     pub test_episodes: usize,
     pub train_episodes: usize,
@@ -342,10 +342,29 @@ pub fn evaluate(
         None => None,
     };
     let text = toml::to_string_pretty(config).expect("configurations serialise");
-    dir.claim_config(&text)?;
     let record = DatasetRecord::of(&config.dataset)?;
-    dir.claim_datasets(std::slice::from_ref(&record))?;
     let data = TaskData::load(&config.dataset, &preset, jobs, &|_, _| {})?;
+    // What can refuse the data is checked before the directory is claimed, so that a first
+    // start that fails leaves nothing to hold the next one to.
+    let trains_encoder = matches!(
+        config.method,
+        Method::Finetune | Method::Supervised | Method::SupAug
+    );
+    if trains_encoder && (config.batch > data.train.len() || data.train.len() < 2) {
+        return Err(SupervisedError::BatchTooLarge {
+            batch: config.batch,
+            samples: data.train.len(),
+        }
+        .into());
+    }
+    if data.test.is_empty() || data.train.is_empty() {
+        return Err(RunError::Format {
+            path: config.dataset.display().to_string(),
+            detail: "a split with no train or no test episodes".into(),
+        });
+    }
+    dir.claim_config(&text)?;
+    dir.claim_datasets(std::slice::from_ref(&record))?;
 
     // A pretrained encoder keeps its inputs (two for the `all` variant's, which a
     // one-microphone task's clips are widened to); a fresh one takes the task's.
@@ -377,7 +396,7 @@ pub fn evaluate(
         .map(|&i| data.actions[i].clone())
         .collect();
     let test_actions: Vec<Vec<f64>> = data.test.iter().map(|&i| data.actions[i].clone()).collect();
-    let scaler = ActionScaler::fit(&train_actions).map_err(|e| RunError::Config(e.to_string()))?;
+    let scaler = ActionScaler::fit(&train_actions)?;
     let targets: Vec<Vec<f32>> = train_actions
         .iter()
         .map(|a| scaler.normalise(a).into_iter().map(|v| v as f32).collect())
@@ -394,7 +413,6 @@ pub fn evaluate(
         curve.push(EpochMetrics { epoch, loss });
         on_epoch(epoch, loss);
     };
-    let supervised_error = |e: SupervisedError| RunError::Config(e.to_string());
     let dim = scaler.dim();
     // Predictions in normalised units (before they are made executable), and the model.
     let (predicted, model): (Vec<Vec<f64>>, Option<Regressor>) = match config.method {
@@ -432,13 +450,11 @@ pub fn evaluate(
                 epochs: config.epochs,
                 seed: config.seed,
             };
-            let (head, losses) = probe::fit(&train_x, &targets, &probe_config, device)
-                .map_err(|e| RunError::Config(e.to_string()))?;
+            let (head, losses) = probe::fit(&train_x, &targets, &probe_config, device)?;
             for (epoch, loss) in losses.into_iter().enumerate() {
                 on(epoch, loss);
             }
-            let predicted = probe::predict(&head, &test_x, device)
-                .map_err(|e| RunError::Config(e.to_string()))?;
+            let predicted = probe::predict(&head, &test_x, device)?;
             (predicted, Some(Regressor { encoder, head }))
         }
         Method::Finetune | Method::Supervised | Method::SupAug => {
@@ -460,8 +476,7 @@ pub fn evaluate(
                 &regression,
                 device,
                 &mut on,
-            )
-            .map_err(supervised_error)?;
+            )?;
             let predicted =
                 supervised::predict(&model, &pool, &data.test, &stats, config.batch, device)?;
             (predicted, Some(model))
@@ -475,7 +490,7 @@ pub fn evaluate(
         .collect();
     let truth: Vec<Vec<f64>> = test_actions.iter().map(|a| scaler.normalise(a)).collect();
     let scored: Vec<Vec<f64>> = executable.iter().map(|a| scaler.normalise(a)).collect();
-    let error = mse(&truth, &scored).map_err(|e| RunError::Config(e.to_string()))?;
+    let error = mse(&truth, &scored)?;
     let path = dir.root().join("predictions.csv");
     let csv = predictions_csv(&data, &test_actions, &executable, &truth, &scored);
     aurl_gym::wav::write_atomic(&path, csv.as_bytes()).map_err(io(&path))?;

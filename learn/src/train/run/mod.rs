@@ -59,6 +59,14 @@ pub enum RunError {
     Pretrain(#[from] super::pretrain::PretrainError),
     #[error("{0}")]
     Checkpoint(#[from] super::checkpoint::CheckpointError),
+    #[error("the linear probe: {0}")]
+    Probe(#[from] super::probe::ProbeError),
+    #[error("training the encoder and head: {0}")]
+    Supervised(#[from] super::supervised::SupervisedError),
+    #[error("the actions: {0}")]
+    Actions(#[from] super::actions::ActionError),
+    #[error("{0}")]
+    Widen(#[from] super::views::WidenError),
     #[error(
         "a batch of {batch} from {samples} clips: the batch must not be larger than the data (give a smaller --batch)"
     )]
@@ -181,7 +189,11 @@ impl RunDir {
         if done.exists() {
             std::fs::remove_dir_all(&done).map_err(io(&done))?;
         }
+        // Each file is on disk before the rename makes the checkpoint whole, and the rename
+        // is on disk before older checkpoints are pruned: a power cut leaves one whole.
+        sync_files(&partial)?;
         std::fs::rename(&partial, &done).map_err(io(&done))?;
+        sync_path(&folder)?;
         self.prune()?;
         Ok(done)
     }
@@ -195,13 +207,17 @@ impl RunDir {
             let name = entry.file_name().to_string_lossy().into_owned();
             if name.ends_with(".partial") {
                 std::fs::remove_dir_all(entry.path()).map_err(io(&entry.path()))?;
-            } else if name.starts_with("step-") {
-                whole.push(entry.path());
+            } else if let Some(step) = name
+                .strip_prefix("step-")
+                .and_then(|s| s.parse::<usize>().ok())
+            {
+                whole.push((step, entry.path()));
             }
         }
+        // By step, not by name: a run past 10^8 steps outgrows the names' zero padding.
         whole.sort();
         let old = whole.len().saturating_sub(KEEP_CHECKPOINTS);
-        for dir in &whole[..old] {
+        for (_, dir) in &whole[..old] {
             std::fs::remove_dir_all(dir).map_err(io(dir))?;
         }
         Ok(())
@@ -371,7 +387,25 @@ pub fn checked_split(
     Ok(split)
 }
 
-/// How two lists of datasets differ, if they do (the path aside: data may move).
+/// Flushes every file directly in `dir`, then `dir` itself.
+fn sync_files(dir: &Path) -> Result<(), RunError> {
+    for entry in std::fs::read_dir(dir).map_err(io(dir))? {
+        let path = entry.map_err(io(dir))?.path();
+        if path.is_file() {
+            sync_path(&path)?;
+        }
+    }
+    sync_path(dir)
+}
+
+/// `fsync` of a file or directory (a directory's entries are what a rename changes).
+fn sync_path(path: &Path) -> Result<(), RunError> {
+    std::fs::File::open(path)
+        .and_then(|f| f.sync_all())
+        .map_err(io(path))
+}
+
+/// How two lists of datasets differ, if they do (the paths aside: the configuration holds them).
 fn record_difference(there: &[DatasetRecord], now: &[DatasetRecord]) -> Option<String> {
     if there.len() != now.len() {
         return Some(format!("{} datasets then, {} now", there.len(), now.len()));

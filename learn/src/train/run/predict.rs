@@ -30,7 +30,9 @@ pub struct Prediction {
     pub task: String,
     /// Name and value, in the task's units, as the robot would execute it.
     pub action: Vec<(String, f64)>,
-    /// The head's output, in the train split's normalised units.
+    /// The head's raw output, in the train split's normalised units: before clamping and
+    /// rounding, so it may lie outside [0, 1] (the run's `predicted_normalised` column is the
+    /// executable action's, normalised again).
     pub normalised: Vec<f64>,
 }
 
@@ -73,8 +75,7 @@ impl Predictor {
         let features = extractor.extract(audio)?;
         let [channels, bands, frames] = extractor.shape();
         let inputs = self.card.encoder.in_channels;
-        let clip =
-            widen(&features, channels, inputs).map_err(|e| RunError::Config(e.to_string()))?;
+        let clip = widen(&features, channels, inputs)?;
         let x = normalised(&clip, inputs, &self.card.stats);
         let x =
             Tensor::<4>::from_data(TensorData::new(x, [1, inputs, bands, frames]), &self.device);

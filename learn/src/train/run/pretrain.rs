@@ -4,6 +4,9 @@
 //! the continued run's losses equal an uninterrupted one's, bit for bit (the test kills a
 //! run with SIGKILL): every random choice after the initial networks is a function of the seed,
 //! the epoch and the sample, and the networks and optimiser state are checkpointed whole.
+//! Everything that can refuse the data (the batch, the variant's pairs) is checked before the
+//! directory is claimed, so that a first start that fails leaves nothing behind to hold the
+//! next start to.
 
 use super::{CheckpointState, DatasetRecord, RunDir, RunError, io};
 use crate::dataset::{Layout, read_metadata};
@@ -59,7 +62,16 @@ pub struct PretrainRun {
     caches: Vec<FeatureCache>,
     /// Per cache, each clip's action id.
     actions: Vec<Vec<usize>>,
+    /// The clips pretrained on: (cache, index in it).
+    clips: Vec<(usize, usize)>,
     _lock: crate::dataset::DatasetLock,
+}
+
+/// What a run draws from.
+struct Plan<'a> {
+    pool: Pool<'a>,
+    steps_per_epoch: usize,
+    keys: Vec<usize>,
 }
 
 impl PretrainRun {
@@ -73,16 +85,17 @@ impl PretrainRun {
     ) -> Result<Self, RunError> {
         config.check().map_err(RunError::Config)?;
         let lock = dir.lock("aurl pretrain")?;
-        let text = config.to_toml();
-        dir.claim_config(&text)?;
         let preset = Preset::named(&config.data.preset)?;
+        let pairs_recordings = config.augment.variant.pairs_recordings();
         let mut datasets = Vec::new();
         let mut caches = Vec::new();
         let mut actions = Vec::new();
-        for path in &config.data.datasets {
+        let mut clips = Vec::new();
+        for (k, path) in config.data.datasets.iter().enumerate() {
             let record = DatasetRecord::of(path)?;
             let (cache, _) = load_or_build(path, &preset, jobs, progress)?;
-            let metadata = read_metadata(&Layout::new(path))?;
+            let layout = Layout::new(path);
+            let metadata = read_metadata(&layout)?;
             actions.push(
                 cache
                     .episodes
@@ -90,17 +103,73 @@ impl PretrainRun {
                     .map(|&e| metadata.place(e).0)
                     .collect(),
             );
+            // Which recordings share an action is a label: the variants that pair them learn
+            // from the train split's only, where there is a split.
+            let train: Option<std::collections::HashSet<usize>> =
+                match (pairs_recordings, &record.split) {
+                    (true, Some(_)) => Some(
+                        super::checked_split(&layout, &metadata)?
+                            .train_episodes
+                            .into_iter()
+                            .collect(),
+                    ),
+                    _ => None,
+                };
+            clips.extend(
+                cache
+                    .episodes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, e)| train.as_ref().is_none_or(|t| t.contains(e)))
+                    .map(|(i, _)| (k, i)),
+            );
             datasets.push(record);
             caches.push(cache);
         }
-        dir.claim_datasets(&datasets)?;
-        Ok(PretrainRun {
+        let run = PretrainRun {
             dir,
             config,
             datasets,
             caches,
             actions,
+            clips,
             _lock: lock,
+        };
+        // Everything that can refuse the data is checked before the directory is claimed, so
+        // that a first start that fails leaves nothing to hold the next one to.
+        let plan = run.plan()?;
+        pairs(
+            &plan.keys,
+            run.config.augment.variant,
+            &mut view_rng(0, 0, EPOCH_STREAM, 0),
+        )?;
+        run.dir.claim_config(&run.config.to_toml())?;
+        run.dir.claim_datasets(&run.datasets)?;
+        Ok(run)
+    }
+
+    /// The pool of clips, its steps per epoch and its action keys.
+    fn plan(&self) -> Result<Plan<'_>, RunError> {
+        let pool = Pool::with_clips(self.caches.iter().collect(), self.clips.clone())?;
+        let batch = self.config.optim.batch;
+        let steps_per_epoch = pool.len() / batch;
+        if steps_per_epoch == 0 {
+            return Err(RunError::BatchTooLarge {
+                batch,
+                samples: pool.len(),
+            });
+        }
+        // Action keys across datasets, for the variants that pair two recordings.
+        let keys: Vec<usize> = (0..pool.len())
+            .map(|i| {
+                let (k, j) = pool.source(i);
+                self.actions[k][j] * self.caches.len() + k
+            })
+            .collect();
+        Ok(Plan {
+            pool,
+            steps_per_epoch,
+            keys,
         })
     }
 
@@ -114,27 +183,17 @@ impl PretrainRun {
         on_step: &mut dyn FnMut(&Progress),
     ) -> Result<Summary, RunError> {
         let c = &self.config;
-        let pool = Pool::new(self.caches.iter().collect())?;
+        let Plan {
+            pool,
+            steps_per_epoch,
+            keys,
+        } = self.plan()?;
         let batch_size = c.optim.batch;
-        let steps_per_epoch = pool.len() / batch_size;
-        if steps_per_epoch == 0 {
-            return Err(RunError::BatchTooLarge {
-                batch: batch_size,
-                samples: pool.len(),
-            });
-        }
         let total = steps_per_epoch * c.optim.epochs;
         // BYOL's normalisation: the whole pretraining set's statistics.
         let stats = pool.stats();
         let bands = pool.shape(0)[1];
         let crop = c.crop(bands, pool.min_frames());
-        // Action keys across datasets, for the variants that pair two recordings.
-        let keys: Vec<usize> = (0..pool.len())
-            .map(|i| {
-                let (k, j) = pool.source(i);
-                self.actions[k][j] * self.caches.len() + k
-            })
-            .collect();
         let byol = c.byol(pool.channels());
         let (schedule, decay) = (c.schedule(steps_per_epoch), c.decay(steps_per_epoch));
         let metadata = HashMap::from([("aurl.config".to_string(), c.to_toml())]);
