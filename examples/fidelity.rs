@@ -16,7 +16,7 @@
 use aurl_gym::LATE_STRIKE_S as LATE_AFTER_END_S;
 use aurl_gym::{Episode, Impact, RobotBackend, TaskId, TaskSpec, trajectory};
 use aurl_learn::features::{Extractor, Preset};
-use aurl_learn::similarity::{audio_distance, normalised};
+use aurl_learn::similarity::{RepeatStats, audio_distance};
 use aurl_sim::assets::Assets;
 use aurl_sim::scene::is_sounding_body;
 use aurl_sim::{SimBackend, SimConfig};
@@ -209,21 +209,12 @@ fn main() {
             .iter()
             .map(|r| r.iter().map(|e| e.audio.as_ref().expect("sound")).collect())
             .collect();
-        let mut repeats = Vec::new();
-        for a in &clips {
-            for r in 0..5 {
-                for s in r + 1..5 {
-                    repeats.push(audio_distance(a[r], a[s], &spec).expect("distance"));
-                }
-            }
-        }
-        let mean = repeats.iter().sum::<f64>() / repeats.len() as f64;
-        let std = std_dev(&repeats);
+        let repeats = RepeatStats::of(&clips, &spec).expect("repeats that differ");
         let mut random = Vec::new();
         for i in 0..10 {
             for j in i + 1..10 {
                 let d = audio_distance(clips[i][0], clips[j][1], &spec).expect("distance");
-                random.push(normalised(d, mean, std));
+                random.push(repeats.normalise(d));
             }
         }
         println!(

@@ -53,6 +53,9 @@ enum Command {
     Baseline(cli::evaluate::BaselineArgs),
     /// The action a trained model hears in a recording, as JSON.
     Predict(cli::predict::PredictArgs),
+    /// Table 2's rollouts: each method's predicted actions executed and recorded, the sound's
+    /// distance to the desired recording on the scale of repeats.
+    Rollout(cli::rollout::RolloutArgs),
     /// An emulated UR10 controller backed by the simulator, on this machine's controller ports:
     /// RTDE, programs, the dashboard and a sound card, with faults to inject.
     Twin(cli::twin::TwinArgs),
@@ -89,5 +92,6 @@ fn main() -> Result<()> {
         Command::Supervised(args) => cli::evaluate::supervised(args),
         Command::Baseline(args) => cli::evaluate::baseline(args),
         Command::Predict(args) => cli::predict::run(args),
+        Command::Rollout(args) => cli::rollout::run(args),
     }
 }

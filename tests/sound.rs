@@ -5,7 +5,7 @@ mod common;
 
 use aurl_gym::{Audio, Episode, TaskId};
 use aurl_learn::features::{Extractor, Preset};
-use aurl_learn::similarity::{audio_distance, normalised};
+use aurl_learn::similarity::{RepeatStats, audio_distance};
 use aurl_sim::scene::is_sounding_body;
 use aurl_sim::{SimBackend, SimConfig};
 use common::run;
@@ -107,13 +107,12 @@ fn repeats_differ_far_less_than_different_actions() {
                 }
             }
         }
-        let (rep, btw) = (mean(&repeats), mean(&between));
-        let spread =
-            (repeats.iter().map(|d| (d - rep).powi(2)).sum::<f64>() / repeats.len() as f64).sqrt();
+        let stats = RepeatStats::from_distances(&repeats).unwrap();
+        let (rep, spread, btw) = (stats.mean, stats.std, mean(&between));
         let normalised = mean(
             &between
                 .iter()
-                .map(|d| normalised(*d, rep, spread))
+                .map(|&d| stats.normalise(d))
                 .collect::<Vec<_>>(),
         );
         println!(

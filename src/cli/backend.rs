@@ -65,6 +65,22 @@ pub struct BackendArgs {
 }
 
 impl BackendArgs {
+    /// The parallel episodes `--jobs` asks for: a robot runs one at a time; the simulator
+    /// one per core by default.
+    pub fn jobs(&self, asked: Option<usize>) -> anyhow::Result<usize> {
+        match (asked, self.backend) {
+            (Some(j), BackendKind::Ur10) if j != 1 => {
+                anyhow::bail!("--jobs {j}: a robot runs one episode at a time")
+            }
+            (Some(0), _) => anyhow::bail!("--jobs 0: at least one"),
+            (Some(j), _) => Ok(j),
+            (None, BackendKind::Ur10) => Ok(1),
+            (None, BackendKind::Sim) => {
+                Ok(std::thread::available_parallelism().map_or(1, |n| n.get()))
+            }
+        }
+    }
+
     pub fn assets(&self) -> Assets {
         self.assets.clone().map_or(Assets::Embedded, Assets::Dir)
     }

@@ -94,14 +94,7 @@ pub fn run(args: CollectArgs) -> Result<()> {
     }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let on_robot = args.backend.backend == BackendKind::Ur10;
-    let jobs = match (args.jobs, on_robot) {
-        (Some(j), true) if j != 1 => {
-            anyhow::bail!("--jobs {j}: a robot runs one episode at a time")
-        }
-        (Some(j), _) => j,
-        (None, true) => 1,
-        (None, false) => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    let jobs = args.backend.jobs(args.jobs)?;
     let plan = Plan {
         spec: spec.clone(),
         actions: args.actions,

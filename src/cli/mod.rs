@@ -11,6 +11,7 @@ pub mod plot;
 pub mod predict;
 pub mod pretrain;
 pub mod robot;
+pub mod rollout;
 pub mod sim;
 pub mod tasks;
 pub mod twin;

@@ -7,8 +7,9 @@ use crate::dataset::{
     DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, Layout, Metadata, Planned, Record, Shard,
     episode_ids, limits, open_for_writing, write_episode, write_manifest,
 };
+use crate::record::{Expected, record_episode};
 use crate::workers::for_each_parallel;
-use aurl_gym::{BackendFailure, RobotBackend, TaskSpec, trajectory};
+use aurl_gym::{RobotBackend, TaskSpec};
 use rand::SeedableRng;
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -207,56 +208,24 @@ fn run_episode<B: RobotBackend>(
     episode: usize,
 ) -> Result<(), CollectError> {
     let (action_id, repeat) = (episode / plan.repeats, episode % plan.repeats);
-    let fail =
-        |stage: &'static str,
-         fault: Option<aurl_gym::Fault>,
-         source: Box<dyn std::error::Error + Send + Sync>| CollectError::Episode {
-            episode,
-            action_id,
-            repeat,
-            stage,
-            fault,
-            source,
-        };
-    let refuse = |reason: String| fail("recording", None, reason.into());
     let action = &actions[action_id];
     let seed = episode_seed(plan.seed, episode);
-    let trajectory =
-        trajectory(&plan.spec, action).map_err(|e| fail("trajectory", None, Box::new(e)))?;
-    // Whatever fails, reset (moves too, on a robot) or execute, the arm is stopped before the
-    // error goes up; a failed stop is logged, the first error is the one reported.
-    let stopped = |backend: &mut B, stage: &'static str, e: B::Error| {
-        backend.stop_after_failure(&format!("episode {episode}'s {stage}"));
-        fail(stage, e.fault().cloned(), Box::new(e))
+    let expected = Expected {
+        sample_rate: metadata.sample_rate,
+        microphones: metadata.microphones.len(),
+        clip_samples: metadata.clip_samples,
     };
-    if let Err(e) = backend.reset(&plan.spec, seed) {
-        return Err(stopped(backend, "reset", e));
-    }
-    let result = match backend.execute(&trajectory) {
-        Ok(episode) => episode,
-        Err(e) => return Err(stopped(backend, "execute", e)),
-    };
-    let mut audio = result
-        .audio
-        .clone()
-        .ok_or_else(|| refuse("the backend recorded no audio".into()))?;
-    if audio.sample_rate != metadata.sample_rate {
-        return Err(refuse(format!(
-            "recorded at {} Hz for a dataset at {} Hz: refused, never relabelled",
-            audio.sample_rate, metadata.sample_rate
-        )));
-    }
-    if audio.channels.len() != metadata.microphones.len() {
-        return Err(refuse(format!(
-            "{} channels recorded for {} microphones",
-            audio.channels.len(),
-            metadata.microphones.len()
-        )));
-    }
-    // Every clip has the collection's length: a longer recording is cut, a shorter padded.
-    for c in &mut audio.channels {
-        c.resize(metadata.clip_samples, 0.0);
-    }
+    let (result, audio) =
+        record_episode(backend, &plan.spec, action, seed, &expected).map_err(|e| {
+            CollectError::Episode {
+                episode,
+                action_id,
+                repeat,
+                stage: e.stage,
+                fault: e.fault,
+                source: e.source,
+            }
+        })?;
     let mut record = Record {
         episode,
         action_id,

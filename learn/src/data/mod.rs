@@ -8,6 +8,8 @@
 //!   preset, equal to torchaudio's.
 //! - [`import`]: the public AuRL dataset (a folder per sample with `audio-clip.wav` and
 //!   `params.pt`) into a dataset, so that real recordings go through the same pipeline.
+//! - [`record`]: one episode executed and recorded as the dataset's clips are (the collector's
+//!   and the rollouts').
 //! - [`torchfile`]: reads the tensor `torch.save` wrote, without Python.
 //! - [`similarity`]: the paper's envelope-DTW audio distance, used to compare repeats, to
 //!   evaluate rollouts (Table 2) and as a reward.
@@ -16,6 +18,7 @@ pub mod collect;
 pub mod dataset;
 pub mod features;
 pub mod import;
+pub mod record;
 pub mod similarity;
 pub mod torchfile;
 pub(crate) mod workers;

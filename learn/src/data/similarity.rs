@@ -20,6 +20,50 @@ pub enum SimilarityError {
     Empty,
     #[error(transparent)]
     Resample(#[from] ResampleError),
+    #[error(
+        "{pairs} pairs of repeats: the normalisation needs at least two recordings of one action, and repeats that differ"
+    )]
+    NoSpread { pairs: usize },
+}
+
+/// The distances between recordings of the same action: what one more repeat scores, the
+/// scale [`normalised`] measures in.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RepeatStats {
+    pub mean: f64,
+    /// Population standard deviation.
+    pub std: f64,
+    pub pairs: usize,
+}
+
+impl RepeatStats {
+    /// The statistics of every pair of recordings within each group (one group per action).
+    pub fn of(groups: &[Vec<&Audio>], spec: &TaskSpec) -> Result<Self, SimilarityError> {
+        let mut distances = Vec::new();
+        for group in groups {
+            for (r, a) in group.iter().enumerate() {
+                for b in &group[r + 1..] {
+                    distances.push(audio_distance(a, b, spec)?);
+                }
+            }
+        }
+        Self::from_distances(&distances)
+    }
+
+    pub fn from_distances(distances: &[f64]) -> Result<Self, SimilarityError> {
+        let pairs = distances.len();
+        let mean = distances.iter().sum::<f64>() / pairs as f64;
+        let std = (distances.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / pairs as f64).sqrt();
+        if pairs == 0 || std.is_nan() || std <= 0.0 || !mean.is_finite() {
+            return Err(SimilarityError::NoSpread { pairs });
+        }
+        Ok(RepeatStats { mean, std, pairs })
+    }
+
+    /// `distance` on this scale: 0 is a typical repeat's distance, 1 one spread further.
+    pub fn normalise(&self, distance: f64) -> f64 {
+        normalised(distance, self.mean, self.std)
+    }
 }
 
 /// The signed maximum of `signal` over windows of `frame` samples every `hop`, from the first
@@ -121,6 +165,23 @@ mod tests {
             .sum::<f64>()
             .sqrt();
         assert!(dtw(&x, &y) < euclid);
+    }
+
+    #[test]
+    fn repeat_statistics_are_the_mean_and_population_spread_of_the_pairs() {
+        let stats = RepeatStats::from_distances(&[1.0, 2.0, 3.0, 6.0]).unwrap();
+        assert_eq!(stats.mean, 3.0);
+        assert!((stats.std - 3.5f64.sqrt()).abs() < 1e-12);
+        assert_eq!(stats.normalise(3.0), 0.0);
+        assert!((stats.normalise(3.0 + stats.std) - 1.0).abs() < 1e-12);
+        assert!(matches!(
+            RepeatStats::from_distances(&[]),
+            Err(SimilarityError::NoSpread { pairs: 0 })
+        ));
+        assert!(matches!(
+            RepeatStats::from_distances(&[2.0, 2.0]),
+            Err(SimilarityError::NoSpread { pairs: 2 })
+        ));
     }
 
     #[test]

@@ -14,6 +14,7 @@
 //! model selection on its test set is not reproduced).
 
 use super::config::{CropSize, PretrainConfig};
+use super::predictions::{PredictionRow, Predictions};
 use super::{DatasetRecord, RunDir, RunError, io};
 use crate::dataset::{Layout, Metadata, Split, read_manifest, read_metadata};
 use crate::features::{ChannelStats, FeatureCache, Preset, load_or_build};
@@ -29,7 +30,6 @@ use aurl_models::{EncoderConfig, Regressor, ResNetish18};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The rows of Table 1 this module computes.
@@ -492,7 +492,34 @@ pub fn evaluate(
     let scored: Vec<Vec<f64>> = executable.iter().map(|a| scaler.normalise(a)).collect();
     let error = mse(&truth, &scored)?;
     let path = dir.root().join("predictions.csv");
-    let csv = predictions_csv(&data, &test_actions, &executable, &truth, &scored);
+    let rows = data
+        .test
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            let episode = data.cache.episodes[i];
+            let (action_id, repeat) = data.metadata.place(episode);
+            PredictionRow {
+                episode,
+                action_id,
+                repeat,
+                truth: test_actions[k].clone(),
+                predicted: executable[k].clone(),
+                truth_normalised: truth[k].clone(),
+                predicted_normalised: scored[k].clone(),
+                squared_error: truth[k]
+                    .iter()
+                    .zip(&scored[k])
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum(),
+            }
+        })
+        .collect();
+    let csv = Predictions {
+        names: data.spec.action_space.names.clone(),
+        rows,
+    }
+    .to_csv();
     aurl_gym::wav::write_atomic(&path, csv.as_bytes()).map_err(io(&path))?;
     if let Some(model) = &model {
         let card = ModelCard {
@@ -529,50 +556,4 @@ pub fn evaluate(
 /// The encoder's input channels, from its first convolution's weight.
 fn encoder_channels(encoder: &ResNetish18) -> Option<usize> {
     encoder.conv1.weight.val().dims().get(1).copied()
-}
-
-/// `predictions.csv`: one row per test episode. Written by hand: every field is a number or
-/// one of the task's action names (identifiers), so nothing needs quoting.
-fn predictions_csv(
-    data: &TaskData,
-    truth: &[Vec<f64>],
-    predicted: &[Vec<f64>],
-    truth_normalised: &[Vec<f64>],
-    predicted_normalised: &[Vec<f64>],
-) -> String {
-    let names = &data.spec.action_space.names;
-    let mut header = vec!["episode".to_string(), "action_id".into(), "repeat".into()];
-    for prefix in [
-        "true",
-        "predicted",
-        "true_normalised",
-        "predicted_normalised",
-    ] {
-        header.extend(names.iter().map(|n| format!("{prefix}_{n}")));
-    }
-    header.push("squared_error".into());
-    let mut out = header.join(",");
-    out.push('\n');
-    for (k, &i) in data.test.iter().enumerate() {
-        let episode = data.cache.episodes[i];
-        let (action_id, repeat) = data.metadata.place(episode);
-        let _ = write!(out, "{episode},{action_id},{repeat}");
-        for row in [
-            &truth[k],
-            &predicted[k],
-            &truth_normalised[k],
-            &predicted_normalised[k],
-        ] {
-            for v in row {
-                let _ = write!(out, ",{v}");
-            }
-        }
-        let e: f64 = truth_normalised[k]
-            .iter()
-            .zip(&predicted_normalised[k])
-            .map(|(a, b)| (a - b).powi(2))
-            .sum();
-        let _ = writeln!(out, ",{e}");
-    }
-    out
 }

@@ -13,6 +13,7 @@
 pub mod config;
 pub mod evaluate;
 pub mod predict;
+pub mod predictions;
 pub mod pretrain;
 
 pub use config::PretrainConfig;

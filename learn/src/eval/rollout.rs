@@ -1,0 +1,404 @@
+//! Table 2's rollouts. Each test recording of a dataset is a desired sound; each method has
+//! predicted, from it, an action (its `predictions.csv`); that action is executed through a
+//! [`RobotBackend`] (the simulator, or the robot: the stage takes the backend as the collector
+//! does) and recorded as the dataset's clips were, and the paper's audio distance between the
+//! produced and the desired sound is put on the scale of the distances between repeats of one
+//! action ([`RepeatStats`] over the test split's recordings): 0 is as close as a repeat of the
+//! desired recording's own action comes, 1 one spread further.
+//!
+//! Every method's rollout of an episode runs from the same reset seed, so that methods differ
+//! by their actions and not by the backend's randomness (common random numbers). The true
+//! action can be rolled out as a reference row (`truth`), which checks the scale: it is one
+//! more repeat, so its mean normalised distance is near 0.
+//!
+//! The stage writes, under its directory: `repeats.json` (the scale), per method and episode
+//! `METHOD/NNNNNN.wav` (the produced sound, 16-bit as the dataset's) and `METHOD/NNNNNN.json`
+//! (its action, seed and distance), `rollouts.csv` (one row per method and test episode) and
+//! `summary.json` (per method the mean and spread of the normalised distance). An episode whose
+//! files are there for the same action and seed is not run again, so a killed stage resumes
+//! where it stopped.
+
+use crate::collect::episode_seed;
+use crate::dataset::{DatasetError, DatasetLock, Layout, Metadata, read_metadata, read_split};
+use crate::record::{EpisodeError, Expected, record_episode};
+use crate::similarity::{RepeatStats, SimilarityError, audio_distance};
+use crate::train::run::RunError;
+use crate::train::run::predictions::Predictions;
+use crate::workers::for_each_parallel;
+use aurl_gym::{Audio, RobotBackend, TaskSpec, WavFormat, read_wav, write_atomic, write_wav};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use thiserror::Error;
+
+/// The name of the reference row that rolls out each test recording's own action.
+pub const TRUTH: &str = "truth";
+
+#[derive(Debug, Error)]
+pub enum RolloutError {
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error(transparent)]
+    Similarity(#[from] SimilarityError),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{0}")]
+    Wav(#[from] aurl_gym::WavError),
+    #[error("{method}'s predictions: {detail}")]
+    Predictions { method: String, detail: String },
+    #[error("{method}, episode {episode}: {source}")]
+    Episode {
+        method: String,
+        episode: usize,
+        #[source]
+        source: EpisodeError,
+    },
+    #[error("backend: {source}")]
+    Backend {
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    #[error("{0}")]
+    Config(String),
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> RolloutError + '_ {
+    move |source| RolloutError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// One method's actions, by test episode (task units, executable).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MethodActions {
+    pub method: String,
+    pub actions: BTreeMap<usize, Vec<f64>>,
+}
+
+impl MethodActions {
+    /// The predicted actions of a predictions file, under `method`.
+    pub fn predicted(method: &str, predictions: &Predictions) -> Self {
+        MethodActions {
+            method: method.to_string(),
+            actions: predictions
+                .rows
+                .iter()
+                .map(|r| (r.episode, r.predicted.clone()))
+                .collect(),
+        }
+    }
+
+    /// The reference row: each test recording's own action.
+    pub fn truth(predictions: &Predictions) -> Self {
+        MethodActions {
+            method: TRUTH.to_string(),
+            actions: predictions
+                .rows
+                .iter()
+                .map(|r| (r.episode, r.truth.clone()))
+                .collect(),
+        }
+    }
+}
+
+/// What the stage needs besides the methods.
+#[derive(Clone, Debug)]
+pub struct RolloutPlan {
+    /// The dataset whose test split holds the desired sounds.
+    pub dataset: PathBuf,
+    /// Where the stage writes.
+    pub out: PathBuf,
+    /// Seeds the resets: episode `e` of every method runs from `episode_seed(seed, e)`.
+    pub seed: u64,
+    pub jobs: usize,
+}
+
+/// One rollout.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rollout {
+    pub method: String,
+    pub episode: usize,
+    pub action_id: usize,
+    pub repeat: usize,
+    pub action: Vec<f64>,
+    pub seed: u64,
+    /// The paper's raw distance between the produced and the desired sound.
+    pub distance: f64,
+    /// On the repeats' scale.
+    pub normalised: f64,
+}
+
+/// One method's row of Table 2.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MethodSummary {
+    pub method: String,
+    pub episodes: usize,
+    /// Mean normalised distance over the test episodes.
+    pub mean: f64,
+    /// Its population standard deviation over the episodes.
+    pub std: f64,
+    pub mean_raw_distance: f64,
+}
+
+/// What the stage computed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RolloutSummary {
+    pub task: String,
+    pub repeats: RepeatStats,
+    pub methods: Vec<MethodSummary>,
+}
+
+/// The stage's sidecar of one rollout: what it was run with, to know it again.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Done {
+    action: Vec<f64>,
+    seed: u64,
+    distance: f64,
+}
+
+/// The scale: the distances between every pair of recordings of one test action.
+pub fn test_repeat_stats(
+    layout: &Layout,
+    metadata: &Metadata,
+    test_episodes: &[usize],
+    spec: &TaskSpec,
+) -> Result<RepeatStats, RolloutError> {
+    let mut groups: BTreeMap<usize, Vec<Audio>> = BTreeMap::new();
+    for &e in test_episodes {
+        let audio = read_wav(&layout.audio(e))?;
+        groups.entry(metadata.place(e).0).or_default().push(audio);
+    }
+    let groups: Vec<Vec<&Audio>> = groups.values().map(|g| g.iter().collect()).collect();
+    Ok(RepeatStats::of(&groups, spec)?)
+}
+
+/// Rolls out every method's action for every test episode of the plan's dataset through
+/// backends made by `make_backend` (one per job), and writes the stage's files.
+pub fn rollouts<B, F>(
+    plan: &RolloutPlan,
+    methods: &[MethodActions],
+    make_backend: F,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<RolloutSummary, RolloutError>
+where
+    B: RobotBackend + Send,
+    F: Fn() -> Result<B, B::Error>,
+{
+    let layout = Layout::new(&plan.dataset);
+    let _reader = DatasetLock::shared(&plan.dataset)?;
+    let metadata = read_metadata(&layout)?;
+    let spec = metadata.spec().map_err(|detail| {
+        RolloutError::Config(format!("{}: {detail}", layout.metadata().display()))
+    })?;
+    let split = read_split(&layout)?;
+    let test: BTreeSet<usize> = split.test_episodes.iter().copied().collect();
+    if test.is_empty() {
+        return Err(RolloutError::Config(format!(
+            "{}: the split has no test episodes",
+            plan.dataset.display()
+        )));
+    }
+    let mut names = BTreeSet::new();
+    for m in methods {
+        if !names.insert(m.method.as_str()) || m.method.is_empty() || m.method.contains(['/', ','])
+        {
+            return Err(RolloutError::Config(format!(
+                "method names must be unique, non-empty and free of '/' and ',': {:?}",
+                m.method
+            )));
+        }
+        let theirs: BTreeSet<usize> = m.actions.keys().copied().collect();
+        if theirs != test {
+            let missing = test.difference(&theirs).count();
+            let extra = theirs.difference(&test).count();
+            return Err(RolloutError::Predictions {
+                method: m.method.clone(),
+                detail: format!(
+                    "not this dataset's test split: {missing} of its {} test episodes missing, {extra} episodes not in it (predictions of another dataset or split?)",
+                    test.len()
+                ),
+            });
+        }
+        for (episode, action) in &m.actions {
+            spec.check_action(action)
+                .map_err(|e| RolloutError::Predictions {
+                    method: m.method.clone(),
+                    detail: format!("episode {episode}: {e}"),
+                })?;
+        }
+    }
+    std::fs::create_dir_all(&plan.out).map_err(io(&plan.out))?;
+    let _writer = DatasetLock::exclusive(&plan.out, "aurl rollout")?;
+
+    let repeats = test_repeat_stats(&layout, &metadata, &split.test_episodes, &spec)?;
+    let path = plan.out.join("repeats.json");
+    let text = serde_json::to_string_pretty(&repeats).expect("statistics serialise");
+    write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
+
+    let expected = Expected {
+        sample_rate: metadata.sample_rate,
+        microphones: metadata.microphones.len(),
+        clip_samples: metadata.clip_samples,
+    };
+    let items: Vec<(usize, usize)> = (0..methods.len())
+        .flat_map(|m| test.iter().map(move |&e| (m, e)))
+        .collect();
+    let mut distances: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    let mut todo = Vec::new();
+    for &(m, e) in &items {
+        let dir = plan.out.join(&methods[m].method);
+        let seed = episode_seed(plan.seed, e);
+        match done(&dir, e) {
+            Some(d) if d.action == methods[m].actions[&e] && d.seed == seed => {
+                distances.insert((m, e), d.distance);
+            }
+            _ => todo.push((m, e)),
+        }
+    }
+    for m in methods {
+        let dir = plan.out.join(&m.method);
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    }
+    let total = items.len();
+    let count = AtomicUsize::new(total - todo.len());
+    progress(count.load(Ordering::Relaxed), total);
+    let jobs = plan.jobs.clamp(1, todo.len().max(1));
+    let backends = (0..jobs)
+        .map(|_| {
+            make_backend().map_err(|e| RolloutError::Backend {
+                source: Box::new(e),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let found = Mutex::new(Vec::new());
+    for_each_parallel(
+        backends,
+        &todo,
+        |backend, &(m, e)| {
+            let method = &methods[m];
+            let seed = episode_seed(plan.seed, e);
+            let action = &method.actions[&e];
+            let (_, audio) =
+                record_episode(backend, &spec, action, seed, &expected).map_err(|source| {
+                    RolloutError::Episode {
+                        method: method.method.clone(),
+                        episode: e,
+                        source,
+                    }
+                })?;
+            let dir = plan.out.join(&method.method);
+            let wav = dir.join(format!("{e:06}.wav"));
+            // The produced sound is compared as the dataset keeps sound: 16-bit.
+            write_wav(&wav, &audio, WavFormat::Pcm16)?;
+            let produced = read_wav(&wav)?;
+            let desired = read_wav(&layout.audio(e))?;
+            let distance = audio_distance(&produced, &desired, &spec)?;
+            let sidecar = Done {
+                action: action.clone(),
+                seed,
+                distance,
+            };
+            let path = dir.join(format!("{e:06}.json"));
+            let text = serde_json::to_string_pretty(&sidecar).expect("rollouts serialise");
+            write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
+            found
+                .lock()
+                .expect("no worker panics holding it")
+                .push(((m, e), distance));
+            Ok::<(), RolloutError>(())
+        },
+        &|| progress(count.fetch_add(1, Ordering::Relaxed) + 1, total),
+    )?;
+    distances.extend(found.into_inner().expect("workers are done"));
+
+    let rows: Vec<Rollout> = items
+        .iter()
+        .map(|&(m, e)| {
+            let (action_id, repeat) = metadata.place(e);
+            let distance = distances[&(m, e)];
+            Rollout {
+                method: methods[m].method.clone(),
+                episode: e,
+                action_id,
+                repeat,
+                action: methods[m].actions[&e].clone(),
+                seed: episode_seed(plan.seed, e),
+                distance,
+                normalised: repeats.normalise(distance),
+            }
+        })
+        .collect();
+    let path = plan.out.join("rollouts.csv");
+    let csv = rollouts_csv(&spec.action_space.names, &rows);
+    write_atomic(&path, csv.as_bytes()).map_err(io(&path))?;
+    let summary = RolloutSummary {
+        task: spec.name.to_string(),
+        repeats,
+        methods: methods
+            .iter()
+            .map(|m| summarise(&m.method, &rows))
+            .collect(),
+    };
+    let path = plan.out.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).expect("summaries serialise");
+    write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
+    Ok(summary)
+}
+
+/// The rollout of episode `e` already in `dir`, if its files are whole.
+fn done(dir: &Path, e: usize) -> Option<Done> {
+    if !dir.join(format!("{e:06}.wav")).is_file() {
+        return None;
+    }
+    let text = std::fs::read_to_string(dir.join(format!("{e:06}.json"))).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+fn summarise(method: &str, rows: &[Rollout]) -> MethodSummary {
+    let mine: Vec<&Rollout> = rows.iter().filter(|r| r.method == method).collect();
+    let n = mine.len() as f64;
+    let mean = mine.iter().map(|r| r.normalised).sum::<f64>() / n;
+    let std = (mine
+        .iter()
+        .map(|r| (r.normalised - mean).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    MethodSummary {
+        method: method.to_string(),
+        episodes: mine.len(),
+        mean,
+        std,
+        mean_raw_distance: mine.iter().map(|r| r.distance).sum::<f64>() / n,
+    }
+}
+
+/// `rollouts.csv`: numbers and identifiers only, as `predictions.csv`.
+fn rollouts_csv(names: &[String], rows: &[Rollout]) -> String {
+    let mut out = String::from("method,episode,action_id,repeat");
+    for n in names {
+        let _ = write!(out, ",action_{n}");
+    }
+    out.push_str(",seed,distance,normalised\n");
+    for r in rows {
+        let _ = write!(
+            out,
+            "{},{},{},{}",
+            r.method, r.episode, r.action_id, r.repeat
+        );
+        for v in &r.action {
+            let _ = write!(out, ",{v}");
+        }
+        let _ = writeln!(out, ",{},{},{}", r.seed, r.distance, r.normalised);
+    }
+    out
+}

@@ -1,0 +1,141 @@
+//! `aurl rollout`: Table 2's stage for one task. Each method's predicted action for each test
+//! recording is executed (in simulation, or on a UR10 with `--backend ur10`) and recorded; the
+//! produced sound's distance to the desired one is put on the scale of the distances between
+//! repeats of one action.
+
+use super::backend::{BackendArgs, BackendKind};
+use anyhow::{Context, Result, bail};
+use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
+use aurl_learn::train::run::predictions;
+use aurl_real::backend::RealBackend;
+use aurl_sim::{SimBackend, SimConfig};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct RolloutArgs {
+    /// The dataset whose test split holds the desired sounds (the one the methods were scored on).
+    #[arg(long)]
+    dataset: PathBuf,
+    /// A method's evaluation directory (or its `predictions.csv`), as `NAME=PATH` or `PATH`
+    /// (named after the directory); once per method.
+    #[arg(long = "method", required = true)]
+    methods: Vec<String>,
+    /// Leave out the reference row that rolls out each test recording's own action (the
+    /// scale's check: it is one more repeat, so its mean is near 0).
+    #[arg(long)]
+    no_truth: bool,
+    /// Where the stage writes; rerunning the same command there resumes it.
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the resets (each episode's is the same for every method).
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Parallel simulations; a robot is one.
+    #[arg(long)]
+    jobs: Option<usize>,
+    #[command(flatten)]
+    backend: BackendArgs,
+}
+
+/// `NAME=PATH` or `PATH`: the name, and the predictions file.
+fn method(text: &str) -> Result<(String, PathBuf)> {
+    let (name, path) = match text.split_once('=') {
+        Some((name, path)) => (name.to_string(), PathBuf::from(path)),
+        None => {
+            let path = PathBuf::from(text);
+            let dir = if path.is_dir() {
+                path.clone()
+            } else {
+                path.parent().map(Path::to_path_buf).unwrap_or_default()
+            };
+            let name = dir
+                .file_name()
+                .and_then(|n| n.to_str())
+                .with_context(|| format!("--method {text}: give it a name, as NAME=PATH"))?
+                .to_string();
+            (name, path)
+        }
+    };
+    let file = if path.is_dir() {
+        path.join("predictions.csv")
+    } else {
+        path
+    };
+    Ok((name, file))
+}
+
+pub fn run(args: RolloutArgs) -> Result<()> {
+    let mut methods = Vec::new();
+    let mut truth = None;
+    for text in &args.methods {
+        let (name, file) = method(text)?;
+        let p = predictions::read(&file)?;
+        methods.push(MethodActions::predicted(&name, &p));
+        // The true actions are every file's; the reference row goes last, so that a file that
+        // does not fit is named by its own method.
+        truth.get_or_insert_with(|| MethodActions::truth(&p));
+    }
+    if !args.no_truth {
+        methods.extend(truth);
+    }
+    let jobs = args.backend.jobs(args.jobs)?;
+    let plan = RolloutPlan {
+        dataset: args.dataset.clone(),
+        out: args.out.clone(),
+        seed: args.seed,
+        jobs,
+    };
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template(
+            "rollouts [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
+        )
+        .expect("the template is valid")
+        .progress_chars("=> "),
+    );
+    let progress = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let summary = if args.backend.backend == BackendKind::Ur10 {
+        let metadata =
+            aurl_learn::dataset::read_metadata(&aurl_learn::dataset::Layout::new(&args.dataset))?;
+        let spec = match metadata.spec() {
+            Ok(spec) => spec,
+            Err(e) => bail!("{}: {e}", args.dataset.display()),
+        };
+        let real = args.backend.real_config(&spec)?;
+        rollouts(
+            &plan,
+            &methods,
+            || RealBackend::connect(real.clone()),
+            &progress,
+        )?
+    } else {
+        let config = SimConfig {
+            keep_contact_samples: false,
+            assets: args.backend.assets(),
+            ..SimConfig::default()
+        };
+        rollouts(
+            &plan,
+            &methods,
+            || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
+            &progress,
+        )?
+    };
+    bar.finish_and_clear();
+    println!(
+        "{}: normalised distance to the desired sound (0: a repeat's; {} pairs of repeats, raw {:.4} +- {:.4})",
+        summary.task, summary.repeats.pairs, summary.repeats.mean, summary.repeats.std
+    );
+    for m in &summary.methods {
+        println!(
+            "  {:<16} {:>8.3} +- {:.3}  ({} episodes)",
+            m.method, m.mean, m.std, m.episodes
+        );
+    }
+    println!("{}", args.out.join("rollouts.csv").display());
+    Ok(())
+}
