@@ -402,3 +402,51 @@ fn every_method_writes_its_test_predictions_and_score() {
         }
     }
 }
+
+#[test]
+fn a_train_subset_keeps_every_repeat_of_its_actions_and_a_subset_too_large_is_refused() {
+    let data = dataset("subset");
+    let d = data.display().to_string();
+    let oracle = |n: &str, seed: &str, tag: &str| {
+        let out_dir = scratch("learning", &format!("subset-{n}-{seed}-{tag}"));
+        let out = aurl([
+            "baseline",
+            "oracle",
+            "--preset",
+            "reference-code",
+            "--dataset",
+            &d,
+            "--out",
+            &out_dir.display().to_string(),
+            "--train-actions",
+            n,
+            "--seed",
+            seed,
+        ]);
+        (out, out_dir)
+    };
+    // The fixture's train split: two actions of three repeats.
+    for (n, episodes) in [("1", 3), ("2", 6)] {
+        let (out, dir) = oracle(n, "0", "size");
+        assert!(out.status.success(), "{}", text(&out));
+        let result: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap())
+                .unwrap();
+        assert_eq!(result["train_episodes"], episodes, "{n} actions");
+    }
+    // One seed, one subset: the same predictions twice.
+    let (a, b) = (oracle("1", "5", "a"), oracle("1", "5", "b"));
+    assert!(a.0.status.success() && b.0.status.success());
+    assert_eq!(
+        std::fs::read(a.1.join("predictions.csv")).unwrap(),
+        std::fs::read(b.1.join("predictions.csv")).unwrap()
+    );
+    for n in ["0", "3"] {
+        let (out, _) = oracle(n, "0", "refused");
+        assert_fails_naming(
+            &out,
+            "a subset the split cannot give",
+            &[&format!("train_actions {n}"), "2 unique actions"],
+        );
+    }
+}

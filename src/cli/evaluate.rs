@@ -40,6 +40,10 @@ pub struct EvalArgs {
     /// Seeds the fresh networks, the data order, the crops and Random's draws.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Train on only this many of the train split's unique actions (all their repeats),
+    /// drawn by --seed: the data-scaling figure's points.
+    #[arg(long)]
+    train_actions: Option<usize>,
     /// Workers for the feature cache, where it must be computed.
     #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
     jobs: usize,
@@ -117,6 +121,7 @@ fn config(eval: &EvalArgs, method: Method, pretrained: Option<PathBuf>) -> Resul
         lr: eval.lr,
         weight_decay: eval.weight_decay,
         seed: eval.seed,
+        train_actions: eval.train_actions,
         ..EvalConfig::paper(method, absolute(&eval.dataset)?, eval.epochs)
     })
 }

@@ -28,8 +28,11 @@ use crate::train::views::Pool;
 use aurl_gym::TaskSpec;
 use aurl_models::{EncoderConfig, Regressor, ResNetish18};
 use burn::tensor::Device;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
 /// The rows of Table 1 this module computes.
@@ -96,6 +99,11 @@ pub struct EvalConfig {
     /// Sup+Aug's crop: resized back to the input's size by default, so that its train and test
     /// inputs are alike.
     pub crop_size: CropSize,
+    /// Train on the recordings of only this many of the train split's unique actions, drawn
+    /// by `seed` (the same ones for every method at one seed): the data-scaling figure's
+    /// points. All of them when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_actions: Option<usize>,
 }
 
 impl EvalConfig {
@@ -114,6 +122,7 @@ impl EvalConfig {
             weight_decay: p.weight_decay,
             seed: 0,
             crop_size: CropSize::SameSize,
+            train_actions: None,
         }
     }
 
@@ -178,6 +187,10 @@ pub struct EpochMetrics {
     pub loss: f32,
 }
 
+/// Mixed into the seed of the train subset's draw, so that it is not the stream the same
+/// seed gives the networks' initialisation or Random's draws.
+const TRAIN_SUBSET_STREAM: u64 = 0x7472_6169_6e73_6574;
+
 /// A task's dataset, its split and its actions, as every method reads them.
 pub struct TaskData {
     pub spec: TaskSpec,
@@ -191,6 +204,28 @@ pub struct TaskData {
 }
 
 impl TaskData {
+    /// Keeps, of the train split, the recordings of `n` of its unique actions, drawn by
+    /// `seed` (every repeat of each kept action). The draw depends only on the split and the
+    /// seed, so every method at one seed trains on the same recordings, and the `n` kept at
+    /// one size are the first `n` of the same shuffled order as at every other size: a larger
+    /// subset contains the smaller ones.
+    pub fn keep_train_actions(&mut self, n: usize, seed: u64) -> Result<(), RunError> {
+        let available = self.split.train_actions.len();
+        if n == 0 || n > available {
+            return Err(RunError::Config(format!(
+                "train_actions {n}: the train split has {available} unique actions (give 1 to {available})"
+            )));
+        }
+        let mut order = self.split.train_actions.clone();
+        order.sort_unstable();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ TRAIN_SUBSET_STREAM));
+        let kept: BTreeSet<usize> = order[..n].iter().copied().collect();
+        let (cache, metadata) = (&self.cache, &self.metadata);
+        self.train
+            .retain(|&i| kept.contains(&metadata.place(cache.episodes[i]).0));
+        Ok(())
+    }
+
     pub fn load(
         dir: &Path,
         preset: &Preset,
@@ -343,7 +378,10 @@ pub fn evaluate(
     };
     let text = toml::to_string_pretty(config).expect("configurations serialise");
     let record = DatasetRecord::of(&config.dataset)?;
-    let data = TaskData::load(&config.dataset, &preset, jobs, &|_, _| {})?;
+    let mut data = TaskData::load(&config.dataset, &preset, jobs, &|_, _| {})?;
+    if let Some(n) = config.train_actions {
+        data.keep_train_actions(n, config.seed)?;
+    }
     // What can refuse the data is checked before the directory is claimed, so that a first
     // start that fails leaves nothing to hold the next one to.
     let trains_encoder = matches!(
