@@ -56,6 +56,9 @@ enum Command {
     /// Table 2's rollouts: each method's predicted actions executed and recorded, the sound's
     /// distance to the desired recording on the scale of repeats.
     Rollout(cli::rollout::RolloutArgs),
+    /// Beyond the paper: for each test recording, the simulated action whose sound comes
+    /// closest (cross-entropy method), an upper bound for Tables 1 and 2.
+    Search(cli::search::SearchArgs),
     /// An emulated UR10 controller backed by the simulator, on this machine's controller ports:
     /// RTDE, programs, the dashboard and a sound card, with faults to inject.
     Twin(cli::twin::TwinArgs),
@@ -93,5 +96,6 @@ fn main() -> Result<()> {
         Command::Baseline(args) => cli::evaluate::baseline(args),
         Command::Predict(args) => cli::predict::run(args),
         Command::Rollout(args) => cli::rollout::run(args),
+        Command::Search(args) => cli::search::run(args),
     }
 }

@@ -1,7 +1,8 @@
 //! Table 2's rollouts on a small simulated dataset (shaking, 24 actions x 3 repeats, 8 held
 //! out): the scale is the repeats' (a rollout of each desired recording's own action scores
 //! like one more repeat, near 0), a random train action scores worse, the oracle's nearest
-//! train action in between; every figure in `rollouts.csv` is recomputed from the sounds the
+//! train action in between, and the search on a small budget finds actions that sound closer
+//! than random ones; every figure in `rollouts.csv` is recomputed from the sounds the
 //! stage wrote; the same command again runs nothing and changes nothing; predictions that do
 //! not fit the dataset are refused, naming why.
 
@@ -81,6 +82,28 @@ fn rollouts_score_on_the_repeats_scale_and_resume_without_rerunning() {
             "reference-code",
         ]);
     }
+    // Search on a small budget: two generations of eight candidates per desired sound.
+    let search = [
+        "search",
+        "--dataset",
+        &data,
+        "--out",
+        &p("search"),
+        "--budget",
+        "16",
+        "--population",
+        "8",
+        "--jobs",
+        "2",
+    ];
+    println!("{}", run(&search));
+    let found = std::fs::read(Path::new(&p("search")).join("predictions.csv")).unwrap();
+    run(&search);
+    assert_eq!(
+        std::fs::read(Path::new(&p("search")).join("predictions.csv")).unwrap(),
+        found,
+        "a finished search resumes to the same actions"
+    );
     let out = p("rollouts");
     let args = [
         "rollout",
@@ -90,6 +113,8 @@ fn rollouts_score_on_the_repeats_scale_and_resume_without_rerunning() {
         &p("random"),
         "--method",
         &format!("nearest={}", p("oracle")),
+        "--method",
+        &p("search"),
         "--out",
         &out,
         "--jobs",
@@ -100,8 +125,8 @@ fn rollouts_score_on_the_repeats_scale_and_resume_without_rerunning() {
     let table = rows(out);
     assert_eq!(
         table.len(),
-        3 * 24,
-        "truth, random and nearest x 24 test episodes"
+        4 * 24,
+        "random, nearest, search and truth x 24 test episodes"
     );
 
     // The scale: the repeats of the test actions, as the library computes it.
@@ -119,6 +144,8 @@ fn rollouts_score_on_the_repeats_scale_and_resume_without_rerunning() {
     );
     assert!(random > truth + 1.0, "random {random} vs truth {truth}");
     assert!(nearest < random, "nearest {nearest} vs random {random}");
+    let search = mean_of(&table, "search");
+    assert!(search < random, "search {search} vs random {random}");
 
     // Every figure again from the files: the produced sound against the desired recording.
     let spec = aurl_gym::TaskId::Shaking.spec();

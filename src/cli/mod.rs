@@ -12,6 +12,7 @@ pub mod predict;
 pub mod pretrain;
 pub mod robot;
 pub mod rollout;
+pub mod search;
 pub mod sim;
 pub mod tasks;
 pub mod twin;

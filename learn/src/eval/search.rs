@@ -1,0 +1,393 @@
+//! Search: an upper bound only a simulator allows. For each desired sound (each test
+//! recording), the cross-entropy method looks for the action whose simulated sound is closest
+//! to it by the paper's audio distance, within a budget of simulated episodes; the action it
+//! finds is then treated as any method's prediction: scored against the true action (Table 1)
+//! and rolled out afresh (Table 2), so that the minimum over its noisy evaluations never
+//! flatters it. It says how close any method that predicts an action from sound could come.
+//!
+//! CEM works in the box-normalised action space ([0, 1] per dimension): each generation draws
+//! `population` points from independent normals (mean 0.5 and spread 0.3 at first), clamped
+//! to the box and projected into the task's space (integer dimensions rounded half-up), runs
+//! each from a reset and keeps the best `elite` fraction, whose mean and spread become the next
+//! generation's (the spread never below [`MIN_SPREAD`], so integer dimensions can still move).
+//! Seeded: the candidates and every reset are functions of the seed and the episode. Derivative-
+//! free by necessity: the simulator's sound is not differentiable in the action.
+//!
+//! The stage writes `predictions.csv` (as an evaluation does: true and found actions, task
+//! units and normalised by the train split's range), `result.json` (its MSE) and per episode
+//! `search/NNNNNN.json` (the best action, its distance, the evaluations), which lets a killed
+//! search resume where it stopped.
+
+use super::rollout::RolloutError;
+use crate::collect::episode_seed;
+use crate::dataset::{DatasetLock, Layout, read_manifest, read_metadata, read_split};
+use crate::record::{Expected, record_episode};
+use crate::similarity::audio_distance;
+use crate::train::actions::{ActionScaler, mse};
+use crate::train::run::predictions::{PredictionRow, Predictions};
+use crate::workers::for_each_parallel;
+use aurl_gym::{Audio, RobotBackend, Space, TaskSpec, WavFormat, decode_wav, encode_wav, read_wav};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The smallest spread CEM keeps per dimension (box-normalised units).
+pub const MIN_SPREAD: f64 = 0.02;
+
+/// Mixed into the seed of the resets and draws, so that the search's resets are not the
+/// rollouts' (which use the same seed argument).
+const SEARCH_STREAM: u64 = 0x7365_6172_6368_0000;
+
+/// The search's settings; all of them key its per-episode results.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SearchConfig {
+    /// Simulated episodes per desired sound.
+    pub budget: usize,
+    /// Candidates per generation.
+    pub population: usize,
+    /// The fraction of each generation kept to fit the next.
+    pub elite: f64,
+    pub seed: u64,
+}
+
+impl SearchConfig {
+    fn check(&self) -> Result<(), String> {
+        if self.population < 2 || self.budget < self.population {
+            return Err(format!(
+                "population {} and budget {}: at least 2 candidates a generation, and a budget of at least one generation",
+                self.population, self.budget
+            ));
+        }
+        if !(self.elite > 0.0 && self.elite <= 1.0) {
+            return Err(format!("elite {}: a fraction in (0, 1]", self.elite));
+        }
+        Ok(())
+    }
+
+    fn elites(&self) -> usize {
+        ((self.elite * self.population as f64).ceil() as usize).clamp(1, self.population)
+    }
+}
+
+/// What the search found for one desired sound.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Found {
+    pub config: SearchConfig,
+    pub action: Vec<f64>,
+    /// The best distance among the evaluations (biased low: it is a minimum over noise).
+    pub distance: f64,
+    /// Every candidate's distance, in the order run.
+    pub evaluations: Vec<f64>,
+}
+
+/// The action of `u` (box-normalised) in `space`, projected.
+fn action_of(space: &Space, u: &[f64]) -> Vec<f64> {
+    let x: Vec<f64> = u
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| space.low[i] + v.clamp(0.0, 1.0) * (space.high[i] - space.low[i]))
+        .collect();
+    space.project(&x)
+}
+
+/// The sound as the dataset keeps it (16-bit), so that candidates compare as recordings do.
+fn as_recorded(audio: &Audio) -> Result<Audio, String> {
+    decode_wav(&encode_wav(audio, WavFormat::Pcm16)?)
+}
+
+/// CEM for the action whose sound under `backend` is closest to `desired`.
+pub fn search_one<B: RobotBackend>(
+    backend: &mut B,
+    spec: &TaskSpec,
+    desired: &Audio,
+    expected: &Expected,
+    config: &SearchConfig,
+    episode: usize,
+) -> Result<Found, RolloutError> {
+    let space = &spec.action_space;
+    let dim = space.names.len();
+    let stream = config.seed ^ SEARCH_STREAM;
+    let mut rng = ChaCha8Rng::seed_from_u64(episode_seed(stream, episode));
+    let (mut mean, mut spread) = (vec![0.5; dim], vec![0.3; dim]);
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut evaluations = Vec::with_capacity(config.budget);
+    while evaluations.len() < config.budget {
+        let size = config.population.min(config.budget - evaluations.len());
+        let mut generation = Vec::with_capacity(size);
+        for _ in 0..size {
+            let u: Vec<f64> = (0..dim)
+                .map(|i| {
+                    let normal = Normal::new(mean[i], spread[i]).expect("a finite spread");
+                    normal.sample(&mut rng)
+                })
+                .collect();
+            let action = action_of(space, &u);
+            let seed = episode_seed(stream, episode * config.budget + evaluations.len());
+            let (_, audio) =
+                record_episode(backend, spec, &action, seed, expected).map_err(|source| {
+                    RolloutError::Episode {
+                        method: "search".into(),
+                        episode,
+                        source,
+                    }
+                })?;
+            let audio = as_recorded(&audio).map_err(RolloutError::Config)?;
+            let d = audio_distance(&audio, desired, spec)?;
+            evaluations.push(d);
+            if best.as_ref().is_none_or(|(b, _)| d < *b) {
+                best = Some((d, action.clone()));
+            }
+            generation.push((d, space.normalise(&action)));
+        }
+        generation.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let elites = &generation[..config.elites().min(generation.len())];
+        for i in 0..dim {
+            let m = elites.iter().map(|(_, u)| u[i]).sum::<f64>() / elites.len() as f64;
+            let v =
+                elites.iter().map(|(_, u)| (u[i] - m).powi(2)).sum::<f64>() / elites.len() as f64;
+            mean[i] = m;
+            spread[i] = v.sqrt().max(MIN_SPREAD);
+        }
+    }
+    let (distance, action) = best.expect("a budget of at least one generation");
+    Ok(Found {
+        config: config.clone(),
+        action,
+        distance,
+        evaluations,
+    })
+}
+
+/// The search's stage over every test recording of `dataset`, into `out`.
+pub struct SearchPlan {
+    pub dataset: PathBuf,
+    pub out: PathBuf,
+    pub config: SearchConfig,
+    pub jobs: usize,
+}
+
+/// Runs the search for every test episode (one backend per job) and writes the stage's files;
+/// returns the found actions as predictions.
+pub fn search<B, F>(
+    plan: &SearchPlan,
+    make_backend: F,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Predictions, RolloutError>
+where
+    B: RobotBackend + Send,
+    F: Fn() -> Result<B, B::Error>,
+{
+    plan.config.check().map_err(RolloutError::Config)?;
+    let layout = Layout::new(&plan.dataset);
+    let _reader = DatasetLock::shared(&plan.dataset)?;
+    let metadata = read_metadata(&layout)?;
+    let spec = metadata.spec().map_err(|detail| {
+        RolloutError::Config(format!("{}: {detail}", layout.metadata().display()))
+    })?;
+    let split = read_split(&layout)?;
+    let records = read_manifest(&layout, &metadata)?;
+    let action_of_episode: BTreeMap<usize, Vec<f64>> = records
+        .iter()
+        .map(|r| (r.episode, r.action.clone()))
+        .collect();
+    let actions_of = |episodes: &[usize]| -> Result<Vec<Vec<f64>>, RolloutError> {
+        episodes
+            .iter()
+            .map(|e| {
+                action_of_episode.get(e).cloned().ok_or_else(|| {
+                    RolloutError::Config(format!("episode {e} of the split has no manifest row"))
+                })
+            })
+            .collect()
+    };
+    let train = actions_of(&split.train_episodes)?;
+    let test = actions_of(&split.test_episodes)?;
+    if test.is_empty() {
+        return Err(RolloutError::Config(format!(
+            "{}: the split has no test episodes",
+            plan.dataset.display()
+        )));
+    }
+    let scaler = ActionScaler::fit(&train).map_err(|e| RolloutError::Config(e.to_string()))?;
+    let expected = Expected {
+        sample_rate: metadata.sample_rate,
+        microphones: metadata.microphones.len(),
+        clip_samples: metadata.clip_samples,
+    };
+    let folder = plan.out.join("search");
+    std::fs::create_dir_all(&folder).map_err(|source| RolloutError::Io {
+        path: folder.display().to_string(),
+        source,
+    })?;
+    let _writer = DatasetLock::exclusive(&plan.out, "aurl search")?;
+    let sidecar = |e: usize| folder.join(format!("{e:06}.json"));
+    let mut found: BTreeMap<usize, Found> = BTreeMap::new();
+    let mut todo = Vec::new();
+    for &e in &split.test_episodes {
+        let there = std::fs::read_to_string(sidecar(e))
+            .ok()
+            .and_then(|t| serde_json::from_str::<Found>(&t).ok());
+        match there {
+            Some(f) if f.config == plan.config => {
+                found.insert(e, f);
+            }
+            _ => todo.push(e),
+        }
+    }
+    let total = split.test_episodes.len();
+    let count = AtomicUsize::new(total - todo.len());
+    progress(count.load(Ordering::Relaxed), total);
+    let backends = (0..plan.jobs.clamp(1, todo.len().max(1)))
+        .map(|_| {
+            make_backend().map_err(|e| RolloutError::Backend {
+                source: Box::new(e),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let new = Mutex::new(Vec::new());
+    for_each_parallel(
+        backends,
+        &todo,
+        |backend, &e| {
+            let desired = read_wav(&layout.audio(e))?;
+            let f = search_one(backend, &spec, &desired, &expected, &plan.config, e)?;
+            let path = sidecar(e);
+            let text = serde_json::to_string_pretty(&f).expect("results serialise");
+            aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| RolloutError::Io {
+                path: path.display().to_string(),
+                source,
+            })?;
+            new.lock()
+                .expect("no worker panics holding it")
+                .push((e, f));
+            Ok::<(), RolloutError>(())
+        },
+        &|| progress(count.fetch_add(1, Ordering::Relaxed) + 1, total),
+    )?;
+    found.extend(new.into_inner().expect("workers are done"));
+
+    let rows: Vec<PredictionRow> = split
+        .test_episodes
+        .iter()
+        .zip(&test)
+        .map(|(&e, truth)| {
+            let (action_id, repeat) = metadata.place(e);
+            let predicted = found[&e].action.clone();
+            let (t, p) = (scaler.normalise(truth), scaler.normalise(&predicted));
+            PredictionRow {
+                episode: e,
+                action_id,
+                repeat,
+                truth: truth.clone(),
+                squared_error: t.iter().zip(&p).map(|(a, b)| (a - b).powi(2)).sum(),
+                predicted,
+                truth_normalised: t,
+                predicted_normalised: p,
+            }
+        })
+        .collect();
+    let truth: Vec<Vec<f64>> = rows.iter().map(|r| r.truth_normalised.clone()).collect();
+    let predicted: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| r.predicted_normalised.clone())
+        .collect();
+    let error = mse(&truth, &predicted).map_err(|e| RolloutError::Config(e.to_string()))?;
+    let predictions = Predictions {
+        names: spec.action_space.names.clone(),
+        rows,
+    };
+    let write = |name: &str, text: String| {
+        let path = plan.out.join(name);
+        aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| RolloutError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    };
+    write("predictions.csv", predictions.to_csv())?;
+    let result = SearchResult {
+        method: "search".into(),
+        task: spec.name.to_string(),
+        mse: error,
+        test_episodes: total,
+        train_episodes: split.train_episodes.len(),
+        config: plan.config.clone(),
+        mean_best_distance: found.values().map(|f| f.distance).sum::<f64>() / total as f64,
+    };
+    write(
+        "result.json",
+        serde_json::to_string_pretty(&result).expect("results serialise"),
+    )?;
+    Ok(predictions)
+}
+
+/// `result.json` of a search: its MSE on the test split, as an evaluation's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SearchResult {
+    pub method: String,
+    pub task: String,
+    pub mse: f64,
+    pub test_episodes: usize,
+    pub train_episodes: usize,
+    pub config: SearchConfig,
+    /// The mean of the best distances found (biased low; the rollouts give the fair figure).
+    pub mean_best_distance: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candidates_are_projected_into_the_space() {
+        let spec = aurl_gym::TaskId::Shaking.spec();
+        let space = &spec.action_space;
+        // Below, inside and beyond the box; the count dimension rounded half-up.
+        let a = action_of(space, &[-0.5, 0.5, 2.0]);
+        assert_eq!(a[0], space.low[0]);
+        assert!((a[1] - (space.low[1] + space.high[1]) / 2.0).abs() < 1e-12);
+        assert_eq!(a[2], space.high[2]);
+        assert!(spec.check_action(&a).is_ok());
+        let mid = action_of(space, &[0.0, 0.0, 0.5]);
+        assert_eq!(
+            mid[2],
+            (space.low[2] + 0.5 * (space.high[2] - space.low[2]) + 0.5).floor()
+        );
+    }
+
+    #[test]
+    fn settings_that_cannot_search_are_refused() {
+        let ok = SearchConfig {
+            budget: 16,
+            population: 8,
+            elite: 0.25,
+            seed: 0,
+        };
+        assert!(ok.check().is_ok());
+        assert_eq!(ok.elites(), 2);
+        for bad in [
+            SearchConfig {
+                population: 1,
+                ..ok.clone()
+            },
+            SearchConfig {
+                budget: 4,
+                ..ok.clone()
+            },
+            SearchConfig {
+                elite: 0.0,
+                ..ok.clone()
+            },
+            SearchConfig {
+                elite: f64::NAN,
+                ..ok.clone()
+            },
+        ] {
+            assert!(bad.check().is_err(), "{bad:?}");
+        }
+    }
+}
