@@ -18,11 +18,11 @@
 //! files are there for the same action and seed is not run again, so a killed stage resumes
 //! where it stopped.
 
+use super::{EvalError, io};
 use crate::collect::episode_seed;
-use crate::dataset::{DatasetError, DatasetLock, Layout, Metadata, read_metadata, read_split};
-use crate::record::{EpisodeError, Expected, record_episode};
-use crate::similarity::{RepeatStats, SimilarityError, audio_distance};
-use crate::train::run::RunError;
+use crate::dataset::{DatasetLock, Layout, Metadata, read_metadata, read_split};
+use crate::record::{Expected, record_episode};
+use crate::similarity::{RepeatStats, audio_distance};
 use crate::train::run::predictions::Predictions;
 use crate::workers::for_each_parallel;
 use aurl_gym::{Audio, RobotBackend, TaskSpec, WavFormat, read_wav, write_atomic, write_wav};
@@ -32,50 +32,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use thiserror::Error;
 
 /// The name of the reference row that rolls out each test recording's own action.
 pub const TRUTH: &str = "truth";
-
-#[derive(Debug, Error)]
-pub enum RolloutError {
-    #[error(transparent)]
-    Dataset(#[from] DatasetError),
-    #[error(transparent)]
-    Run(#[from] RunError),
-    #[error(transparent)]
-    Similarity(#[from] SimilarityError),
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("{0}")]
-    Wav(#[from] aurl_gym::WavError),
-    #[error("{method}'s predictions: {detail}")]
-    Predictions { method: String, detail: String },
-    #[error("{method}, episode {episode}: {source}")]
-    Episode {
-        method: String,
-        episode: usize,
-        #[source]
-        source: EpisodeError,
-    },
-    #[error("backend: {source}")]
-    Backend {
-        #[source]
-        source: Box<dyn std::error::Error + Send + Sync>,
-    },
-    #[error("{0}")]
-    Config(String),
-}
-
-fn io(path: &Path) -> impl Fn(std::io::Error) -> RolloutError + '_ {
-    move |source| RolloutError::Io {
-        path: path.display().to_string(),
-        source,
-    }
-}
 
 /// One method's actions, by test episode (task units, executable).
 #[derive(Clone, Debug, PartialEq)]
@@ -171,7 +130,7 @@ pub fn test_repeat_stats(
     metadata: &Metadata,
     test_episodes: &[usize],
     spec: &TaskSpec,
-) -> Result<RepeatStats, RolloutError> {
+) -> Result<RepeatStats, EvalError> {
     let mut groups: BTreeMap<usize, Vec<Audio>> = BTreeMap::new();
     for &e in test_episodes {
         let audio = read_wav(&layout.audio(e))?;
@@ -188,7 +147,7 @@ pub fn rollouts<B, F>(
     methods: &[MethodActions],
     make_backend: F,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<RolloutSummary, RolloutError>
+) -> Result<RolloutSummary, EvalError>
 where
     B: RobotBackend + Send,
     F: Fn() -> Result<B, B::Error>,
@@ -197,12 +156,12 @@ where
     let _reader = DatasetLock::shared(&plan.dataset)?;
     let metadata = read_metadata(&layout)?;
     let spec = metadata.spec().map_err(|detail| {
-        RolloutError::Config(format!("{}: {detail}", layout.metadata().display()))
+        EvalError::Config(format!("{}: {detail}", layout.metadata().display()))
     })?;
     let split = read_split(&layout)?;
     let test: BTreeSet<usize> = split.test_episodes.iter().copied().collect();
     if test.is_empty() {
-        return Err(RolloutError::Config(format!(
+        return Err(EvalError::Config(format!(
             "{}: the split has no test episodes",
             plan.dataset.display()
         )));
@@ -211,7 +170,7 @@ where
     for m in methods {
         if !names.insert(m.method.as_str()) || m.method.is_empty() || m.method.contains(['/', ','])
         {
-            return Err(RolloutError::Config(format!(
+            return Err(EvalError::Config(format!(
                 "method names must be unique, non-empty and free of '/' and ',': {:?}",
                 m.method
             )));
@@ -220,7 +179,7 @@ where
         if theirs != test {
             let missing = test.difference(&theirs).count();
             let extra = theirs.difference(&test).count();
-            return Err(RolloutError::Predictions {
+            return Err(EvalError::Predictions {
                 method: m.method.clone(),
                 detail: format!(
                     "not this dataset's test split: {missing} of its {} test episodes missing, {extra} episodes not in it (predictions of another dataset or split?)",
@@ -230,7 +189,7 @@ where
         }
         for (episode, action) in &m.actions {
             spec.check_action(action)
-                .map_err(|e| RolloutError::Predictions {
+                .map_err(|e| EvalError::Predictions {
                     method: m.method.clone(),
                     detail: format!("episode {episode}: {e}"),
                 })?;
@@ -274,7 +233,7 @@ where
     let jobs = plan.jobs.clamp(1, todo.len().max(1));
     let backends = (0..jobs)
         .map(|_| {
-            make_backend().map_err(|e| RolloutError::Backend {
+            make_backend().map_err(|e| EvalError::Backend {
                 source: Box::new(e),
             })
         })
@@ -289,7 +248,7 @@ where
             let action = &method.actions[&e];
             let (_, audio) =
                 record_episode(backend, &spec, action, seed, &expected).map_err(|source| {
-                    RolloutError::Episode {
+                    EvalError::Episode {
                         method: method.method.clone(),
                         episode: e,
                         source,
@@ -314,7 +273,7 @@ where
                 .lock()
                 .expect("no worker panics holding it")
                 .push(((m, e), distance));
-            Ok::<(), RolloutError>(())
+            Ok::<(), EvalError>(())
         },
         &|| progress(count.fetch_add(1, Ordering::Relaxed) + 1, total),
     )?;

@@ -18,7 +18,7 @@
 //! `search/NNNNNN.json` (the best action, its distance, the evaluations), which lets a killed
 //! search resume where it stopped.
 
-use super::rollout::RolloutError;
+use super::EvalError;
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetLock, Layout, read_manifest, read_metadata, read_split};
 use crate::record::{Expected, record_episode};
@@ -108,7 +108,7 @@ pub fn search_one<B: RobotBackend>(
     expected: &Expected,
     config: &SearchConfig,
     episode: usize,
-) -> Result<Found, RolloutError> {
+) -> Result<Found, EvalError> {
     let space = &spec.action_space;
     let dim = space.names.len();
     let stream = config.seed ^ SEARCH_STREAM;
@@ -130,13 +130,13 @@ pub fn search_one<B: RobotBackend>(
             let seed = episode_seed(stream, episode * config.budget + evaluations.len());
             let (_, audio) =
                 record_episode(backend, spec, &action, seed, expected).map_err(|source| {
-                    RolloutError::Episode {
+                    EvalError::Episode {
                         method: "search".into(),
                         episode,
                         source,
                     }
                 })?;
-            let audio = as_recorded(&audio).map_err(RolloutError::Config)?;
+            let audio = as_recorded(&audio).map_err(EvalError::Config)?;
             let d = audio_distance(&audio, desired, spec)?;
             evaluations.push(d);
             if best.as_ref().is_none_or(|(b, _)| d < *b) {
@@ -177,17 +177,17 @@ pub fn search<B, F>(
     plan: &SearchPlan,
     make_backend: F,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Predictions, RolloutError>
+) -> Result<Predictions, EvalError>
 where
     B: RobotBackend + Send,
     F: Fn() -> Result<B, B::Error>,
 {
-    plan.config.check().map_err(RolloutError::Config)?;
+    plan.config.check().map_err(EvalError::Config)?;
     let layout = Layout::new(&plan.dataset);
     let _reader = DatasetLock::shared(&plan.dataset)?;
     let metadata = read_metadata(&layout)?;
     let spec = metadata.spec().map_err(|detail| {
-        RolloutError::Config(format!("{}: {detail}", layout.metadata().display()))
+        EvalError::Config(format!("{}: {detail}", layout.metadata().display()))
     })?;
     let split = read_split(&layout)?;
     let records = read_manifest(&layout, &metadata)?;
@@ -195,12 +195,12 @@ where
         .iter()
         .map(|r| (r.episode, r.action.clone()))
         .collect();
-    let actions_of = |episodes: &[usize]| -> Result<Vec<Vec<f64>>, RolloutError> {
+    let actions_of = |episodes: &[usize]| -> Result<Vec<Vec<f64>>, EvalError> {
         episodes
             .iter()
             .map(|e| {
                 action_of_episode.get(e).cloned().ok_or_else(|| {
-                    RolloutError::Config(format!("episode {e} of the split has no manifest row"))
+                    EvalError::Config(format!("episode {e} of the split has no manifest row"))
                 })
             })
             .collect()
@@ -208,19 +208,19 @@ where
     let train = actions_of(&split.train_episodes)?;
     let test = actions_of(&split.test_episodes)?;
     if test.is_empty() {
-        return Err(RolloutError::Config(format!(
+        return Err(EvalError::Config(format!(
             "{}: the split has no test episodes",
             plan.dataset.display()
         )));
     }
-    let scaler = ActionScaler::fit(&train).map_err(|e| RolloutError::Config(e.to_string()))?;
+    let scaler = ActionScaler::fit(&train).map_err(|e| EvalError::Config(e.to_string()))?;
     let expected = Expected {
         sample_rate: metadata.sample_rate,
         microphones: metadata.microphones.len(),
         clip_samples: metadata.clip_samples,
     };
     let folder = plan.out.join("search");
-    std::fs::create_dir_all(&folder).map_err(|source| RolloutError::Io {
+    std::fs::create_dir_all(&folder).map_err(|source| EvalError::Io {
         path: folder.display().to_string(),
         source,
     })?;
@@ -244,7 +244,7 @@ where
     progress(count.load(Ordering::Relaxed), total);
     let backends = (0..plan.jobs.clamp(1, todo.len().max(1)))
         .map(|_| {
-            make_backend().map_err(|e| RolloutError::Backend {
+            make_backend().map_err(|e| EvalError::Backend {
                 source: Box::new(e),
             })
         })
@@ -258,14 +258,14 @@ where
             let f = search_one(backend, &spec, &desired, &expected, &plan.config, e)?;
             let path = sidecar(e);
             let text = serde_json::to_string_pretty(&f).expect("results serialise");
-            aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| RolloutError::Io {
+            aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| EvalError::Io {
                 path: path.display().to_string(),
                 source,
             })?;
             new.lock()
                 .expect("no worker panics holding it")
                 .push((e, f));
-            Ok::<(), RolloutError>(())
+            Ok::<(), EvalError>(())
         },
         &|| progress(count.fetch_add(1, Ordering::Relaxed) + 1, total),
     )?;
@@ -296,14 +296,14 @@ where
         .iter()
         .map(|r| r.predicted_normalised.clone())
         .collect();
-    let error = mse(&truth, &predicted).map_err(|e| RolloutError::Config(e.to_string()))?;
+    let error = mse(&truth, &predicted).map_err(|e| EvalError::Config(e.to_string()))?;
     let predictions = Predictions {
         names: spec.action_space.names.clone(),
         rows,
     };
     let write = |name: &str, text: String| {
         let path = plan.out.join(name);
-        aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| RolloutError::Io {
+        aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| EvalError::Io {
             path: path.display().to_string(),
             source,
         })

@@ -1,0 +1,421 @@
+//! The paper's Table 1 (test MSE) and Table 2 (normalised distance of rollouts), from the
+//! files the stages wrote: each cell the mean and the sample standard deviation over training
+//! seeds of one method on one task. Every figure is recomputed from the rows
+//! (`predictions.csv`: the normalised true and predicted actions; `rollouts.csv`: the
+//! normalised distances), never copied from a score file, so a table is only as good as the
+//! predictions it names. The paper's real-robot figures stand beside the simulated ones as
+//! rows of their own, labelled as such, never mixed into a cell.
+
+use super::EvalError;
+use crate::train::run::predictions;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The paper's task columns, in its order.
+pub const TASKS: [&str; 5] = [
+    "rattling",
+    "shaking",
+    "swatting",
+    "striking-horizontal",
+    "striking-vertical",
+];
+
+/// The paper's Table 1 on the real robot (MSE, normalised units), per method in [`TASKS`]'
+/// order.
+pub const PAPER_TABLE_1: [(&str, [f64; 5]); 10] = [
+    ("Random", [2.36, 2.61, 0.67, 1.10, 1.06]),
+    ("Oracle", [0.07, 0.07, 0.06, 0.31, 0.32]),
+    ("Sup", [0.25, 0.28, 0.09, 0.59, 0.45]),
+    ("Sup+Aug", [2.37, 2.19, 0.27, 0.76, 0.58]),
+    ("Pre. audio", [3.10, 4.19, 0.25, 0.65, 0.53]),
+    ("Pre. video", [2.30, 3.05, 0.05, 0.52, 0.48]),
+    ("AuRL", [0.12, 0.22, 0.02, 0.53, 0.39]),
+    ("AuRL+Act", [0.12, 0.23, 0.02, 0.58, 0.41]),
+    ("AuRL+AA", [0.14, 0.26, 0.01, 0.54, 0.38]),
+    ("AuRL+All", [0.12, 0.15, 0.01, 0.60, 0.43]),
+];
+
+/// The paper's Table 2 on the real robot (normalised DTW of rollouts).
+pub const PAPER_TABLE_2: [(&str, [f64; 5]); 6] = [
+    ("Random", [4.95, 8.33, 7.12, 6.05, 3.36]),
+    ("Oracle", [1.07, 7.61, 4.47, 3.24, 1.85]),
+    ("Sup", [1.10, 7.67, 5.86, 2.43, 2.53]),
+    ("Sup+Aug", [6.51, 8.22, 5.80, 3.81, 2.37]),
+    ("AuRL", [0.96, 7.76, 5.23, 2.35, 2.05]),
+    ("AuRL+AA", [0.97, 7.68, 4.98, 2.18, 2.13]),
+];
+
+/// One method's figure on one task at one seed, and the file it comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Entry {
+    pub task: String,
+    /// The row's label (the paper's: `AuRL`, `Sup+Aug`, ...).
+    pub method: String,
+    pub seed: u64,
+    /// `predictions.csv` (Table 1) or `rollouts.csv` (Table 2).
+    pub file: PathBuf,
+    /// Table 2: the method's name inside `rollouts.csv`.
+    #[serde(default)]
+    pub rollout_method: Option<String>,
+}
+
+/// A cell: the mean over seeds, their sample standard deviation (none for one seed), and the
+/// seeds' own figures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    pub mean: f64,
+    pub std: Option<f64>,
+    pub per_seed: Vec<(u64, f64)>,
+}
+
+impl Cell {
+    fn of(per_seed: Vec<(u64, f64)>) -> Self {
+        let n = per_seed.len() as f64;
+        let mean = per_seed.iter().map(|(_, v)| v).sum::<f64>() / n;
+        let std = (per_seed.len() > 1).then(|| {
+            (per_seed
+                .iter()
+                .map(|(_, v)| (v - mean).powi(2))
+                .sum::<f64>()
+                / (n - 1.0))
+                .sqrt()
+        });
+        Cell {
+            mean,
+            std,
+            per_seed,
+        }
+    }
+}
+
+/// A table: rows by method (in the order first given), columns by task (the paper's order,
+/// then any other).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Table {
+    pub title: String,
+    pub methods: Vec<String>,
+    pub tasks: Vec<String>,
+    pub cells: BTreeMap<String, BTreeMap<String, Cell>>,
+    /// The paper's real-robot rows, for the same tasks.
+    pub paper: Vec<(String, Vec<Option<f64>>)>,
+}
+
+/// Table 1 from each entry's `predictions.csv`: per seed, the squared error of the normalised
+/// actions summed over dimensions and averaged over the test episodes.
+pub fn table_1(entries: &[Entry]) -> Result<Table, EvalError> {
+    let figure = |e: &Entry| -> Result<f64, EvalError> {
+        let p = predictions::read(&e.file)?;
+        if p.rows.is_empty() {
+            return Err(EvalError::Config(format!(
+                "{}: no test rows",
+                e.file.display()
+            )));
+        }
+        let total: f64 = p
+            .rows
+            .iter()
+            .map(|r| {
+                r.truth_normalised
+                    .iter()
+                    .zip(&r.predicted_normalised)
+                    .map(|(t, q)| (t - q).powi(2))
+                    .sum::<f64>()
+            })
+            .sum();
+        Ok(total / p.rows.len() as f64)
+    };
+    build(
+        "Table 1: test MSE (normalised units; lower is better)",
+        entries,
+        figure,
+        &PAPER_TABLE_1,
+    )
+}
+
+/// Table 2 from each entry's `rollouts.csv`: per seed, the mean normalised distance of the
+/// method's rollouts.
+pub fn table_2(entries: &[Entry]) -> Result<Table, EvalError> {
+    let figure = |e: &Entry| -> Result<f64, EvalError> {
+        let name = e.rollout_method.as_deref().unwrap_or(&e.method);
+        let values = rollout_distances(&e.file, name)?;
+        if values.is_empty() {
+            return Err(EvalError::Config(format!(
+                "{}: no rollouts of {name}",
+                e.file.display()
+            )));
+        }
+        Ok(values.iter().sum::<f64>() / values.len() as f64)
+    };
+    build(
+        "Table 2: normalised distance of rollouts to the desired sound (0: a repeat's; lower is better)",
+        entries,
+        figure,
+        &PAPER_TABLE_2,
+    )
+}
+
+/// The normalised distances of `method`'s rows of a `rollouts.csv`.
+pub fn rollout_distances(path: &Path, method: &str) -> Result<Vec<f64>, EvalError> {
+    let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let bad = |detail: String| EvalError::Config(format!("{}: {detail}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| bad("empty".into()))?
+        .split(',')
+        .collect();
+    let column = header
+        .iter()
+        .position(|h| *h == "normalised")
+        .filter(|_| header.first() == Some(&"method"))
+        .ok_or_else(|| bad("not a rollouts file (no method and normalised columns)".into()))?;
+    let mut values = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != header.len() {
+            return Err(bad(format!("line {}: {} cells", k + 2, cells.len())));
+        }
+        if cells[0] == method {
+            let v: f64 = cells[column]
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite())
+                .ok_or_else(|| bad(format!("line {}: {:?}", k + 2, cells[column])))?;
+            values.push(v);
+        }
+    }
+    Ok(values)
+}
+
+fn build(
+    title: &str,
+    entries: &[Entry],
+    figure: impl Fn(&Entry) -> Result<f64, EvalError>,
+    paper: &[(&str, [f64; 5])],
+) -> Result<Table, EvalError> {
+    let mut methods: Vec<String> = Vec::new();
+    let mut tasks: Vec<String> = Vec::new();
+    let mut seeds: BTreeMap<(String, String), Vec<(u64, f64)>> = BTreeMap::new();
+    for e in entries {
+        if !methods.contains(&e.method) {
+            methods.push(e.method.clone());
+        }
+        if !tasks.contains(&e.task) {
+            tasks.push(e.task.clone());
+        }
+        let list = seeds.entry((e.method.clone(), e.task.clone())).or_default();
+        if list.iter().any(|(s, _)| *s == e.seed) {
+            return Err(EvalError::Config(format!(
+                "{} on {} at seed {} is given twice",
+                e.method, e.task, e.seed
+            )));
+        }
+        list.push((e.seed, figure(e)?));
+    }
+    let order = |t: &String| TASKS.iter().position(|p| p == t).unwrap_or(TASKS.len());
+    tasks.sort_by_key(order);
+    let mut cells: BTreeMap<String, BTreeMap<String, Cell>> = BTreeMap::new();
+    for ((method, task), list) in seeds {
+        cells
+            .entry(method)
+            .or_default()
+            .insert(task, Cell::of(list));
+    }
+    let paper = paper
+        .iter()
+        .map(|(m, row)| {
+            let values = tasks
+                .iter()
+                .map(|t| TASKS.iter().position(|p| p == t).map(|i| row[i]))
+                .collect();
+            (m.to_string(), values)
+        })
+        .collect();
+    Ok(Table {
+        title: title.to_string(),
+        methods,
+        tasks,
+        cells,
+        paper,
+    })
+}
+
+impl Table {
+    /// Long form, one row per figure: `source,method,task,mean,std,seeds`, the paper's rows
+    /// with source `paper (real robot)`.
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("source,method,task,mean,std,seeds\n");
+        for m in &self.methods {
+            for t in &self.tasks {
+                if let Some(c) = self.cells.get(m).and_then(|r| r.get(t)) {
+                    let std = c.std.map(|s| s.to_string()).unwrap_or_default();
+                    let _ = writeln!(
+                        out,
+                        "simulation,{m},{t},{},{std},{}",
+                        c.mean,
+                        c.per_seed.len()
+                    );
+                }
+            }
+        }
+        for (m, row) in &self.paper {
+            for (t, v) in self.tasks.iter().zip(row) {
+                if let Some(v) = v {
+                    let _ = writeln!(out, "paper (real robot),{m},{t},{v},,");
+                }
+            }
+        }
+        out
+    }
+
+    /// Two Markdown tables: the simulated figures (mean +- std over seeds), then the paper's.
+    pub fn to_markdown(&self) -> String {
+        let mut out = format!(
+            "### {}\n\nIn simulation (mean ± std over seeds):\n\n",
+            self.title
+        );
+        let header = |out: &mut String| {
+            let _ = writeln!(out, "| method | {} |", self.tasks.join(" | "));
+            let _ = writeln!(out, "|---|{}", "---|".repeat(self.tasks.len()));
+        };
+        header(&mut out);
+        for m in &self.methods {
+            let cells: Vec<String> = self
+                .tasks
+                .iter()
+                .map(|t| match self.cells.get(m).and_then(|r| r.get(t)) {
+                    Some(Cell {
+                        mean,
+                        std: Some(s),
+                        per_seed,
+                    }) => {
+                        format!("{mean:.3} ± {s:.3} ({})", per_seed.len())
+                    }
+                    Some(Cell { mean, .. }) => format!("{mean:.3} (1)"),
+                    None => "–".into(),
+                })
+                .collect();
+            let _ = writeln!(out, "| {m} | {} |", cells.join(" | "));
+        }
+        out.push_str("\nThe paper, on the real robot (not comparable cell by cell):\n\n");
+        header(&mut out);
+        for (m, row) in &self.paper {
+            let cells: Vec<String> = row
+                .iter()
+                .map(|v| v.map_or("–".into(), |v| format!("{v:.2}")))
+                .collect();
+            let _ = writeln!(out, "| {m} | {} |", cells.join(" | "));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::run::predictions::{PredictionRow, Predictions};
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("aurl-tables-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    fn predictions(path: &Path, pairs: &[(f64, f64)]) {
+        let rows = pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &(t, p))| PredictionRow {
+                episode: k,
+                action_id: k,
+                repeat: 0,
+                truth: vec![t],
+                predicted: vec![p],
+                truth_normalised: vec![t],
+                predicted_normalised: vec![p],
+                // Deliberately wrong: the table recomputes from the actions.
+                squared_error: 99.0,
+            })
+            .collect();
+        let p = Predictions {
+            names: vec!["v".into()],
+            rows,
+        };
+        std::fs::write(path, p.to_csv()).unwrap();
+    }
+
+    #[test]
+    fn cells_are_the_mean_and_sample_spread_over_seeds_of_the_recomputed_errors() {
+        // Seed 0: errors 0 and 1 -> 0.5. Seed 1: 0.25 and 0.25 -> 0.25.
+        let (a, b) = (scratch("a.csv"), scratch("b.csv"));
+        predictions(&a, &[(0.0, 0.0), (1.0, 0.0)]);
+        predictions(&b, &[(0.5, 0.0), (0.0, 0.5)]);
+        let entry = |seed, file: &Path, task: &str| Entry {
+            task: task.into(),
+            method: "AuRL".into(),
+            seed,
+            file: file.to_path_buf(),
+            rollout_method: None,
+        };
+        let t = table_1(&[
+            entry(0, &a, "shaking"),
+            entry(1, &b, "shaking"),
+            entry(0, &a, "rattling"),
+        ])
+        .unwrap();
+        // The paper's column order, whatever the entries' order.
+        assert_eq!(t.tasks, ["rattling", "shaking"]);
+        let c = &t.cells["AuRL"]["shaking"];
+        assert!((c.mean - 0.375).abs() < 1e-12);
+        assert!((c.std.unwrap() - (2.0f64 * 0.125f64.powi(2)).sqrt()).abs() < 1e-12);
+        assert_eq!(t.cells["AuRL"]["rattling"].std, None);
+        // The paper's rows for the same columns, apart.
+        assert_eq!(
+            t.paper[6],
+            ("AuRL".to_string(), vec![Some(0.12), Some(0.22)])
+        );
+        let md = t.to_markdown();
+        assert!(
+            md.contains("| AuRL | 0.500 (1) | 0.375 ± 0.177 (2) |"),
+            "{md}"
+        );
+        assert!(md.contains("| AuRL | 0.12 | 0.22 |"), "{md}");
+        let csv = t.to_csv();
+        assert!(csv.contains("simulation,AuRL,shaking,0.375,"), "{csv}");
+        assert!(
+            csv.contains("paper (real robot),AuRL,shaking,0.22,,"),
+            "{csv}"
+        );
+        // A seed given twice is refused.
+        let e = table_1(&[entry(0, &a, "shaking"), entry(0, &b, "shaking")]).unwrap_err();
+        assert!(e.to_string().contains("given twice"), "{e}");
+    }
+
+    #[test]
+    fn table_2_averages_one_method_s_normalised_distances() {
+        let path = scratch("rollouts.csv");
+        std::fs::write(
+            &path,
+            "method,episode,action_id,repeat,action_v,seed,distance,normalised\n\
+             probe,0,0,0,1,7,0.3,1.5\nprobe,1,0,1,1,7,0.2,0.5\ntruth,0,0,0,1,7,0.1,-0.5\n",
+        )
+        .unwrap();
+        let t = table_2(&[Entry {
+            task: "shaking".into(),
+            method: "AuRL".into(),
+            seed: 0,
+            file: path.clone(),
+            rollout_method: Some("probe".into()),
+        }])
+        .unwrap();
+        assert!((t.cells["AuRL"]["shaking"].mean - 1.0).abs() < 1e-12);
+        assert_eq!(rollout_distances(&path, "truth").unwrap(), vec![-0.5]);
+        std::fs::write(&path, "a,b\n").unwrap();
+        assert!(rollout_distances(&path, "probe").is_err());
+    }
+}
