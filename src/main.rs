@@ -2,6 +2,8 @@
 //! layer over the crates, in a file of its own under `cli/`.
 
 mod cli;
+mod protocol;
+mod report;
 mod twin;
 
 use anyhow::Result;
@@ -20,7 +22,8 @@ struct Args {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Runs the pipeline end to end on its embedded defaults (for now: every task on a few actions).
+    /// The whole pipeline on embedded defaults, in minutes on a CPU: collection, BYOL, the probe
+    /// and the baselines over three seeds, the search, the rollouts and the report.
     Demo(cli::demo::DemoArgs),
     /// Lists the five tasks with their action spaces, microphones and clip lengths.
     Tasks(cli::tasks::TasksArgs),
@@ -59,6 +62,9 @@ enum Command {
     /// Beyond the paper: for each test recording, the simulated action whose sound comes
     /// closest (cross-entropy method), an upper bound for Tables 1 and 2.
     Search(cli::search::SearchArgs),
+    /// The paper's whole protocol at the demo's or the paper's scale: every stage cached,
+    /// Tables 1 and 2, the data-scaling figure and the report.
+    Reproduce(cli::reproduce::ReproduceArgs),
     /// An emulated UR10 controller backed by the simulator, on this machine's controller ports:
     /// RTDE, programs, the dashboard and a sound card, with faults to inject.
     Twin(cli::twin::TwinArgs),
@@ -97,5 +103,6 @@ fn main() -> Result<()> {
         Command::Predict(args) => cli::predict::run(args),
         Command::Rollout(args) => cli::rollout::run(args),
         Command::Search(args) => cli::search::run(args),
+        Command::Reproduce(args) => cli::reproduce::run(args),
     }
 }

@@ -1,54 +1,32 @@
-//! `aurl demo`: the whole pipeline on its embedded defaults. While the pipeline is being built it
-//! simulates every task on a few random actions and reports what happened and how loud the
-//! microphones recorded it.
+//! `aurl demo`: the whole pipeline on embedded defaults, in minutes on a laptop's CPU: a small
+//! collection in the simulator, a width-reduced BYOL, the probe and the baselines over three
+//! seeds, the search, the rollouts, the data-scaling points, and the report, whose path it
+//! prints at the end. It is `aurl reproduce --scale demo`.
 
-use super::sim::simulate;
+use super::device::DeviceArgs;
+use super::reproduce::execute;
+use crate::protocol::{Protocol, Scale};
 use anyhow::Result;
-use aurl_gym::TaskId;
-use aurl_sim::{SimBackend, SimConfig};
 use clap::Args;
-use rand::SeedableRng;
+use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct DemoArgs {
-    /// Episodes per task.
-    #[arg(long, default_value_t = 3)]
-    episodes: usize,
-    /// Seed of the action draws and episodes.
-    #[arg(long, default_value_t = 42)]
-    seed: u64,
+    /// Where the demo's stages and report go; the same command there resumes or reuses them.
+    #[arg(long, default_value = "aurl-demo")]
+    out: PathBuf,
+    /// Parallel simulations and feature workers.
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    jobs: usize,
+    #[command(flatten)]
+    device: DeviceArgs,
 }
 
 pub fn run(args: DemoArgs) -> Result<()> {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
-    let mut backend = SimBackend::new(SimConfig::default());
-    for task in TaskId::ALL {
-        let spec = task.spec();
-        println!("== {} ({})", spec.name, spec.title);
-        for k in 0..args.episodes {
-            let action = spec.sample_action(&mut rng);
-            let (_, report) = simulate(&mut backend, &spec, &action, args.seed + k as u64)?;
-            let c = &report.contacts;
-            let first = c
-                .first_strike
-                .map_or("none".to_string(), |t| format!("{t:.3} s"));
-            let at = c.strike_centroid.map_or(String::new(), |p| {
-                format!(" around ({:.2}, {:.2}, {:.2}) m", p[0], p[1], p[2])
-            });
-            let levels = report
-                .audio
-                .iter()
-                .map(|a| format!("{:.0}", a.peak_dbfs))
-                .collect::<Vec<_>>()
-                .join("/");
-            println!(
-                "  {:<44} {:>4} strikes, {:.4} N s, first {first}{at}, peak {levels} dBFS  [{:.0} ms]",
-                format!("{:.3?}", report.action),
-                c.strikes,
-                c.strike_impulse,
-                report.wall_ms
-            );
-        }
-    }
-    Ok(())
+    execute(
+        &Protocol::of(Scale::Demo),
+        &args.out,
+        &args.device,
+        args.jobs,
+    )
 }

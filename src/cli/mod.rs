@@ -10,6 +10,7 @@ pub mod model;
 pub mod plot;
 pub mod predict;
 pub mod pretrain;
+pub mod reproduce;
 pub mod robot;
 pub mod rollout;
 pub mod search;

@@ -1,5 +1,5 @@
-//! PNG plots of audio: per channel, the waveform and a spectrogram (plotters, with an embedded
-//! font so that no system font library is needed).
+//! PNG plots (plotters, with an embedded font so that no system font library is needed): audio
+//! (per channel, the waveform and a spectrogram), loss curves and the data-scaling figure.
 
 use anyhow::{Result, anyhow};
 use aurl_gym::Audio;
@@ -158,6 +158,72 @@ pub fn plot_loss(path: &Path, title: &str, x_label: &str, points: &[(f64, f64)])
         c.configure_mesh().x_desc(x_label).y_desc("loss").draw()?;
         c.draw_series(LineSeries::new(finite, BLUE.stroke_width(1)))?;
     }
+    root.present()
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(())
+}
+
+/// One method's line of the data-scaling figure: (unique train actions, mean, spread) points.
+#[derive(Clone, Debug)]
+pub struct ScalingSeries {
+    pub label: String,
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// The data-scaling figure: test MSE against the number of unique training actions (log
+/// scale), one line per method, error bars of one spread over seeds.
+pub fn plot_scaling(path: &Path, title: &str, series: &[ScalingSeries]) -> Result<()> {
+    register_font();
+    let all: Vec<&(f64, f64, f64)> = series.iter().flat_map(|s| &s.points).collect();
+    let x_min = all.iter().map(|p| p.0).fold(f64::MAX, f64::min).max(1.0);
+    let x_max = all
+        .iter()
+        .map(|p| p.0)
+        .fold(1.0f64, f64::max)
+        .max(x_min * 1.5);
+    let y_max = all
+        .iter()
+        .map(|p| p.1 + p.2)
+        .fold(0.0f64, f64::max)
+        .max(1e-3);
+    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x_min * 0.8..x_max * 1.25).log_scale(), 0.0..y_max * 1.1)?;
+    chart
+        .configure_mesh()
+        .x_desc("unique training actions")
+        .y_desc("test MSE (normalised)")
+        .draw()?;
+    for (k, s) in series.iter().enumerate() {
+        let colour = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                s.points.iter().map(|p| (p.0, p.1)),
+                colour.stroke_width(2),
+            ))?
+            .label(s.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        chart.draw_series(s.points.iter().map(|&(x, m, e)| {
+            ErrorBar::new_vertical(x, (m - e).max(0.0), m, m + e, colour.filled(), 8)
+        }))?;
+        chart.draw_series(
+            s.points
+                .iter()
+                .map(|&(x, m, _)| Circle::new((x, m), 4, colour.filled())),
+        )?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     root.present()
         .map_err(|e| anyhow!("{}: {e}", path.display()))?;
     Ok(())

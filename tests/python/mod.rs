@@ -1,6 +1,8 @@
 //! Loading a dataset with the Python script users read it with, where Python has what the
 //! script needs.
 
+#![allow(dead_code)] // each test file uses its own part of this
+
 use std::io::Write;
 use std::path::Path;
 use std::process::Command;

@@ -22,7 +22,9 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 use thiserror::Error;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
     Aurl,

@@ -1,0 +1,78 @@
+//! `aurl reproduce --scale demo|paper`: the paper's whole protocol (collection, pretraining,
+//! every method and seed, the search, the rollouts, the data-scaling evaluations), then the
+//! tables, the figure and the report; every stage cached, so a killed or changed run redoes
+//! only what is missing or changed.
+
+use super::device::DeviceArgs;
+use crate::protocol::{Protocol, Scale};
+use anyhow::{Context, Result};
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct ReproduceArgs {
+    /// `demo` (one task, minutes on a CPU) or `paper` (the paper's scale: a GPU's work).
+    #[arg(long, value_enum, default_value_t = Scale::Demo)]
+    pub scale: Scale,
+    /// A protocol of one's own (JSON, every field of `protocol.json` in a run's directory),
+    /// instead of the scale's.
+    #[arg(long, conflicts_with = "scale")]
+    pub protocol: Option<PathBuf>,
+    /// Where every stage, the tables and the report go; the same command there resumes.
+    #[arg(long, default_value = "aurl-reproduce")]
+    pub out: PathBuf,
+    /// Parallel simulations and feature workers.
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    pub jobs: usize,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+/// Runs `protocol` into `out` and writes the report; prints each stage's time and the
+/// report's path.
+pub fn execute(protocol: &Protocol, out: &Path, device: &DeviceArgs, jobs: usize) -> Result<()> {
+    let start = Instant::now();
+    let device = device.device()?;
+    let outcome = crate::protocol::run(protocol, out, &device, jobs)?;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let page = crate::report::write(&outcome, &command)?;
+    println!("{}", outcome.table_1.to_markdown());
+    println!("{}", outcome.table_2.to_markdown());
+    for f in crate::report::findings(&outcome) {
+        println!(
+            "- {}: {} ({})",
+            f.claim,
+            if f.holds { "holds" } else { "does not hold" },
+            f.numbers
+        );
+    }
+    // From 0.0: an empty sum of floats is -0.0.
+    let ran = outcome
+        .stages
+        .iter()
+        .filter(|s| s.ran)
+        .fold(0.0, |t, s| t + s.seconds);
+    println!(
+        "\n{} stages ({} ran, {:.1} s of work; the rest reused); {:.1} s in all",
+        outcome.stages.len(),
+        outcome.stages.iter().filter(|s| s.ran).count(),
+        ran,
+        start.elapsed().as_secs_f64()
+    );
+    println!("report: {}", page.display());
+    Ok(())
+}
+
+pub fn run(args: ReproduceArgs) -> Result<()> {
+    let protocol = match &args.protocol {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a protocol", path.display()))?
+        }
+        None => Protocol::of(args.scale),
+    };
+    execute(&protocol, &args.out, &args.device, args.jobs)
+}

@@ -1,0 +1,719 @@
+//! The paper's protocol as one command (`aurl reproduce`, and `aurl demo` at the demo scale):
+//! per task, collection and split; BYOL pretraining of each variant and seed; every method of
+//! Table 1 at every seed; the search; the rollouts of Table 2 at every seed; the data-scaling
+//! evaluations; then the tables, the figure and the report. Each step is a [`stage::Stages`]
+//! stage, cached by a fingerprint of its settings and of the stages it reads, so a killed or
+//! changed run redoes only what is missing or changed. The stages are the same functions the
+//! single commands call (`aurl collect`, `pretrain`, `probe`, ...), so a number in the report
+//! can be remade by hand with the command it names.
+
+pub mod stage;
+
+use crate::cli::plot::{ScalingSeries, plot_loss, plot_scaling};
+use anyhow::{Context, Result, bail};
+use aurl_learn::collect::{Plan, collect};
+use aurl_learn::dataset::{Shard, split};
+use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
+use aurl_learn::eval::search::{SearchConfig, SearchPlan, search};
+use aurl_learn::eval::tables::{Entry, Table, table_1, table_2};
+use aurl_learn::train::run::RunDir;
+use aurl_learn::train::run::config::{CropSize, PretrainConfig};
+use aurl_learn::train::run::evaluate::{EpochMetrics, EvalConfig, Method, evaluate};
+use aurl_learn::train::run::predictions;
+use aurl_learn::train::run::pretrain::{PretrainRun, StepMetrics};
+use aurl_learn::train::views::Variant;
+use aurl_sim::{SimBackend, SimConfig};
+use burn::tensor::Device;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+use stage::{Stage, Stages};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// How much of the protocol runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scale {
+    /// One task, a few hundred episodes, a width-0.125 encoder: minutes on 2 cores.
+    Demo,
+    /// The paper's: 5 tasks x 1 000 actions x 5 repeats, 1 000 BYOL epochs at batch 1 024,
+    /// the full-width encoder (a GPU's work).
+    Paper,
+}
+
+/// Every setting of a protocol run; all of it keys the stages.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Protocol {
+    pub scale: Scale,
+    pub tasks: Vec<String>,
+    pub actions: usize,
+    pub repeats: usize,
+    pub collect_seed: u64,
+    pub test_actions: usize,
+    pub split_seed: u64,
+    pub preset: String,
+    /// Training seeds: every learned method (and Random) runs once per seed.
+    pub seeds: Vec<u64>,
+    /// BYOL variants pretrained per task (`all`: once, over every task).
+    pub variants: Vec<Variant>,
+    pub width: f64,
+    pub pretrain_epochs: usize,
+    pub pretrain_batch: usize,
+    pub warmup_epochs: usize,
+    pub probe_epochs: usize,
+    pub probe_batch: usize,
+    pub probe_lr: f64,
+    pub supervised_epochs: usize,
+    pub supervised_batch: usize,
+    pub supervised_lr: f64,
+    /// The data-scaling figure's sizes (unique train actions) below the whole train split,
+    /// which is the figure's last point (Table 1's runs).
+    pub scaling_sizes: Vec<usize>,
+    pub search: SearchConfig,
+    pub rollout_seed: u64,
+}
+
+impl Protocol {
+    pub fn of(scale: Scale) -> Self {
+        match scale {
+            Scale::Demo => Protocol {
+                scale,
+                tasks: vec!["shaking".into()],
+                actions: 200,
+                repeats: 2,
+                collect_seed: 1,
+                test_actions: 40,
+                split_seed: 42,
+                preset: "reference-code".into(),
+                seeds: vec![0, 1, 2],
+                variants: vec![Variant::Aurl, Variant::Aa],
+                width: 0.125,
+                pretrain_epochs: 40,
+                pretrain_batch: 64,
+                warmup_epochs: 4,
+                probe_epochs: 300,
+                probe_batch: 64,
+                probe_lr: 1e-3,
+                supervised_epochs: 20,
+                supervised_batch: 64,
+                supervised_lr: 1e-3,
+                scaling_sizes: vec![20, 60],
+                search: SearchConfig {
+                    budget: 24,
+                    population: 8,
+                    elite: 0.25,
+                    seed: 11,
+                },
+                rollout_seed: 7,
+            },
+            Scale::Paper => Protocol {
+                scale,
+                tasks: aurl_learn::eval::tables::TASKS
+                    .iter()
+                    .map(|t| t.to_string())
+                    .collect(),
+                actions: 1000,
+                repeats: 5,
+                collect_seed: 0,
+                test_actions: 200,
+                split_seed: 42,
+                preset: "paper".into(),
+                seeds: vec![0, 1, 2],
+                variants: vec![Variant::Aurl, Variant::Act, Variant::Aa, Variant::All],
+                width: 1.0,
+                pretrain_epochs: 1000,
+                pretrain_batch: 1024,
+                warmup_epochs: 10,
+                probe_epochs: 100,
+                probe_batch: 1024,
+                probe_lr: 1e-4,
+                supervised_epochs: 100,
+                supervised_batch: 1024,
+                supervised_lr: 1e-4,
+                scaling_sizes: vec![25, 50, 100, 200, 400],
+                search: SearchConfig {
+                    budget: 64,
+                    population: 16,
+                    elite: 0.25,
+                    seed: 11,
+                },
+                rollout_seed: 7,
+            },
+        }
+    }
+}
+
+/// The rows of Table 1, in the paper's order: label, and how each is made.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Row {
+    Random,
+    Oracle,
+    Sup,
+    SupAug,
+    Aurl(Variant),
+}
+
+impl Row {
+    fn label(self) -> &'static str {
+        match self {
+            Row::Random => "Random",
+            Row::Oracle => "Oracle",
+            Row::Sup => "Sup",
+            Row::SupAug => "Sup+Aug",
+            Row::Aurl(Variant::Aurl) => "AuRL",
+            Row::Aurl(Variant::Act) => "AuRL+Act",
+            Row::Aurl(Variant::Aa) => "AuRL+AA",
+            Row::Aurl(Variant::All) => "AuRL+All",
+        }
+    }
+
+    fn slug(self) -> String {
+        self.label().to_lowercase().replace('+', "-")
+    }
+
+    /// Table 2's methods (the paper's), of those that ran.
+    fn rolled_out(self) -> bool {
+        !matches!(self, Row::Aurl(Variant::Act | Variant::All))
+    }
+}
+
+/// The label of the search's rows, marked as not the paper's.
+pub const SEARCH_LABEL: &str = "Search (sim. only)";
+
+/// Everything the report needs of a finished run.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub protocol: Protocol,
+    pub root: PathBuf,
+    pub table_1: Table,
+    pub table_2: Table,
+    /// Per task: the data-scaling points of each method (size, mean, spread).
+    pub scaling: BTreeMap<String, Vec<ScalingSeries>>,
+    /// Per task: the datasets' directories (for the report's sounds and fingerprints).
+    pub datasets: BTreeMap<String, PathBuf>,
+    /// Per task, seed 0's pretraining runs and evaluation directories by label.
+    pub runs: BTreeMap<String, BTreeMap<String, PathBuf>>,
+    pub stages: Vec<stage::StageLog>,
+}
+
+/// What one stage does, shown on the progress line.
+struct Progress {
+    bar: ProgressBar,
+}
+
+impl Progress {
+    fn new(total: usize) -> Self {
+        let bar = ProgressBar::new(total as u64).with_style(
+            ProgressStyle::with_template("[{bar:30}] stage {pos}/{len} {elapsed_precise} {msg}")
+                .expect("the template is valid")
+                .progress_chars("=> "),
+        );
+        Progress { bar }
+    }
+
+    fn stage(&self, name: &str) {
+        self.bar.set_message(name.to_string());
+    }
+
+    fn detail(&self, name: &str, detail: &str) {
+        self.bar.set_message(format!("{name}: {detail}"));
+    }
+
+    fn done(&self) {
+        self.bar.inc(1);
+    }
+}
+
+fn sim_backend() -> impl Fn() -> Result<SimBackend, aurl_sim::SimError> {
+    let config = SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    };
+    move || Ok(SimBackend::new(config.clone()))
+}
+
+/// Runs the protocol under `root`.
+pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Result<Outcome> {
+    if protocol.tasks.is_empty() || protocol.seeds.is_empty() {
+        bail!("the protocol needs at least one task and one seed");
+    }
+    std::fs::create_dir_all(root).with_context(|| format!("creating {}", root.display()))?;
+    let path = root.join("protocol.json");
+    let text = serde_json::to_string_pretty(protocol).expect("protocols serialise");
+    aurl_gym::write_atomic(&path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut stages = Stages::new(root);
+    let rows: Vec<Row> = [Row::Random, Row::Oracle, Row::Sup, Row::SupAug]
+        .into_iter()
+        .chain(protocol.variants.iter().map(|&v| Row::Aurl(v)))
+        .collect();
+    let tasks = protocol.tasks.len();
+    let seeds = protocol.seeds.len();
+    let pretrains = protocol
+        .variants
+        .iter()
+        .filter(|v| **v != Variant::All)
+        .count()
+        * tasks
+        + usize::from(protocol.variants.contains(&Variant::All));
+    let total = tasks
+        + pretrains * seeds
+        + tasks * rows.len() * seeds
+        + tasks
+        + tasks * seeds
+        + tasks * protocol.scaling_sizes.len() * 3 * seeds;
+    let progress = Progress::new(total);
+
+    // Collection and split, per task.
+    let mut data: BTreeMap<String, Stage> = BTreeMap::new();
+    for task in &protocol.tasks {
+        let spec = crate::cli::parse_task(task)?;
+        let name = format!("{task}/data");
+        progress.stage(&name);
+        let key = (
+            task,
+            protocol.actions,
+            protocol.repeats,
+            protocol.collect_seed,
+            protocol.test_actions,
+            protocol.split_seed,
+        );
+        let stage = stages.run(&name, &key, &[], |dir| {
+            let plan = Plan {
+                spec: spec.clone(),
+                actions: protocol.actions,
+                repeats: protocol.repeats,
+                seed: protocol.collect_seed,
+                shard: Shard::WHOLE,
+                jobs,
+                command: format!(
+                    "aurl collect --task {task} --actions {} --repeats {} --seed {}",
+                    protocol.actions, protocol.repeats, protocol.collect_seed
+                ),
+            };
+            collect(dir, &plan, sim_backend(), &|done, total| {
+                progress.detail(&name, &format!("episode {done}/{total}"));
+            })?;
+            split(dir, protocol.test_actions, protocol.split_seed)?;
+            Ok(())
+        })?;
+        progress.done();
+        data.insert(task.clone(), stage);
+    }
+
+    // Pretraining: per task and seed each variant; `all` once per seed over every task.
+    let mut pretrained: BTreeMap<(String, Variant, u64), Stage> = BTreeMap::new();
+    for &seed in &protocol.seeds {
+        for &variant in &protocol.variants {
+            let targets: Vec<Option<&String>> = if variant == Variant::All {
+                vec![None]
+            } else {
+                protocol.tasks.iter().map(Some).collect()
+            };
+            for target in targets {
+                let (name, upstream): (String, Vec<&Stage>) = match target {
+                    Some(task) => (
+                        format!("{task}/pretrain-{}-s{seed}", variant_name(variant)),
+                        vec![&data[task]],
+                    ),
+                    None => (format!("all/pretrain-all-s{seed}"), data.values().collect()),
+                };
+                progress.stage(&name);
+                let datasets: Vec<PathBuf> = upstream.iter().map(|s| s.dir.clone()).collect();
+                let mut config = PretrainConfig::paper(datasets, variant);
+                config.seed = seed;
+                config.data.preset = protocol.preset.clone();
+                config.model.width = protocol.width;
+                config.optim.epochs = protocol.pretrain_epochs;
+                config.optim.batch = protocol.pretrain_batch;
+                config.optim.warmup_epochs = protocol.warmup_epochs;
+                let key = config.to_toml();
+                let stage = stages.run(&name, &key, &upstream, |dir| {
+                    let run_dir = RunDir::new(dir);
+                    let mut run =
+                        PretrainRun::open(run_dir.clone(), config.clone(), jobs, &|_, _| {})?;
+                    let result = run.train(device, &mut |p| {
+                        progress.detail(
+                            &name,
+                            &format!("step {}/{}, loss {:.4}", p.step, p.total_steps, p.loss),
+                        );
+                    });
+                    let rows: Vec<StepMetrics> = run_dir.read_metrics()?;
+                    let points: Vec<(f64, f64)> = rows
+                        .iter()
+                        .map(|m| (m.step as f64, f64::from(m.loss)))
+                        .collect();
+                    plot_loss(
+                        &run_dir.loss_plot(),
+                        &format!("BYOL loss: {name}"),
+                        "step",
+                        &points,
+                    )?;
+                    result?;
+                    Ok(())
+                })?;
+                progress.done();
+                let tasks_of: Vec<String> = match target {
+                    Some(task) => vec![task.clone()],
+                    None => protocol.tasks.clone(),
+                };
+                for task in tasks_of {
+                    pretrained.insert((task, variant, seed), stage.clone());
+                }
+            }
+        }
+    }
+
+    // Table 1: every row, task and seed; and the scaling points.
+    let mut evaluated: BTreeMap<(String, String, u64), Stage> = BTreeMap::new();
+    let mut entries_1 = Vec::new();
+    let mut scaling_points: BTreeMap<(String, String, usize), Vec<(u64, PathBuf)>> =
+        BTreeMap::new();
+    for task in &protocol.tasks {
+        for &seed in &protocol.seeds {
+            for &row in &rows {
+                let mut sizes: Vec<Option<usize>> = vec![None];
+                if matches!(row, Row::Sup | Row::SupAug | Row::Aurl(Variant::Aurl)) {
+                    sizes.extend(protocol.scaling_sizes.iter().map(|&n| Some(n)));
+                }
+                for size in sizes {
+                    let suffix = size.map_or(String::new(), |n| format!("-n{n}"));
+                    let name = format!("{task}/eval-{}{suffix}-s{seed}", row.slug());
+                    progress.stage(&name);
+                    let (config, upstream) =
+                        eval_config(protocol, row, &data[task], &pretrained, task, seed, size);
+                    let key = toml::to_string(&config).expect("configurations serialise");
+                    let stage = stages.run(&name, &key, &upstream, |dir| {
+                        evaluate(
+                            RunDir::new(dir),
+                            &config,
+                            jobs,
+                            device,
+                            &mut |epoch, loss| {
+                                progress.detail(&name, &format!("epoch {epoch}, loss {loss:.4}"));
+                            },
+                        )?;
+                        if config.method.learns() {
+                            let dir = RunDir::new(dir);
+                            let rows: Vec<EpochMetrics> = dir.read_metrics()?;
+                            let points: Vec<(f64, f64)> = rows
+                                .iter()
+                                .map(|m| (m.epoch as f64, f64::from(m.loss)))
+                                .collect();
+                            plot_loss(
+                                &dir.loss_plot(),
+                                &format!("train loss: {name}"),
+                                "epoch",
+                                &points,
+                            )?;
+                        }
+                        Ok(())
+                    })?;
+                    progress.done();
+                    let file = stage.dir.join("predictions.csv");
+                    let label = row.label().to_string();
+                    match size {
+                        None => {
+                            entries_1.push(Entry {
+                                task: task.clone(),
+                                method: label.clone(),
+                                seed,
+                                file: file.clone(),
+                                rollout_method: None,
+                            });
+                            evaluated.insert((task.clone(), label, seed), stage);
+                        }
+                        Some(n) => scaling_points
+                            .entry((task.clone(), label, n))
+                            .or_default()
+                            .push((seed, file)),
+                    }
+                }
+            }
+        }
+    }
+
+    // The search, per task (seeded on its own: the same for every training seed).
+    let mut searched: BTreeMap<String, Stage> = BTreeMap::new();
+    for task in &protocol.tasks {
+        let name = format!("{task}/search");
+        progress.stage(&name);
+        let stage = stages.run(&name, &protocol.search, &[&data[task]], |dir| {
+            let plan = SearchPlan {
+                dataset: data[task].dir.clone(),
+                out: dir.to_path_buf(),
+                config: protocol.search.clone(),
+                jobs,
+            };
+            search(&plan, sim_backend(), &|done, total| {
+                progress.detail(&name, &format!("desired sound {done}/{total}"));
+            })?;
+            Ok(())
+        })?;
+        progress.done();
+        for &seed in &protocol.seeds {
+            entries_1.push(Entry {
+                task: task.clone(),
+                method: SEARCH_LABEL.into(),
+                seed,
+                file: stage.dir.join("predictions.csv"),
+                rollout_method: None,
+            });
+        }
+        searched.insert(task.clone(), stage);
+    }
+
+    // Table 2: per task and seed, the paper's methods and the search, rolled out.
+    let mut entries_2 = Vec::new();
+    for task in &protocol.tasks {
+        for &seed in &protocol.seeds {
+            let name = format!("{task}/rollouts-s{seed}");
+            progress.stage(&name);
+            let mut methods: Vec<(String, &Stage)> = rows
+                .iter()
+                .filter(|r| r.rolled_out())
+                .map(|r| {
+                    let label = r.label().to_string();
+                    let stage = &evaluated[&(task.clone(), label.clone(), seed)];
+                    (r.slug(), stage)
+                })
+                .collect();
+            methods.push(("search".into(), &searched[task]));
+            let mut upstream: Vec<&Stage> = methods.iter().map(|(_, s)| *s).collect();
+            upstream.push(&data[task]);
+            let key = (
+                protocol.rollout_seed,
+                methods.iter().map(|(m, _)| m.clone()).collect::<Vec<_>>(),
+            );
+            let stage = stages.run(&name, &key, &upstream, |dir| {
+                let mut actions = Vec::new();
+                let mut truth = None;
+                for (method, stage) in &methods {
+                    let p = predictions::read(&stage.dir.join("predictions.csv"))?;
+                    actions.push(MethodActions::predicted(method, &p));
+                    truth.get_or_insert_with(|| MethodActions::truth(&p));
+                }
+                actions.extend(truth);
+                let plan = RolloutPlan {
+                    dataset: data[task].dir.clone(),
+                    out: dir.to_path_buf(),
+                    seed: protocol.rollout_seed,
+                    jobs,
+                };
+                rollouts(&plan, &actions, sim_backend(), &|done, total| {
+                    progress.detail(&name, &format!("episode {done}/{total}"));
+                })?;
+                Ok(())
+            })?;
+            progress.done();
+            let file = stage.dir.join("rollouts.csv");
+            for r in rows.iter().filter(|r| r.rolled_out()) {
+                entries_2.push(Entry {
+                    task: task.clone(),
+                    method: r.label().into(),
+                    seed,
+                    file: file.clone(),
+                    rollout_method: Some(r.slug()),
+                });
+            }
+            entries_2.push(Entry {
+                task: task.clone(),
+                method: SEARCH_LABEL.into(),
+                seed,
+                file: file.clone(),
+                rollout_method: Some("search".into()),
+            });
+            entries_2.push(Entry {
+                task: task.clone(),
+                method: "Truth (a repeat)".into(),
+                seed,
+                file,
+                rollout_method: Some(aurl_learn::eval::rollout::TRUTH.into()),
+            });
+        }
+    }
+    progress.bar.finish_and_clear();
+
+    // Tables, the scaling figure: recomputed from the rows every time (cheap).
+    let table_1 = table_1(&entries_1)?;
+    let table_2 = table_2(&entries_2)?;
+    let tables = root.join("tables");
+    std::fs::create_dir_all(&tables)?;
+    // What each table was computed from, so that other code can recompute it
+    // (`scripts/check_tables.py`).
+    let entries = serde_json::json!({ "table_1": entries_1, "table_2": entries_2 });
+    aurl_gym::write_atomic(
+        &tables.join("entries.json"),
+        serde_json::to_string_pretty(&entries)
+            .expect("entries serialise")
+            .as_bytes(),
+    )?;
+    for (name, t) in [("table-1", &table_1), ("table-2", &table_2)] {
+        aurl_gym::write_atomic(&tables.join(format!("{name}.csv")), t.to_csv().as_bytes())?;
+        aurl_gym::write_atomic(
+            &tables.join(format!("{name}.md")),
+            t.to_markdown().as_bytes(),
+        )?;
+    }
+    let scaling = scaling_figures(protocol, &tables, &table_1, &scaling_points, &data)?;
+
+    let mut runs: BTreeMap<String, BTreeMap<String, PathBuf>> = BTreeMap::new();
+    let first = protocol.seeds[0];
+    for ((task, label, seed), stage) in &evaluated {
+        if *seed == first {
+            runs.entry(task.clone())
+                .or_default()
+                .insert(label.clone(), stage.dir.clone());
+        }
+    }
+    for ((task, variant, seed), stage) in &pretrained {
+        if *seed == first {
+            runs.entry(task.clone()).or_default().insert(
+                format!("pretrain-{}", variant_name(*variant)),
+                stage.dir.clone(),
+            );
+        }
+    }
+    Ok(Outcome {
+        protocol: protocol.clone(),
+        root: root.to_path_buf(),
+        table_1,
+        table_2,
+        scaling,
+        datasets: data
+            .iter()
+            .map(|(t, s)| (t.clone(), s.dir.clone()))
+            .collect(),
+        runs,
+        stages: stages.log.clone(),
+    })
+}
+
+fn variant_name(v: Variant) -> &'static str {
+    match v {
+        Variant::Aurl => "aurl",
+        Variant::Act => "act",
+        Variant::Aa => "aa",
+        Variant::All => "all",
+    }
+}
+
+/// The evaluation of `row` on `task` at `seed` (on `size` train actions, or all), and the
+/// stages it reads.
+fn eval_config<'a>(
+    protocol: &Protocol,
+    row: Row,
+    data: &'a Stage,
+    pretrained: &'a BTreeMap<(String, Variant, u64), Stage>,
+    task: &str,
+    seed: u64,
+    size: Option<usize>,
+) -> (EvalConfig, Vec<&'a Stage>) {
+    let (method, run) = match row {
+        Row::Random => (Method::Random, None),
+        Row::Oracle => (Method::Oracle, None),
+        Row::Sup => (Method::Supervised, None),
+        Row::SupAug => (Method::SupAug, None),
+        Row::Aurl(v) => (
+            Method::Probe,
+            Some(&pretrained[&(task.to_string(), v, seed)]),
+        ),
+    };
+    let (epochs, batch, lr) = match method {
+        Method::Probe => (
+            protocol.probe_epochs,
+            protocol.probe_batch,
+            protocol.probe_lr,
+        ),
+        _ => (
+            protocol.supervised_epochs,
+            protocol.supervised_batch,
+            protocol.supervised_lr,
+        ),
+    };
+    let mut config = EvalConfig::paper(method, data.dir.clone(), epochs);
+    config.preset = protocol.preset.clone();
+    config.pretrained = run.map(|s| s.dir.clone());
+    config.width = protocol.width;
+    // A data-scaling point may hold fewer clips than a batch: the batch is then all of them.
+    config.batch = match size {
+        Some(n) => batch.min(n * protocol.repeats),
+        None => batch,
+    };
+    config.lr = lr;
+    config.seed = seed;
+    config.crop_size = CropSize::SameSize;
+    config.train_actions = size;
+    let mut upstream = vec![data];
+    upstream.extend(run);
+    (config, upstream)
+}
+
+/// Per task the data-scaling figure (PNG and CSV): AuRL, Sup and Sup+Aug's test MSE against
+/// the unique training actions, the whole train split's point from Table 1.
+fn scaling_figures(
+    protocol: &Protocol,
+    tables: &Path,
+    table_1: &Table,
+    points: &BTreeMap<(String, String, usize), Vec<(u64, PathBuf)>>,
+    data: &BTreeMap<String, Stage>,
+) -> Result<BTreeMap<String, Vec<ScalingSeries>>> {
+    let mut figures = BTreeMap::new();
+    let mut csv = String::from("task,method,train_actions,mean,std,seeds\n");
+    for task in &protocol.tasks {
+        let layout = aurl_learn::dataset::Layout::new(&data[task].dir);
+        let whole = aurl_learn::dataset::read_split(&layout)?
+            .train_actions
+            .len();
+        let mut series = Vec::new();
+        for label in ["AuRL", "Sup", "Sup+Aug"] {
+            let mut line = Vec::new();
+            for &n in &protocol.scaling_sizes {
+                let Some(files) = points.get(&(task.clone(), label.to_string(), n)) else {
+                    continue;
+                };
+                let entries: Vec<Entry> = files
+                    .iter()
+                    .map(|(seed, file)| Entry {
+                        task: task.clone(),
+                        method: label.into(),
+                        seed: *seed,
+                        file: file.clone(),
+                        rollout_method: None,
+                    })
+                    .collect();
+                let cell = table_1_cell(&entries, label, task)?;
+                line.push((n as f64, cell.0, cell.1));
+            }
+            if let Some(c) = table_1.cells.get(label).and_then(|r| r.get(task)) {
+                line.push((whole as f64, c.mean, c.std.unwrap_or(0.0)));
+            }
+            for &(n, m, s) in &line {
+                csv.push_str(&format!(
+                    "{task},{label},{n},{m},{s},{}\n",
+                    protocol.seeds.len()
+                ));
+            }
+            series.push(ScalingSeries {
+                label: label.into(),
+                points: line,
+            });
+        }
+        plot_scaling(
+            &tables.join(format!("scaling-{task}.png")),
+            &format!("{task}: test MSE against unique training actions (mean ± std over seeds)"),
+            &series,
+        )?;
+        figures.insert(task.clone(), series);
+    }
+    aurl_gym::write_atomic(&tables.join("scaling.csv"), csv.as_bytes())?;
+    Ok(figures)
+}
+
+/// The mean and spread over seeds of one label's Table 1 entries on one task.
+fn table_1_cell(entries: &[Entry], label: &str, task: &str) -> Result<(f64, f64)> {
+    let t = table_1(entries)?;
+    let c = &t.cells[label][task];
+    Ok((c.mean, c.std.unwrap_or(0.0)))
+}

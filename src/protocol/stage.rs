@@ -1,0 +1,196 @@
+//! Stages cached by a fingerprint of what they were made from, as the feature cache is: a
+//! stage's fingerprint is the SHA-256 of its name, its configuration (as JSON) and the
+//! fingerprints of the stages it reads. A stage whose marker records the same fingerprint and
+//! says it finished is not run again; one whose fingerprint changed is deleted and run anew;
+//! one that was killed (its marker says it had not finished) runs again into the same
+//! directory, where every stage's own work resumes (collection, pretraining and the rollouts
+//! keep what they finished). So a changed setting reruns its stage and everything downstream
+//! of it, and nothing else.
+//!
+//! Markers live apart from the stages' directories (`ROOT/.stages/NAME.json`), so that a
+//! stage's directory holds only its own files (a dataset stays a dataset).
+
+use anyhow::{Context, Result};
+use aurl_learn::dataset::sha256_hex;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// A stage that has run: where its files are, and what identifies them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stage {
+    pub name: String,
+    pub dir: PathBuf,
+    pub fingerprint: String,
+}
+
+/// The marker of a stage.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Marker {
+    fingerprint: String,
+    configuration: serde_json::Value,
+    upstream: Vec<String>,
+    finished: bool,
+    seconds: f64,
+}
+
+/// What happened to one stage in this run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StageLog {
+    pub name: String,
+    /// Whether it ran (false: its earlier result was reused).
+    pub ran: bool,
+    /// Wall time of its work in this run, or when it was made.
+    pub seconds: f64,
+}
+
+/// The stages under one directory.
+pub struct Stages {
+    root: PathBuf,
+    pub log: Vec<StageLog>,
+}
+
+impl Stages {
+    pub fn new(root: &Path) -> Self {
+        Stages {
+            root: root.to_path_buf(),
+            log: Vec::new(),
+        }
+    }
+
+    fn marker(&self, name: &str) -> PathBuf {
+        self.root.join(".stages").join(format!("{name}.json"))
+    }
+
+    /// Runs stage `name` (its directory `ROOT/NAME`) by `work`, unless it is there, finished,
+    /// for the same `configuration` and `upstream` stages.
+    pub fn run<C: Serialize>(
+        &mut self,
+        name: &str,
+        configuration: &C,
+        upstream: &[&Stage],
+        work: impl FnOnce(&Path) -> Result<()>,
+    ) -> Result<Stage> {
+        let configuration = serde_json::to_value(configuration).expect("configurations serialise");
+        let upstream: Vec<String> = upstream.iter().map(|s| s.fingerprint.clone()).collect();
+        let mut key = format!("{name}\n{configuration}\n");
+        for u in &upstream {
+            key.push_str(u);
+            key.push('\n');
+        }
+        let fingerprint = sha256_hex(key.as_bytes());
+        let dir = self.root.join(name);
+        let stage = Stage {
+            name: name.to_string(),
+            dir: dir.clone(),
+            fingerprint: fingerprint.clone(),
+        };
+        let marker_path = self.marker(name);
+        let there: Option<Marker> = std::fs::read_to_string(&marker_path)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        match there {
+            Some(m) if m.fingerprint == fingerprint && m.finished && dir.exists() => {
+                self.log.push(StageLog {
+                    name: name.to_string(),
+                    ran: false,
+                    seconds: m.seconds,
+                });
+                return Ok(stage);
+            }
+            Some(m) if m.fingerprint == fingerprint => {
+                tracing::info!("{name}: resuming an unfinished stage");
+            }
+            _ => {
+                if dir.exists() {
+                    tracing::info!("{name}: its inputs or settings changed; made anew");
+                    std::fs::remove_dir_all(&dir)
+                        .with_context(|| format!("removing {}", dir.display()))?;
+                }
+            }
+        }
+        let mut marker = Marker {
+            fingerprint,
+            configuration,
+            upstream,
+            finished: false,
+            seconds: 0.0,
+        };
+        write_marker(&marker_path, &marker)?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let start = Instant::now();
+        work(&dir).with_context(|| format!("stage {name}"))?;
+        marker.finished = true;
+        marker.seconds = start.elapsed().as_secs_f64();
+        write_marker(&marker_path, &marker)?;
+        self.log.push(StageLog {
+            name: name.to_string(),
+            ran: true,
+            seconds: marker.seconds,
+        });
+        Ok(stage)
+    }
+}
+
+fn write_marker(path: &Path, marker: &Marker) -> Result<()> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let text = serde_json::to_string_pretty(marker).expect("markers serialise");
+    aurl_gym::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    #[test]
+    fn a_stage_reruns_when_it_or_what_it_reads_changes_and_only_then() {
+        let root = std::env::temp_dir().join(format!("aurl-stages-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let runs = Cell::new(0);
+        let work = |dir: &Path| {
+            runs.set(runs.get() + 1);
+            std::fs::write(dir.join("out"), b"x")?;
+            Ok(())
+        };
+        let mut stages = Stages::new(&root);
+        let a = stages.run("a", &1, &[], work).unwrap();
+        let b = stages.run("b", &"x", &[&a], work).unwrap();
+        assert_eq!(runs.get(), 2);
+        // The same again: nothing runs.
+        let mut stages = Stages::new(&root);
+        let a2 = stages.run("a", &1, &[], work).unwrap();
+        let b2 = stages.run("b", &"x", &[&a2], work).unwrap();
+        assert_eq!((runs.get(), &a2, &b2), (2, &a, &b));
+        assert!(stages.log.iter().all(|l| !l.ran));
+        // The upstream stage's setting changes: both run, b because a did.
+        let a3 = stages.run("a", &2, &[], work).unwrap();
+        let b3 = stages.run("b", &"x", &[&a3], work).unwrap();
+        assert_eq!(runs.get(), 4);
+        assert_ne!(b3.fingerprint, b.fingerprint);
+        // Only the downstream stage's setting changes: only it runs.
+        let a4 = stages.run("a", &2, &[], work).unwrap();
+        stages.run("b", &"y", &[&a4], work).unwrap();
+        assert_eq!(runs.get(), 5);
+        // A stage that failed (or was killed) runs again, into the same directory.
+        let failed = stages.run("c", &0, &[], |dir: &Path| {
+            std::fs::write(dir.join("partial"), b"p")?;
+            anyhow::bail!("killed")
+        });
+        assert!(failed.is_err());
+        stages
+            .run("c", &0, &[], |dir: &Path| {
+                assert!(
+                    dir.join("partial").exists(),
+                    "an unfinished stage keeps its files"
+                );
+                Ok(())
+            })
+            .unwrap();
+        let _ = std::fs::remove_dir_all(&root);
+    }
+}

@@ -1,0 +1,336 @@
+//! `aurl report`: one page (HTML, and the same in Markdown) of a protocol run: the paper's
+//! findings checked against the simulated numbers, Tables 1 and 2 beside the paper's
+//! real-robot figures, the data-scaling figures, a few rollouts per task (the desired and the
+//! produced sound as waveforms and spectrograms, both playable), the training curves, the
+//! configuration, the software and data versions, each stage's time, and the commands that
+//! remake the numbers. The page and everything it shows sit in one folder (`media/` beside
+//! it), so the folder can be copied or served as it is; it loads nothing from the network.
+
+use crate::cli::plot::plot_audio;
+use crate::protocol::{Outcome, SEARCH_LABEL};
+use anyhow::{Context, Result};
+use aurl_learn::eval::tables::Table;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Rollouts shown per task.
+const SHOWN: usize = 3;
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// One finding of the paper, checked: what it says, whether it holds here, and the numbers.
+pub struct Finding {
+    pub claim: String,
+    pub holds: bool,
+    pub numbers: String,
+}
+
+fn cell(t: &Table, method: &str, task: &str) -> Option<f64> {
+    t.cells
+        .get(method)
+        .and_then(|r| r.get(task))
+        .map(|c| c.mean)
+}
+
+/// The paper's findings, task by task, measured on this run.
+pub fn findings(outcome: &Outcome) -> Vec<Finding> {
+    let mut out = Vec::new();
+    let (t1, t2) = (&outcome.table_1, &outcome.table_2);
+    for task in &t1.tasks {
+        if let (Some(a), Some(s)) = (cell(t1, "AuRL", task), cell(t1, "Sup", task)) {
+            out.push(Finding {
+                claim: format!("{task}: AuRL's test MSE below Sup's"),
+                holds: a < s,
+                numbers: format!("AuRL {a:.3}, Sup {s:.3}"),
+            });
+        }
+        if let (Some(a), Some(s)) = (cell(t1, "Sup+Aug", task), cell(t1, "Sup", task)) {
+            out.push(Finding {
+                claim: format!("{task}: Sup+Aug's test MSE above Sup's"),
+                holds: a > s,
+                numbers: format!("Sup+Aug {a:.3}, Sup {s:.3}"),
+            });
+        }
+        if let Some(series) = outcome.scaling.get(task) {
+            let of = |label: &str| series.iter().find(|s| s.label == label);
+            if let (Some(a), Some(s)) = (of("AuRL"), of("Sup"))
+                && a.points.len() >= 2
+                && a.points.len() == s.points.len()
+            {
+                let gain = |k: usize| (s.points[k].1 - a.points[k].1) / s.points[k].1;
+                let (small, large) = (gain(0), gain(a.points.len() - 1));
+                out.push(Finding {
+                    claim: format!(
+                        "{task}: AuRL's relative gain over Sup largest with the least data"
+                    ),
+                    holds: small > large,
+                    numbers: format!(
+                        "gain {:.0} % at {} train actions, {:.0} % at {}",
+                        100.0 * small,
+                        a.points[0].0,
+                        100.0 * large,
+                        a.points[a.points.len() - 1].0
+                    ),
+                });
+            }
+        }
+        if let (Some(a), Some(s)) = (cell(t2, "AuRL", task), cell(t2, "Sup", task)) {
+            out.push(Finding {
+                claim: format!("{task}: AuRL's rollouts closer to the desired sound than Sup's"),
+                holds: a < s,
+                numbers: format!("normalised distance AuRL {a:.2}, Sup {s:.2}"),
+            });
+        }
+    }
+    out
+}
+
+fn html_table(t: &Table) -> String {
+    let mut out = format!("<h3>{}</h3>\n", escape(&t.title));
+    let head = |out: &mut String, first: &str| {
+        let _ = write!(out, "<table><thead><tr><th>{first}</th>");
+        for task in &t.tasks {
+            let _ = write!(out, "<th>{}</th>", escape(task));
+        }
+        out.push_str("</tr></thead><tbody>\n");
+    };
+    out.push_str("<p>In simulation: mean ± sample standard deviation over training seeds (seeds in brackets).</p>\n");
+    head(&mut out, "method");
+    for m in &t.methods {
+        let _ = write!(out, "<tr><td>{}</td>", escape(m));
+        for task in &t.tasks {
+            let text = match t.cells.get(m).and_then(|r| r.get(task)) {
+                Some(c) => match c.std {
+                    Some(s) => format!("{:.3} ± {s:.3} ({})", c.mean, c.per_seed.len()),
+                    None => format!("{:.3} (1)", c.mean),
+                },
+                None => "–".into(),
+            };
+            let _ = write!(out, "<td>{text}</td>");
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</tbody></table>\n<p>The paper, on the real robot (labelled apart: not comparable cell by cell):</p>\n");
+    head(&mut out, "method (paper, real robot)");
+    for (m, row) in &t.paper {
+        let _ = write!(out, "<tr><td>{}</td>", escape(m));
+        for v in row {
+            let _ = write!(
+                out,
+                "<td>{}</td>",
+                v.map_or("–".into(), |v| format!("{v:.2}"))
+            );
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</tbody></table>\n");
+    out
+}
+
+/// Copies `from` into the report's media folder as `name`; the page's relative path.
+fn media(dir: &Path, from: &Path, name: &str) -> Result<String> {
+    let to = dir.join("media").join(name);
+    std::fs::copy(from, &to)
+        .with_context(|| format!("copying {} into the report", from.display()))?;
+    Ok(format!("media/{name}"))
+}
+
+/// Writes the report into `ROOT/report/` and returns the page's path.
+pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
+    let dir = outcome.root.join("report");
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).with_context(|| format!("clearing {}", dir.display()))?;
+    }
+    std::fs::create_dir_all(dir.join("media"))?;
+    let mut html = String::new();
+    let mut md = String::new();
+    let scale = format!("{:?}", outcome.protocol.scale).to_lowercase();
+    let _ = write!(
+        html,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>aurl: the paper's experiments in simulation ({scale})</title>\n<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;line-height:1.4}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}td:first-child,th:first-child{{text-align:left}}img{{max-width:100%}}.no{{color:#a00}}.yes{{color:#070}}pre{{background:#f4f4f4;padding:1em;overflow:auto}}</style></head><body>\n<h1>aurl: the paper's experiments in simulation</h1>\n<p>Scale <b>{scale}</b>: {} on {}. Every number here was measured in this run, in the simulator; nothing was tuned towards the paper's figures, which stand apart, labelled. Remade by <code>{}</code>.</p>\n",
+        escape(&format!(
+            "{} unique actions x {} repeats per task, {} test actions, seeds {:?}",
+            outcome.protocol.actions,
+            outcome.protocol.repeats,
+            outcome.protocol.test_actions,
+            outcome.protocol.seeds
+        )),
+        escape(&outcome.protocol.tasks.join(", ")),
+        escape(command)
+    );
+    let _ = writeln!(
+        md,
+        "# aurl: the paper's experiments in simulation ({scale})\n\nRemade by `{command}`. Every number was measured in this run; the paper's real-robot figures stand apart.\n"
+    );
+
+    html.push_str("<h2>The paper's findings, in simulation</h2>\n<ul>\n");
+    md.push_str("## The paper's findings, in simulation\n\n");
+    for f in findings(outcome) {
+        let (class, word) = if f.holds {
+            ("yes", "holds")
+        } else {
+            ("no", "does not hold")
+        };
+        let _ = writeln!(
+            html,
+            "<li>{}: <span class=\"{class}\">{word}</span> ({})</li>",
+            escape(&f.claim),
+            escape(&f.numbers)
+        );
+        let _ = writeln!(md, "- {}: **{word}** ({})", f.claim, f.numbers);
+    }
+    html.push_str("</ul>\n");
+    let _ = writeln!(
+        html,
+        "<p>{SEARCH_LABEL} is beyond the paper: the cross-entropy method's closest-sounding simulated action for each desired sound, an upper bound only a simulator allows. Truth (a repeat) rolls out each recording's own action: it checks the scale of Table 2, on which a repeat scores 0.</p>"
+    );
+
+    for t in [&outcome.table_1, &outcome.table_2] {
+        html.push_str(&html_table(t));
+        md.push('\n');
+        md.push_str(&t.to_markdown());
+    }
+    for name in ["table-1.csv", "table-2.csv", "scaling.csv"] {
+        let link = media(&dir, &outcome.root.join("tables").join(name), name)?;
+        let _ = write!(html, "<a href=\"{link}\">{name}</a> ");
+        let _ = write!(md, "[{name}]({link}) ");
+    }
+    md.push('\n');
+
+    html.push_str("<h2>Data scaling</h2>\n");
+    md.push_str("\n## Data scaling\n\n");
+    for task in outcome.scaling.keys() {
+        let name = format!("scaling-{task}.png");
+        let link = media(&dir, &outcome.root.join("tables").join(&name), &name)?;
+        let _ = writeln!(html, "<img src=\"{link}\" alt=\"data scaling on {task}\">");
+        let _ = writeln!(md, "![data scaling on {task}]({link})");
+    }
+
+    html.push_str("<h2>Rollouts: the desired sound and what each method produced</h2>\n");
+    md.push_str("\n## Rollouts\n\n");
+    let seed = outcome.protocol.seeds[0];
+    for task in &outcome.protocol.tasks {
+        let rollouts = outcome.root.join(task).join(format!("rollouts-s{seed}"));
+        let csv = std::fs::read_to_string(rollouts.join("rollouts.csv"))
+            .with_context(|| format!("{}: no rollouts", rollouts.display()))?;
+        let header: Vec<&str> = csv.lines().next().unwrap_or_default().split(',').collect();
+        let col = |n: &str| header.iter().position(|h| *h == n);
+        let (Some(nc), Some(ec)) = (col("normalised"), col("episode")) else {
+            continue;
+        };
+        let rows: Vec<Vec<&str>> = csv
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect())
+            .collect();
+        let mut episodes: Vec<&str> = rows.iter().map(|r| r[ec]).collect();
+        episodes.dedup();
+        let _ = writeln!(html, "<h3>{}</h3>", escape(task));
+        let _ = writeln!(md, "### {task}\n");
+        for episode in episodes.iter().take(SHOWN) {
+            let number: usize = episode.parse().unwrap_or(0);
+            let desired_wav = outcome.datasets[task]
+                .join("episodes")
+                .join(format!("{number:06}.wav"));
+            let shown = [("desired", desired_wav, None)]
+                .into_iter()
+                .chain(["aurl", "sup", "search"].into_iter().filter_map(|m| {
+                    let row = rows.iter().find(|r| r[0] == m && r[ec] == *episode)?;
+                    Some((
+                        m,
+                        rollouts.join(m).join(format!("{number:06}.wav")),
+                        Some(row[nc]),
+                    ))
+                }))
+                .collect::<Vec<_>>();
+            let _ = writeln!(html, "<h4>test episode {number}</h4><table><tr>");
+            for (who, wav, score) in &shown {
+                let stem = format!("{task}-{number:06}-{who}");
+                let audio = aurl_gym::read_wav(wav)?;
+                let png = dir.join("media").join(format!("{stem}.png"));
+                plot_audio(&png, &audio, &format!("{task}, episode {number}: {who}"))?;
+                let sound = media(&dir, wav, &format!("{stem}.wav"))?;
+                let caption = match score {
+                    Some(s) => format!("{who}: normalised distance {s}"),
+                    None => format!("{who} (the test recording)"),
+                };
+                let _ = write!(
+                    html,
+                    "<td style=\"text-align:left\"><p>{}</p><img src=\"media/{stem}.png\" alt=\"{}\" width=\"380\"><br><audio controls src=\"{sound}\"></audio></td>",
+                    escape(&caption),
+                    escape(&caption)
+                );
+                let _ = writeln!(
+                    md,
+                    "- {caption}: ![{stem}](media/{stem}.png) [sound]({sound})"
+                );
+            }
+            html.push_str("</tr></table>\n");
+        }
+    }
+
+    html.push_str("<h2>Training curves (seed 0)</h2>\n");
+    md.push_str("\n## Training curves\n\n");
+    for (task, runs) in &outcome.runs {
+        for (label, run) in runs {
+            let png = run.join("loss.png");
+            if png.exists() {
+                let name = format!("loss-{task}-{}.png", label.to_lowercase().replace('+', "-"));
+                let link = media(&dir, &png, &name)?;
+                let _ = writeln!(
+                    html,
+                    "<img src=\"{link}\" alt=\"{task} {label}\" width=\"580\">"
+                );
+                let _ = writeln!(md, "![{task} {label}]({link})");
+            }
+        }
+    }
+
+    html.push_str("<h2>Configuration, versions and stages</h2>\n");
+    let protocol = serde_json::to_string_pretty(&outcome.protocol).expect("protocols serialise");
+    let _ = writeln!(
+        html,
+        "<p>aurl {} (burn 0.22). Datasets:</p><ul>",
+        env!("CARGO_PKG_VERSION"),
+    );
+    for (task, d) in &outcome.datasets {
+        let fingerprint = aurl_learn::train::run::DatasetRecord::of(d)
+            .map(|r| r.fingerprint)
+            .unwrap_or_else(|e| format!("unreadable: {e}"));
+        let backend = aurl_learn::dataset::read_metadata(&aurl_learn::dataset::Layout::new(d))
+            .map(|m| format!("{} (MuJoCo {})", m.backend, m.backend_settings["mujoco"]))
+            .unwrap_or_else(|e| format!("unreadable: {e}"));
+        let _ = writeln!(
+            html,
+            "<li>{}: <code>{}</code>, recorded by {}, fingerprint <code>{}</code></li>",
+            escape(task),
+            escape(&d.display().to_string()),
+            escape(&backend),
+            escape(&fingerprint)
+        );
+    }
+    let _ = writeln!(html, "</ul><pre>{}</pre>", escape(&protocol));
+    let _ = writeln!(md, "\n## Configuration\n\n```json\n{protocol}\n```\n");
+    html.push_str(
+        "<p>Each stage is a directory under the run, with its own <code>config.toml</code> where it trains; the same numbers come from the single commands (<code>aurl collect</code>, <code>aurl pretrain</code>, <code>aurl probe</code>, <code>aurl supervised</code>, <code>aurl baseline</code>, <code>aurl search</code>, <code>aurl rollout</code>) with those settings.</p>\n<table><thead><tr><th>stage</th><th>ran in this invocation</th><th>seconds</th></tr></thead><tbody>\n",
+    );
+    for s in &outcome.stages {
+        let _ = writeln!(
+            html,
+            "<tr><td>{}</td><td>{}</td><td>{:.1}</td></tr>",
+            escape(&s.name),
+            if s.ran { "yes" } else { "reused" },
+            s.seconds
+        );
+    }
+    html.push_str("</tbody></table>\n</body></html>\n");
+    let page = dir.join("index.html");
+    aurl_gym::write_atomic(&page, html.as_bytes())?;
+    aurl_gym::write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    Ok(page)
+}
