@@ -368,8 +368,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
     // Table 1: every row, task and seed; and the scaling points.
     let mut evaluated: BTreeMap<(String, String, u64), Stage> = BTreeMap::new();
     let mut entries_1 = Vec::new();
-    let mut scaling_points: BTreeMap<(String, String, usize), Vec<(u64, PathBuf)>> =
-        BTreeMap::new();
+    let mut scaling_points: ScalingPoints = BTreeMap::new();
     for task in &protocol.tasks {
         for &seed in &protocol.seeds {
             for &row in &rows {
@@ -650,13 +649,17 @@ fn eval_config<'a>(
     (config, upstream)
 }
 
+/// The data-scaling evaluations' predictions: by (task, method label, train actions), each
+/// seed's file.
+type ScalingPoints = BTreeMap<(String, String, usize), Vec<(u64, PathBuf)>>;
+
 /// Per task the data-scaling figure (PNG and CSV): AuRL, Sup and Sup+Aug's test MSE against
 /// the unique training actions, the whole train split's point from Table 1.
 fn scaling_figures(
     protocol: &Protocol,
     tables: &Path,
     table_1: &Table,
-    points: &BTreeMap<(String, String, usize), Vec<(u64, PathBuf)>>,
+    points: &ScalingPoints,
     data: &BTreeMap<String, Stage>,
 ) -> Result<BTreeMap<String, Vec<ScalingSeries>>> {
     let mut figures = BTreeMap::new();

@@ -51,13 +51,24 @@ fn main() -> Result<()> {
                     None
                 }
             };
+            let chromium = match provision_chromium() {
+                Ok(path) => Some(path),
+                Err(e) if std::env::var_os("CI").is_some() => return Err(e),
+                Err(e) => {
+                    eprintln!(
+                        "warning: {e:#}\nwarning: the test that opens the report in a browser will be skipped"
+                    );
+                    None
+                }
+            };
             let mut cargo_args = vec!["test", "--workspace"];
             cargo_args.extend(rest.iter().map(String::as_str));
-            let env: Vec<(&str, &Path)> = python
+            let mut env: Vec<(&str, &Path)> = python
                 .as_deref()
                 .map(|p| ("AURL_PYTHON", p))
                 .into_iter()
                 .collect();
+            env.extend(chromium.as_deref().map(|c| ("AURL_CHROMIUM", c)));
             cargo_with_env(&root, &cargo_args, &env)
         }
         "lint" => {
@@ -333,6 +344,30 @@ fn provision_alsa() -> Result<()> {
             .status()
             .is_ok_and(|s| s.success())
     };
+    apt_install("ALSA's headers", &["libasound2-dev", "pkg-config"], &found)
+}
+
+/// The headless browser the report's test opens the page in: `chromium` from the
+/// distribution's packages (Debian's `chromium`), installed as root where it is missing.
+fn provision_chromium() -> Result<PathBuf> {
+    let which = || {
+        ["chromium", "chromium-browser"].iter().find_map(|name| {
+            let out = Command::new("sh")
+                .args(["-c", &format!("command -v {name}")])
+                .output()
+                .ok()?;
+            let path = String::from_utf8_lossy(&out.stdout).trim().to_string();
+            (out.status.success() && !path.is_empty()).then(|| PathBuf::from(path))
+        })
+    };
+    apt_install("a headless browser (chromium)", &["chromium"], &|| {
+        which().is_some()
+    })?;
+    which().context("chromium installed but not on PATH")
+}
+
+/// Installs Debian packages `packages` for `what` as root, unless `found()` already.
+fn apt_install(what: &str, packages: &[&str], found: &dyn Fn() -> bool) -> Result<()> {
     if found() {
         return Ok(());
     }
@@ -340,25 +375,32 @@ fn provision_alsa() -> Result<()> {
         .arg("-u")
         .output()
         .is_ok_and(|o| o.stdout.starts_with(b"0"));
+    let list = packages.join(" ");
     if !root {
         bail!(
-            "ALSA's headers are missing and this is not root: install them (Debian/Ubuntu: `apt-get install libasound2-dev pkg-config`)"
+            "{what} missing and this is not root: install it (Debian/Ubuntu: `apt-get install {list}`)"
         );
     }
-    eprintln!("installing ALSA's headers (libasound2-dev) for sound card capture ...");
-    let status = Command::new("apt-get")
-        .args([
-            "install",
-            "-y",
-            "--no-install-recommends",
-            "libasound2-dev",
-            "pkg-config",
-        ])
-        .env("DEBIAN_FRONTEND", "noninteractive")
-        .status()
-        .context("could not run apt-get")?;
+    eprintln!("installing {what} ({list}) ...");
+    let install = || {
+        Command::new("apt-get")
+            .args(["install", "-y", "--no-install-recommends"])
+            .args(packages)
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .status()
+            .context("could not run apt-get")
+    };
+    let mut status = install()?;
+    if !status.success() {
+        // A fresh container has no package lists yet.
+        let _ = Command::new("apt-get")
+            .arg("update")
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .status();
+        status = install()?;
+    }
     if !status.success() || !found() {
-        bail!("apt-get install libasound2-dev pkg-config failed ({status})");
+        bail!("apt-get install {list} failed ({status})");
     }
     Ok(())
 }
