@@ -13,8 +13,9 @@ use aurl_learn::eval::tables::Table;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Rollouts shown per task.
+/// Rollouts shown per task: of those whose sounds the protocol keeps.
 const SHOWN: usize = 3;
+const _: () = assert!(SHOWN <= crate::protocol::KEPT_SOUNDS);
 
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")

@@ -32,6 +32,9 @@ pub struct RolloutArgs {
     /// Seed of the resets (each episode's is the same for every method).
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// Keep the produced sounds of only the first N test episodes per method (default: all).
+    #[arg(long)]
+    keep_sounds: Option<usize>,
     /// Parallel simulations; a robot is one.
     #[arg(long)]
     jobs: Option<usize>,
@@ -86,6 +89,7 @@ pub fn run(args: RolloutArgs) -> Result<()> {
         out: args.out.clone(),
         seed: args.seed,
         jobs,
+        keep_sounds: args.keep_sounds,
     };
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template(

@@ -178,6 +178,9 @@ impl Row {
     }
 }
 
+/// The produced sounds the protocol's rollouts keep per method: the report shows three.
+pub const KEPT_SOUNDS: usize = 5;
+
 /// The label of the search's rows, marked as not the paper's.
 pub const SEARCH_LABEL: &str = "Search (sim. only)";
 
@@ -499,6 +502,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                     out: dir.to_path_buf(),
                     seed: protocol.rollout_seed,
                     jobs,
+                    keep_sounds: Some(KEPT_SOUNDS),
                 };
                 rollouts(&plan, &actions, sim_backend(), &|done, total| {
                     progress.detail(&name, &format!("episode {done}/{total}"));

@@ -3,7 +3,10 @@
 //! here, so that a rollout's clip is made exactly as the dataset's clips were. Whatever fails,
 //! the arm is stopped before the error goes up (on a robot, a failed reset may have moved it).
 
-use aurl_gym::{Audio, BackendFailure, Episode, Fault, RobotBackend, TaskSpec, trajectory};
+use aurl_gym::{
+    Audio, BackendFailure, Episode, Fault, RobotBackend, TaskSpec, WavFormat, decode_wav,
+    encode_wav, trajectory,
+};
 use thiserror::Error;
 
 /// What a recording must be to stand beside a dataset's.
@@ -86,4 +89,10 @@ pub fn record_episode<B: RobotBackend>(
         c.resize(expected.clip_samples, 0.0);
     }
     Ok((episode, audio))
+}
+
+/// `audio` as a dataset keeps it: through 16-bit PCM and back, so that a fresh recording
+/// compares with the dataset's clips as one of them would.
+pub fn as_recorded(audio: &Audio) -> Result<Audio, String> {
+    decode_wav(&encode_wav(audio, WavFormat::Pcm16)?)
 }

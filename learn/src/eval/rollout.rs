@@ -12,8 +12,8 @@
 //! more repeat, so its mean normalised distance is near 0.
 //!
 //! The stage writes, under its directory: `repeats.json` (the scale), per method and episode
-//! `METHOD/NNNNNN.wav` (the produced sound, 16-bit as the dataset's) and `METHOD/NNNNNN.json`
-//! (its action, seed and distance), `rollouts.csv` (one row per method and test episode) and
+//! `METHOD/NNNNNN.json` (its action, seed and distance) and, for all or the first few test
+//! episodes (`keep_sounds`), `METHOD/NNNNNN.wav` (the produced sound, 16-bit as the dataset's), `rollouts.csv` (one row per method and test episode) and
 //! `summary.json` (per method the mean and spread of the normalised distance). An episode whose
 //! files are there for the same action and seed is not run again, so a killed stage resumes
 //! where it stopped.
@@ -21,7 +21,7 @@
 use super::{EvalError, io};
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetLock, Layout, Metadata, read_metadata, read_split};
-use crate::record::{Expected, record_episode};
+use crate::record::{Expected, as_recorded, record_episode};
 use crate::similarity::{RepeatStats, audio_distance};
 use crate::train::run::predictions::Predictions;
 use crate::workers::for_each_parallel;
@@ -79,6 +79,10 @@ pub struct RolloutPlan {
     /// Seeds the resets: episode `e` of every method runs from `episode_seed(seed, e)`.
     pub seed: u64,
     pub jobs: usize,
+    /// Keep the produced sound of only the first this many test episodes per method (`None`:
+    /// all). A produced sound is a dataset clip's size; at the paper's scale keeping them all
+    /// would take tens of gigabytes, and the distances need none of them once computed.
+    pub keep_sounds: Option<usize>,
 }
 
 /// One rollout.
@@ -238,6 +242,8 @@ where
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
+    // Each test episode's place in the split's order, for `keep_sounds`.
+    let rank: BTreeMap<usize, usize> = test.iter().enumerate().map(|(k, &e)| (e, k)).collect();
     let found = Mutex::new(Vec::new());
     for_each_parallel(
         backends,
@@ -255,10 +261,11 @@ where
                     }
                 })?;
             let dir = plan.out.join(&method.method);
-            let wav = dir.join(format!("{e:06}.wav"));
             // The produced sound is compared as the dataset keeps sound: 16-bit.
-            write_wav(&wav, &audio, WavFormat::Pcm16)?;
-            let produced = read_wav(&wav)?;
+            let produced = as_recorded(&audio).map_err(EvalError::Config)?;
+            if plan.keep_sounds.is_none_or(|k| rank[&e] < k) {
+                write_wav(&dir.join(format!("{e:06}.wav")), &audio, WavFormat::Pcm16)?;
+            }
             let desired = read_wav(&layout.audio(e))?;
             let distance = audio_distance(&produced, &desired, &spec)?;
             let sidecar = Done {
@@ -313,11 +320,9 @@ where
     Ok(summary)
 }
 
-/// The rollout of episode `e` already in `dir`, if its files are whole.
+/// The rollout of episode `e` already in `dir`, if its record is whole (written after the
+/// sound it keeps, if it keeps one).
 fn done(dir: &Path, e: usize) -> Option<Done> {
-    if !dir.join(format!("{e:06}.wav")).is_file() {
-        return None;
-    }
     let text = std::fs::read_to_string(dir.join(format!("{e:06}.json"))).ok()?;
     serde_json::from_str(&text).ok()
 }

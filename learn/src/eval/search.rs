@@ -21,12 +21,12 @@
 use super::EvalError;
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetLock, Layout, read_manifest, read_metadata, read_split};
-use crate::record::{Expected, record_episode};
+use crate::record::{Expected, as_recorded, record_episode};
 use crate::similarity::audio_distance;
 use crate::train::actions::{ActionScaler, mse};
 use crate::train::run::predictions::{PredictionRow, Predictions};
 use crate::workers::for_each_parallel;
-use aurl_gym::{Audio, RobotBackend, Space, TaskSpec, WavFormat, decode_wav, encode_wav, read_wav};
+use aurl_gym::{Audio, RobotBackend, Space, TaskSpec, read_wav};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -93,11 +93,6 @@ fn action_of(space: &Space, u: &[f64]) -> Vec<f64> {
         .map(|(i, &v)| space.low[i] + v.clamp(0.0, 1.0) * (space.high[i] - space.low[i]))
         .collect();
     space.project(&x)
-}
-
-/// The sound as the dataset keeps it (16-bit), so that candidates compare as recordings do.
-fn as_recorded(audio: &Audio) -> Result<Audio, String> {
-    decode_wav(&encode_wav(audio, WavFormat::Pcm16)?)
 }
 
 /// CEM for the action whose sound under `backend` is closest to `desired`.
