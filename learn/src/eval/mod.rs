@@ -60,3 +60,64 @@ pub(crate) fn io(path: &Path) -> impl Fn(std::io::Error) -> EvalError + '_ {
         source,
     }
 }
+
+/// A dataset opened for an evaluation stage: read under its shared lock, with the split's
+/// test episodes (at least one) and what a fresh recording must be to stand beside them.
+pub(crate) struct TestSet {
+    pub layout: crate::dataset::Layout,
+    pub metadata: crate::dataset::Metadata,
+    pub spec: aurl_gym::TaskSpec,
+    pub split: crate::dataset::Split,
+    pub expected: crate::record::Expected,
+    _reader: crate::dataset::DatasetLock,
+}
+
+impl TestSet {
+    pub fn open(dataset: &Path) -> Result<Self, EvalError> {
+        let layout = crate::dataset::Layout::new(dataset);
+        let reader = crate::dataset::DatasetLock::shared(dataset)?;
+        let metadata = crate::dataset::read_metadata(&layout)?;
+        let spec = metadata.spec().map_err(|detail| {
+            EvalError::Config(format!("{}: {detail}", layout.metadata().display()))
+        })?;
+        let split = crate::dataset::read_split(&layout)?;
+        if split.test_episodes.is_empty() {
+            return Err(EvalError::Config(format!(
+                "{}: the split has no test episodes",
+                dataset.display()
+            )));
+        }
+        let expected = crate::record::Expected {
+            sample_rate: metadata.sample_rate,
+            microphones: metadata.microphones.len(),
+            clip_samples: metadata.clip_samples,
+        };
+        Ok(TestSet {
+            layout,
+            metadata,
+            spec,
+            split,
+            expected,
+            _reader: reader,
+        })
+    }
+}
+
+/// One backend per job, no more than there are items to run.
+pub(crate) fn backends<B, F>(
+    jobs: usize,
+    items: usize,
+    make_backend: F,
+) -> Result<Vec<B>, EvalError>
+where
+    B: aurl_gym::RobotBackend,
+    F: Fn() -> Result<B, B::Error>,
+{
+    (0..jobs.clamp(1, items.max(1)))
+        .map(|_| {
+            make_backend().map_err(|e| EvalError::Backend {
+                source: Box::new(e),
+            })
+        })
+        .collect()
+}

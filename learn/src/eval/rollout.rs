@@ -18,10 +18,10 @@
 //! files are there for the same action and seed is not run again, so a killed stage resumes
 //! where it stopped.
 
-use super::{EvalError, io};
+use super::{EvalError, TestSet, backends, io};
 use crate::collect::episode_seed;
-use crate::dataset::{DatasetLock, Layout, Metadata, read_metadata, read_split};
-use crate::record::{Expected, as_recorded, record_episode};
+use crate::dataset::{DatasetLock, Layout, Metadata};
+use crate::record::{as_recorded, record_episode};
 use crate::similarity::{RepeatStats, audio_distance};
 use crate::train::run::predictions::Predictions;
 use crate::workers::for_each_parallel;
@@ -156,20 +156,9 @@ where
     B: RobotBackend + Send,
     F: Fn() -> Result<B, B::Error>,
 {
-    let layout = Layout::new(&plan.dataset);
-    let _reader = DatasetLock::shared(&plan.dataset)?;
-    let metadata = read_metadata(&layout)?;
-    let spec = metadata.spec().map_err(|detail| {
-        EvalError::Config(format!("{}: {detail}", layout.metadata().display()))
-    })?;
-    let split = read_split(&layout)?;
+    let set = TestSet::open(&plan.dataset)?;
+    let (layout, metadata, spec, split) = (&set.layout, &set.metadata, &set.spec, &set.split);
     let test: BTreeSet<usize> = split.test_episodes.iter().copied().collect();
-    if test.is_empty() {
-        return Err(EvalError::Config(format!(
-            "{}: the split has no test episodes",
-            plan.dataset.display()
-        )));
-    }
     let mut names = BTreeSet::new();
     for m in methods {
         if !names.insert(m.method.as_str()) || m.method.is_empty() || m.method.contains(['/', ','])
@@ -202,16 +191,12 @@ where
     std::fs::create_dir_all(&plan.out).map_err(io(&plan.out))?;
     let _writer = DatasetLock::exclusive(&plan.out, "aurl rollout")?;
 
-    let repeats = test_repeat_stats(&layout, &metadata, &split.test_episodes, &spec)?;
+    let repeats = test_repeat_stats(layout, metadata, &split.test_episodes, spec)?;
     let path = plan.out.join("repeats.json");
     let text = serde_json::to_string_pretty(&repeats).expect("statistics serialise");
     write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
 
-    let expected = Expected {
-        sample_rate: metadata.sample_rate,
-        microphones: metadata.microphones.len(),
-        clip_samples: metadata.clip_samples,
-    };
+    let expected = set.expected;
     let items: Vec<(usize, usize)> = (0..methods.len())
         .flat_map(|m| test.iter().map(move |&e| (m, e)))
         .collect();
@@ -234,14 +219,7 @@ where
     let total = items.len();
     let count = AtomicUsize::new(total - todo.len());
     progress(count.load(Ordering::Relaxed), total);
-    let jobs = plan.jobs.clamp(1, todo.len().max(1));
-    let backends = (0..jobs)
-        .map(|_| {
-            make_backend().map_err(|e| EvalError::Backend {
-                source: Box::new(e),
-            })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let backends = backends(plan.jobs, todo.len(), make_backend)?;
     // Each test episode's place in the split's order, for `keep_sounds`.
     let rank: BTreeMap<usize, usize> = test.iter().enumerate().map(|(k, &e)| (e, k)).collect();
     let found = Mutex::new(Vec::new());
@@ -253,7 +231,7 @@ where
             let seed = episode_seed(plan.seed, e);
             let action = &method.actions[&e];
             let (_, audio) =
-                record_episode(backend, &spec, action, seed, &expected).map_err(|source| {
+                record_episode(backend, spec, action, seed, &expected).map_err(|source| {
                     EvalError::Episode {
                         method: method.method.clone(),
                         episode: e,
@@ -267,7 +245,7 @@ where
                 write_wav(&dir.join(format!("{e:06}.wav")), &audio, WavFormat::Pcm16)?;
             }
             let desired = read_wav(&layout.audio(e))?;
-            let distance = audio_distance(&produced, &desired, &spec)?;
+            let distance = audio_distance(&produced, &desired, spec)?;
             let sidecar = Done {
                 action: action.clone(),
                 seed,

@@ -18,9 +18,9 @@
 //! `search/NNNNNN.json` (the best action, its distance, the evaluations), which lets a killed
 //! search resume where it stopped.
 
-use super::EvalError;
+use super::{EvalError, TestSet, backends};
 use crate::collect::episode_seed;
-use crate::dataset::{DatasetLock, Layout, read_manifest, read_metadata, read_split};
+use crate::dataset::{DatasetLock, read_manifest};
 use crate::record::{Expected, as_recorded, record_episode};
 use crate::similarity::audio_distance;
 use crate::train::actions::{ActionScaler, mse};
@@ -178,14 +178,9 @@ where
     F: Fn() -> Result<B, B::Error>,
 {
     plan.config.check().map_err(EvalError::Config)?;
-    let layout = Layout::new(&plan.dataset);
-    let _reader = DatasetLock::shared(&plan.dataset)?;
-    let metadata = read_metadata(&layout)?;
-    let spec = metadata.spec().map_err(|detail| {
-        EvalError::Config(format!("{}: {detail}", layout.metadata().display()))
-    })?;
-    let split = read_split(&layout)?;
-    let records = read_manifest(&layout, &metadata)?;
+    let set = TestSet::open(&plan.dataset)?;
+    let (layout, metadata, spec, split) = (&set.layout, &set.metadata, &set.spec, &set.split);
+    let records = read_manifest(layout, metadata)?;
     let action_of_episode: BTreeMap<usize, Vec<f64>> = records
         .iter()
         .map(|r| (r.episode, r.action.clone()))
@@ -202,18 +197,8 @@ where
     };
     let train = actions_of(&split.train_episodes)?;
     let test = actions_of(&split.test_episodes)?;
-    if test.is_empty() {
-        return Err(EvalError::Config(format!(
-            "{}: the split has no test episodes",
-            plan.dataset.display()
-        )));
-    }
     let scaler = ActionScaler::fit(&train).map_err(|e| EvalError::Config(e.to_string()))?;
-    let expected = Expected {
-        sample_rate: metadata.sample_rate,
-        microphones: metadata.microphones.len(),
-        clip_samples: metadata.clip_samples,
-    };
+    let expected = set.expected;
     let folder = plan.out.join("search");
     std::fs::create_dir_all(&folder).map_err(|source| EvalError::Io {
         path: folder.display().to_string(),
@@ -237,20 +222,14 @@ where
     let total = split.test_episodes.len();
     let count = AtomicUsize::new(total - todo.len());
     progress(count.load(Ordering::Relaxed), total);
-    let backends = (0..plan.jobs.clamp(1, todo.len().max(1)))
-        .map(|_| {
-            make_backend().map_err(|e| EvalError::Backend {
-                source: Box::new(e),
-            })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let backends = backends(plan.jobs, todo.len(), make_backend)?;
     let new = Mutex::new(Vec::new());
     for_each_parallel(
         backends,
         &todo,
         |backend, &e| {
             let desired = read_wav(&layout.audio(e))?;
-            let f = search_one(backend, &spec, &desired, &expected, &plan.config, e)?;
+            let f = search_one(backend, spec, &desired, &expected, &plan.config, e)?;
             let path = sidecar(e);
             let text = serde_json::to_string_pretty(&f).expect("results serialise");
             aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| EvalError::Io {
