@@ -234,7 +234,9 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
         let _ = writeln!(html, "<h3>{}</h3>", escape(task));
         let _ = writeln!(md, "### {task}\n");
         for episode in episodes.iter().take(SHOWN) {
-            let number: usize = episode.parse().unwrap_or(0);
+            let number: usize = episode
+                .parse()
+                .with_context(|| format!("{}: episode {episode:?}", rollouts.display()))?;
             let desired_wav = outcome.datasets[task]
                 .join("episodes")
                 .join(format!("{number:06}.wav"));

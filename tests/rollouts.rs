@@ -178,6 +178,64 @@ fn rollouts_score_on_the_repeats_scale_and_resume_without_rerunning() {
         written
     );
 
+    // Another dataset's rollouts into the same directory are refused, not mixed in.
+    let other = p("other");
+    run(&[
+        "collect",
+        "--task",
+        "shaking",
+        "--actions",
+        "24",
+        "--repeats",
+        "3",
+        "--seed",
+        "6",
+        "--jobs",
+        "2",
+        "--out",
+        &other,
+    ]);
+    run(&["dataset", "split", &other, "--test-actions", "8"]);
+    run(&[
+        "baseline",
+        "random",
+        "--dataset",
+        &other,
+        "--out",
+        &p("other-random"),
+        "--preset",
+        "reference-code",
+    ]);
+    let o = aurl([
+        "rollout",
+        "--dataset",
+        &other,
+        "--method",
+        &p("other-random"),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_fails_naming(
+        &o,
+        "another dataset's rollouts",
+        &["another dataset or backend"],
+    );
+    // Predictions made on one dataset do not pass for another's of the same shape.
+    let o = aurl([
+        "rollout",
+        "--dataset",
+        &other,
+        "--method",
+        &p("random"),
+        "--out",
+        &p("crossed"),
+    ]);
+    assert_fails_naming(
+        &o,
+        "predictions of another dataset",
+        &["not the one this dataset recorded"],
+    );
+
     // Predictions that do not fit: a row short, an action outside the space, no file.
     let csv = std::fs::read_to_string(Path::new(&p("random")).join("predictions.csv")).unwrap();
     let short: Vec<&str> = csv.lines().take(csv.lines().count() - 1).collect();

@@ -236,12 +236,54 @@ fn sim_backend() -> impl Fn() -> Result<SimBackend, aurl_sim::SimError> {
     move || Ok(SimBackend::new(config.clone()))
 }
 
+impl Protocol {
+    /// The protocol with its tasks under their canonical names, checked whole before any
+    /// stage runs: what would fail late (a scaling size the split cannot give) fails first.
+    fn checked(&self) -> Result<Protocol> {
+        let mut p = self.clone();
+        if p.tasks.is_empty() || p.seeds.is_empty() {
+            bail!("the protocol needs at least one task and one seed");
+        }
+        p.tasks = p
+            .tasks
+            .iter()
+            .map(|t| crate::cli::parse_task(t).map(|s| s.name.to_string()))
+            .collect::<Result<_>>()?;
+        let mut seen = std::collections::BTreeSet::new();
+        if !p.tasks.iter().all(|t| seen.insert(t.clone())) {
+            bail!("tasks {:?}: each once", p.tasks);
+        }
+        let mut seeds = p.seeds.clone();
+        seeds.sort_unstable();
+        seeds.dedup();
+        if seeds.len() != p.seeds.len() {
+            bail!("seeds {:?}: each once", p.seeds);
+        }
+        if p.test_actions == 0 || p.test_actions >= p.actions {
+            bail!(
+                "test_actions {}: at least 1 and fewer than the {} actions",
+                p.test_actions,
+                p.actions
+            );
+        }
+        let train = p.actions - p.test_actions;
+        p.scaling_sizes.sort_unstable();
+        p.scaling_sizes.dedup();
+        if let Some(&n) = p.scaling_sizes.iter().find(|&&n| n == 0 || n >= train) {
+            bail!(
+                "scaling size {n}: at least 1 and fewer than the {train} train actions (the whole train split is the figure's last point already)"
+            );
+        }
+        Ok(p)
+    }
+}
+
 /// Runs the protocol under `root`.
 pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Result<Outcome> {
-    if protocol.tasks.is_empty() || protocol.seeds.is_empty() {
-        bail!("the protocol needs at least one task and one seed");
-    }
+    let protocol = &protocol.checked()?;
     std::fs::create_dir_all(root).with_context(|| format!("creating {}", root.display()))?;
+    // Absolute, so that the paths the stages record hold from any working directory.
+    let root = &std::path::absolute(root).with_context(|| format!("{}", root.display()))?;
     let path = root.join("protocol.json");
     let text = serde_json::to_string_pretty(protocol).expect("protocols serialise");
     aurl_gym::write_atomic(&path, text.as_bytes())
@@ -274,6 +316,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
         let spec = crate::cli::parse_task(task)?;
         let name = format!("{task}/data");
         progress.stage(&name);
+        // The version stands for the simulator's code: a new aurl collects anew.
         let key = (
             task,
             protocol.actions,
@@ -281,6 +324,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             protocol.collect_seed,
             protocol.test_actions,
             protocol.split_seed,
+            env!("CARGO_PKG_VERSION"),
         );
         let stage = stages.run(&name, &key, &[], |dir| {
             let plan = Plan {
@@ -441,7 +485,8 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
     for task in &protocol.tasks {
         let name = format!("{task}/search");
         progress.stage(&name);
-        let stage = stages.run(&name, &protocol.search, &[&data[task]], |dir| {
+        let key = (&protocol.search, env!("CARGO_PKG_VERSION"));
+        let stage = stages.run(&name, &key, &[&data[task]], |dir| {
             let plan = SearchPlan {
                 dataset: data[task].dir.clone(),
                 out: dir.to_path_buf(),
@@ -454,15 +499,15 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             Ok(())
         })?;
         progress.done();
-        for &seed in &protocol.seeds {
-            entries_1.push(Entry {
-                task: task.clone(),
-                method: SEARCH_LABEL.into(),
-                seed,
-                file: stage.dir.join("predictions.csv"),
-                rollout_method: None,
-            });
-        }
+        // One entry: the search does not depend on the training seed, and repeating it would
+        // pass its one figure off as a spread over seeds of zero.
+        entries_1.push(Entry {
+            task: task.clone(),
+            method: SEARCH_LABEL.into(),
+            seed: protocol.seeds[0],
+            file: stage.dir.join("predictions.csv"),
+            rollout_method: None,
+        });
         searched.insert(task.clone(), stage);
     }
 
@@ -487,6 +532,8 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             let key = (
                 protocol.rollout_seed,
                 methods.iter().map(|(m, _)| m.clone()).collect::<Vec<_>>(),
+                KEPT_SOUNDS,
+                env!("CARGO_PKG_VERSION"),
             );
             let stage = stages.run(&name, &key, &upstream, |dir| {
                 let mut actions = Vec::new();
@@ -520,20 +567,24 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                     rollout_method: Some(r.slug()),
                 });
             }
-            entries_2.push(Entry {
-                task: task.clone(),
-                method: SEARCH_LABEL.into(),
-                seed,
-                file: file.clone(),
-                rollout_method: Some("search".into()),
-            });
-            entries_2.push(Entry {
-                task: task.clone(),
-                method: "Truth (a repeat)".into(),
-                seed,
-                file,
-                rollout_method: Some(aurl_learn::eval::rollout::TRUTH.into()),
-            });
+            // The search's actions and the truth do not depend on the training seed: one
+            // entry each, from the first seed's rollouts.
+            if seed == protocol.seeds[0] {
+                entries_2.push(Entry {
+                    task: task.clone(),
+                    method: SEARCH_LABEL.into(),
+                    seed,
+                    file: file.clone(),
+                    rollout_method: Some("search".into()),
+                });
+                entries_2.push(Entry {
+                    task: task.clone(),
+                    method: "Truth (a repeat)".into(),
+                    seed,
+                    file,
+                    rollout_method: Some(aurl_learn::eval::rollout::TRUTH.into()),
+                });
+            }
         }
     }
     progress.bar.finish_and_clear();

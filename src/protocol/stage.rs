@@ -86,9 +86,18 @@ impl Stages {
             fingerprint: fingerprint.clone(),
         };
         let marker_path = self.marker(name);
-        let there: Option<Marker> = std::fs::read_to_string(&marker_path)
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
+        // A marker that is there but unreadable stops the run rather than condemn the stage's
+        // work (perhaps hours of it) as changed.
+        let there: Option<Marker> = match std::fs::read_to_string(&marker_path) {
+            Ok(text) => Some(serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{}: an unreadable stage marker; remove it to make the stage {name} anew",
+                    marker_path.display()
+                )
+            })?),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => return Err(e).with_context(|| format!("reading {}", marker_path.display())),
+        };
         match there {
             Some(m) if m.fingerprint == fingerprint && m.finished && dir.exists() => {
                 self.log.push(StageLog {

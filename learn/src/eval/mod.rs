@@ -103,6 +103,52 @@ impl TestSet {
     }
 }
 
+/// What a stage's results were made from: the dataset (its fingerprint: metadata and
+/// manifest) and the backend (its name, and how it describes itself for the task). Written
+/// into `out` on the first run; a later run into the same directory from any other dataset or
+/// backend is refused, so that results made from one are never reused as another's (a
+/// simulated rollout as the robot's, say).
+pub(crate) fn claim_origin<B: aurl_gym::RobotBackend>(
+    out: &Path,
+    dataset: &Path,
+    backend: &B,
+    spec: &aurl_gym::TaskSpec,
+) -> Result<(), EvalError> {
+    let fingerprint = crate::features::cache::fingerprint(dataset)
+        .map_err(|e| EvalError::Config(e.to_string()))?;
+    let description = backend.describe(spec).map_err(|e| EvalError::Backend {
+        source: Box::new(e),
+    })?;
+    let origin = serde_json::json!({
+        "dataset": fingerprint,
+        "backend": backend.name(),
+        "backend_settings": description,
+    });
+    let path = out.join("made-from.json");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let there: serde_json::Value = serde_json::from_str(&text)
+                .map_err(|e| EvalError::Config(format!("{}: unreadable ({e})", path.display())))?;
+            if there != origin {
+                return Err(EvalError::Config(format!(
+                    "{} holds results made from another dataset or backend ({} and {} then, {} and {} now): give another --out, or remove it",
+                    out.display(),
+                    there["dataset"],
+                    there["backend"],
+                    origin["dataset"],
+                    origin["backend"]
+                )));
+            }
+            Ok(())
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let text = serde_json::to_string_pretty(&origin).expect("origins serialise");
+            aurl_gym::write_atomic(&path, text.as_bytes()).map_err(io(&path))
+        }
+        Err(e) => Err(io(&path)(e)),
+    }
+}
+
 /// One backend per job, no more than there are items to run.
 pub(crate) fn backends<B, F>(
     jobs: usize,

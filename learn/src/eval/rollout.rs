@@ -18,7 +18,7 @@
 //! files are there for the same action and seed is not run again, so a killed stage resumes
 //! where it stopped.
 
-use super::{EvalError, TestSet, backends, io};
+use super::{EvalError, TestSet, backends, claim_origin, io};
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetLock, Layout, Metadata};
 use crate::record::{as_recorded, record_episode};
@@ -41,6 +41,11 @@ pub const TRUTH: &str = "truth";
 pub struct MethodActions {
     pub method: String,
     pub actions: BTreeMap<usize, Vec<f64>>,
+    /// The action's dimension names and the true actions the predictions were made against,
+    /// where known: checked against the dataset, so that another dataset's predictions of the
+    /// same shape are refused.
+    pub names: Option<Vec<String>>,
+    pub truth: Option<BTreeMap<usize, Vec<f64>>>,
 }
 
 impl MethodActions {
@@ -53,6 +58,8 @@ impl MethodActions {
                 .iter()
                 .map(|r| (r.episode, r.predicted.clone()))
                 .collect(),
+            names: Some(predictions.names.clone()),
+            truth: Some(truth_of(predictions)),
         }
     }
 
@@ -60,13 +67,19 @@ impl MethodActions {
     pub fn truth(predictions: &Predictions) -> Self {
         MethodActions {
             method: TRUTH.to_string(),
-            actions: predictions
-                .rows
-                .iter()
-                .map(|r| (r.episode, r.truth.clone()))
-                .collect(),
+            actions: truth_of(predictions),
+            names: Some(predictions.names.clone()),
+            truth: Some(truth_of(predictions)),
         }
     }
+}
+
+fn truth_of(predictions: &Predictions) -> BTreeMap<usize, Vec<f64>> {
+    predictions
+        .rows
+        .iter()
+        .map(|r| (r.episode, r.truth.clone()))
+        .collect()
 }
 
 /// What the stage needs besides the methods.
@@ -98,6 +111,8 @@ pub struct Rollout {
     pub distance: f64,
     /// On the repeats' scale.
     pub normalised: f64,
+    /// The kind of stop the robot made, if it made one.
+    pub fault: Option<String>,
 }
 
 /// One method's row of Table 2.
@@ -126,6 +141,19 @@ struct Done {
     action: Vec<f64>,
     seed: u64,
     distance: f64,
+    /// The stop the robot (or its model) made during the rollout, if any: its sound is scored
+    /// as it came, and the row says why it may be short.
+    fault: Option<aurl_gym::Fault>,
+}
+
+/// Mixed into the reset seeds, so that a rollout never replays the collection's own reset (a
+/// collection and its rollouts may well be given the same seed), which would make the truth
+/// row a copy of the recording rather than a repeat.
+const ROLLOUT_STREAM: u64 = 0x726f_6c6c_6f75_7400;
+
+/// The reset seed of every method's rollout of episode `e`.
+fn reset_seed(seed: u64, e: usize) -> u64 {
+    episode_seed(seed ^ ROLLOUT_STREAM, e)
 }
 
 /// The scale: the distances between every pair of recordings of one test action.
@@ -159,12 +187,19 @@ where
     let set = TestSet::open(&plan.dataset)?;
     let (layout, metadata, spec, split) = (&set.layout, &set.metadata, &set.spec, &set.split);
     let test: BTreeSet<usize> = split.test_episodes.iter().copied().collect();
+    let recorded: BTreeMap<usize, Vec<f64>> = crate::dataset::read_manifest(layout, metadata)?
+        .into_iter()
+        .map(|r| (r.episode, r.action))
+        .collect();
     let mut names = BTreeSet::new();
     for m in methods {
-        if !names.insert(m.method.as_str()) || m.method.is_empty() || m.method.contains(['/', ','])
+        if !names.insert(m.method.as_str())
+            || m.method.is_empty()
+            || m.method.starts_with('.')
+            || m.method.contains(['/', ',', '\\'])
         {
             return Err(EvalError::Config(format!(
-                "method names must be unique, non-empty and free of '/' and ',': {:?}",
+                "method names must be unique, non-empty, not start with '.' and be free of '/', '\\' and ',': {:?}",
                 m.method
             )));
         }
@@ -177,6 +212,27 @@ where
                 detail: format!(
                     "not this dataset's test split: {missing} of its {} test episodes missing, {extra} episodes not in it (predictions of another dataset or split?)",
                     test.len()
+                ),
+            });
+        }
+        if let Some(names) = &m.names
+            && *names != spec.action_space.names
+        {
+            return Err(EvalError::Predictions {
+                method: m.method.clone(),
+                detail: format!(
+                    "actions of {names:?}, where {} has {:?}",
+                    spec.name, spec.action_space.names
+                ),
+            });
+        }
+        if let Some(truth) = &m.truth
+            && let Some((episode, _)) = truth.iter().find(|(e, a)| recorded.get(e) != Some(a))
+        {
+            return Err(EvalError::Predictions {
+                method: m.method.clone(),
+                detail: format!(
+                    "episode {episode}'s true action is not the one this dataset recorded (predictions of another dataset?)"
                 ),
             });
         }
@@ -200,14 +256,20 @@ where
     let items: Vec<(usize, usize)> = (0..methods.len())
         .flat_map(|m| test.iter().map(move |&e| (m, e)))
         .collect();
-    let mut distances: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    let backends = backends(plan.jobs, items.len(), make_backend)?;
+    claim_origin(&plan.out, &plan.dataset, &backends[0], spec)?;
+    // Each test episode's place in the split's order, for `keep_sounds`.
+    let rank: BTreeMap<usize, usize> = test.iter().enumerate().map(|(k, &e)| (e, k)).collect();
+    let keeps = |e: usize| plan.keep_sounds.is_none_or(|k| rank[&e] < k);
+    let mut results: BTreeMap<(usize, usize), Done> = BTreeMap::new();
     let mut todo = Vec::new();
     for &(m, e) in &items {
         let dir = plan.out.join(&methods[m].method);
-        let seed = episode_seed(plan.seed, e);
+        let seed = reset_seed(plan.seed, e);
+        let sound = !keeps(e) || dir.join(format!("{e:06}.wav")).is_file();
         match done(&dir, e) {
-            Some(d) if d.action == methods[m].actions[&e] && d.seed == seed => {
-                distances.insert((m, e), d.distance);
+            Some(d) if d.action == methods[m].actions[&e] && d.seed == seed && sound => {
+                results.insert((m, e), d);
             }
             _ => todo.push((m, e)),
         }
@@ -219,18 +281,15 @@ where
     let total = items.len();
     let count = AtomicUsize::new(total - todo.len());
     progress(count.load(Ordering::Relaxed), total);
-    let backends = backends(plan.jobs, todo.len(), make_backend)?;
-    // Each test episode's place in the split's order, for `keep_sounds`.
-    let rank: BTreeMap<usize, usize> = test.iter().enumerate().map(|(k, &e)| (e, k)).collect();
     let found = Mutex::new(Vec::new());
     for_each_parallel(
         backends,
         &todo,
         |backend, &(m, e)| {
             let method = &methods[m];
-            let seed = episode_seed(plan.seed, e);
+            let seed = reset_seed(plan.seed, e);
             let action = &method.actions[&e];
-            let (_, audio) =
+            let (episode, audio) =
                 record_episode(backend, spec, action, seed, &expected).map_err(|source| {
                     EvalError::Episode {
                         method: method.method.clone(),
@@ -241,7 +300,7 @@ where
             let dir = plan.out.join(&method.method);
             // The produced sound is compared as the dataset keeps sound: 16-bit.
             let produced = as_recorded(&audio).map_err(EvalError::Config)?;
-            if plan.keep_sounds.is_none_or(|k| rank[&e] < k) {
+            if keeps(e) {
                 write_wav(&dir.join(format!("{e:06}.wav")), &audio, WavFormat::Pcm16)?;
             }
             let desired = read_wav(&layout.audio(e))?;
@@ -250,6 +309,7 @@ where
                 action: action.clone(),
                 seed,
                 distance,
+                fault: episode.timing.fault.clone(),
             };
             let path = dir.join(format!("{e:06}.json"));
             let text = serde_json::to_string_pretty(&sidecar).expect("rollouts serialise");
@@ -257,27 +317,29 @@ where
             found
                 .lock()
                 .expect("no worker panics holding it")
-                .push(((m, e), distance));
+                .push(((m, e), sidecar));
             Ok::<(), EvalError>(())
         },
         &|| progress(count.fetch_add(1, Ordering::Relaxed) + 1, total),
     )?;
-    distances.extend(found.into_inner().expect("workers are done"));
+    results.extend(found.into_inner().expect("workers are done"));
 
     let rows: Vec<Rollout> = items
         .iter()
         .map(|&(m, e)| {
             let (action_id, repeat) = metadata.place(e);
-            let distance = distances[&(m, e)];
+            let done = &results[&(m, e)];
+            let distance = done.distance;
             Rollout {
                 method: methods[m].method.clone(),
                 episode: e,
                 action_id,
                 repeat,
                 action: methods[m].actions[&e].clone(),
-                seed: episode_seed(plan.seed, e),
+                seed: reset_seed(plan.seed, e),
                 distance,
                 normalised: repeats.normalise(distance),
+                fault: done.fault.as_ref().map(fault_kind),
             }
         })
         .collect();
@@ -324,13 +386,21 @@ fn summarise(method: &str, rows: &[Rollout]) -> MethodSummary {
     }
 }
 
+/// A fault's kind, as the dataset's rows name it (`protective-stop`, ...).
+fn fault_kind(fault: &aurl_gym::Fault) -> String {
+    serde_json::to_value(fault).expect("faults serialise")["kind"]
+        .as_str()
+        .unwrap_or("fault")
+        .to_string()
+}
+
 /// `rollouts.csv`: numbers and identifiers only, as `predictions.csv`.
 fn rollouts_csv(names: &[String], rows: &[Rollout]) -> String {
     let mut out = String::from("method,episode,action_id,repeat");
     for n in names {
         let _ = write!(out, ",action_{n}");
     }
-    out.push_str(",seed,distance,normalised\n");
+    out.push_str(",seed,distance,normalised,fault\n");
     for r in rows {
         let _ = write!(
             out,
@@ -340,7 +410,14 @@ fn rollouts_csv(names: &[String], rows: &[Rollout]) -> String {
         for v in &r.action {
             let _ = write!(out, ",{v}");
         }
-        let _ = writeln!(out, ",{},{},{}", r.seed, r.distance, r.normalised);
+        let _ = writeln!(
+            out,
+            ",{},{},{},{}",
+            r.seed,
+            r.distance,
+            r.normalised,
+            r.fault.as_deref().unwrap_or("")
+        );
     }
     out
 }

@@ -18,7 +18,7 @@
 //! `search/NNNNNN.json` (the best action, its distance, the evaluations), which lets a killed
 //! search resume where it stopped.
 
-use super::{EvalError, TestSet, backends};
+use super::{EvalError, TestSet, backends, claim_origin};
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetLock, read_manifest};
 use crate::record::{Expected, as_recorded, record_episode};
@@ -35,6 +35,10 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The most simulated episodes one desired sound may be searched with (a day of simulation
+/// at tens of episodes a second; beyond it the seeds' arithmetic would overflow).
+pub const MAX_BUDGET: usize = 1_000_000;
 
 /// The smallest spread CEM keeps per dimension (box-normalised units).
 pub const MIN_SPREAD: f64 = 0.02;
@@ -61,6 +65,12 @@ impl SearchConfig {
             return Err(format!(
                 "population {} and budget {}: at least 2 candidates a generation, and a budget of at least one generation",
                 self.population, self.budget
+            ));
+        }
+        if self.budget > MAX_BUDGET {
+            return Err(format!(
+                "budget {}: at most {MAX_BUDGET} episodes per desired sound",
+                self.budget
             ));
         }
         if !(self.elite > 0.0 && self.elite <= 1.0) {
@@ -205,6 +215,8 @@ where
         source,
     })?;
     let _writer = DatasetLock::exclusive(&plan.out, "aurl search")?;
+    let backends = backends(plan.jobs, split.test_episodes.len(), make_backend)?;
+    claim_origin(&plan.out, &plan.dataset, &backends[0], spec)?;
     let sidecar = |e: usize| folder.join(format!("{e:06}.json"));
     let mut found: BTreeMap<usize, Found> = BTreeMap::new();
     let mut todo = Vec::new();
@@ -213,7 +225,7 @@ where
             .ok()
             .and_then(|t| serde_json::from_str::<Found>(&t).ok());
         match there {
-            Some(f) if f.config == plan.config => {
+            Some(f) if f.config == plan.config && spec.check_action(&f.action).is_ok() => {
                 found.insert(e, f);
             }
             _ => todo.push(e),
@@ -222,7 +234,6 @@ where
     let total = split.test_episodes.len();
     let count = AtomicUsize::new(total - todo.len());
     progress(count.load(Ordering::Relaxed), total);
-    let backends = backends(plan.jobs, todo.len(), make_backend)?;
     let new = Mutex::new(Vec::new());
     for_each_parallel(
         backends,
