@@ -268,3 +268,38 @@ fn open_in_browser(browser: &str, page: &Path) -> (serde_json::Value, Vec<String
     );
     (check, errors)
 }
+
+/// Every variant of the paper, over a one- and a two-microphone task: `all` pretrains once over
+/// both and both tasks' AuRL+All rows probe that one encoder; Table 1 has every row for both.
+#[test]
+fn every_variant_runs_over_a_one_and_a_two_microphone_task() {
+    let root = scratch("protocol", "variants");
+    std::fs::create_dir_all(&root).unwrap();
+    let mut p = protocol(20);
+    p["tasks"] = serde_json::json!(["shaking", "swatting"]);
+    p["variants"] = serde_json::json!(["aurl", "act", "aa", "all"]);
+    p["seeds"] = serde_json::json!([0]);
+    let file = root.join("protocol.json");
+    std::fs::write(&file, p.to_string()).unwrap();
+    let run = root.join("run");
+    let out = aurl(args(&file, &run));
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(run.join("all/pretrain-all-s0/checkpoints").is_dir());
+    assert!(!run.join("shaking/pretrain-all-s0").exists());
+    for task in ["shaking", "swatting"] {
+        let config = read(&run.join(task).join("eval-aurl-all-s0/config.toml"));
+        assert!(config.contains("all/pretrain-all-s0"), "{config}");
+    }
+    let table = read(&run.join("tables/table-1.csv"));
+    for method in [
+        "Random", "Oracle", "Sup", "Sup+Aug", "AuRL", "AuRL+Act", "AuRL+AA", "AuRL+All",
+    ] {
+        for task in ["shaking", "swatting"] {
+            assert!(
+                table.contains(&format!("simulation,{method},{task},")),
+                "{method} on {task}:\n{table}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

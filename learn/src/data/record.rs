@@ -1,7 +1,9 @@
 //! One episode executed and recorded: reset, execute, the clip checked against what the caller
-//! expects and cut or padded to its length. The collector and the rollouts both record through
-//! here, so that a rollout's clip is made exactly as the dataset's clips were. Whatever fails,
-//! the arm is stopped before the error goes up (on a robot, a failed reset may have moved it).
+//! expects and cut or padded to its length. The collector, the rollouts and the search all
+//! record through here, so that their clips are made exactly as the dataset's were. A failed
+//! reset or execution stops the arm before the error goes up (on a robot, a failed reset may
+//! have moved it); a clip refused afterwards (no audio, another rate or channel count) is
+//! refused once the program has ended, with nothing left moving.
 
 use aurl_gym::{
     Audio, BackendFailure, Episode, Fault, RobotBackend, TaskSpec, WavFormat, decode_wav,
