@@ -10,20 +10,9 @@
 
 mod cli;
 
-use cli::{aurl, scratch, text};
+use cli::{scratch, succeed as run};
 use std::path::Path;
 use std::time::Instant;
-
-fn run(args: &[&str]) -> String {
-    let out = aurl(args);
-    assert!(
-        out.status.success(),
-        "aurl {}: {}",
-        args.join(" "),
-        text(&out)
-    );
-    text(&out)
-}
 
 fn mse(dir: &Path) -> f64 {
     let result: serde_json::Value =

@@ -9,18 +9,27 @@
 mod cli;
 
 use aurl_learn::similarity::{RepeatStats, audio_distance};
-use cli::{assert_fails_naming, aurl, scratch, text};
+use cli::{assert_fails_naming, aurl, scratch, succeed as run};
 use std::path::Path;
 
-fn run(args: &[&str]) -> String {
-    let out = aurl(args);
-    assert!(
-        out.status.success(),
-        "aurl {}: {}",
-        args.join(" "),
-        text(&out)
-    );
-    text(&out)
+/// 24 shaking actions x 3 repeats collected into `dir` by `seed`, 8 of them held out.
+fn collect_and_split(dir: &str, seed: &str) {
+    run(&[
+        "collect",
+        "--task",
+        "shaking",
+        "--actions",
+        "24",
+        "--repeats",
+        "3",
+        "--seed",
+        seed,
+        "--jobs",
+        "2",
+        "--out",
+        dir,
+    ]);
+    run(&["dataset", "split", dir, "--test-actions", "8"]);
 }
 
 /// `rollouts.csv`'s rows as (method, episode, distance, normalised).
@@ -54,22 +63,7 @@ fn rollouts_score_on_the_repeats_scale_and_resume_without_rerunning() {
     std::fs::create_dir_all(&root).unwrap();
     let p = |name: &str| root.join(name).display().to_string();
     let data = p("shaking");
-    run(&[
-        "collect",
-        "--task",
-        "shaking",
-        "--actions",
-        "24",
-        "--repeats",
-        "3",
-        "--seed",
-        "5",
-        "--jobs",
-        "2",
-        "--out",
-        &data,
-    ]);
-    run(&["dataset", "split", &data, "--test-actions", "8"]);
+    collect_and_split(&data, "5");
     for method in ["random", "oracle"] {
         run(&[
             "baseline",
@@ -180,22 +174,7 @@ fn rollouts_score_on_the_repeats_scale_and_resume_without_rerunning() {
 
     // Another dataset's rollouts into the same directory are refused, not mixed in.
     let other = p("other");
-    run(&[
-        "collect",
-        "--task",
-        "shaking",
-        "--actions",
-        "24",
-        "--repeats",
-        "3",
-        "--seed",
-        "6",
-        "--jobs",
-        "2",
-        "--out",
-        &other,
-    ]);
-    run(&["dataset", "split", &other, "--test-actions", "8"]);
+    collect_and_split(&other, "6");
     run(&[
         "baseline",
         "random",

@@ -30,6 +30,18 @@ where
         .unwrap()
 }
 
+/// `aurl ARGS...`, which must succeed: its output, or a failure that shows it.
+pub fn succeed(args: &[&str]) -> String {
+    let out = aurl(args);
+    assert!(
+        out.status.success(),
+        "aurl {}: {}",
+        args.join(" "),
+        text(&out)
+    );
+    text(&out)
+}
+
 /// Stdout then stderr, as text.
 pub fn text(o: &Output) -> String {
     format!(
