@@ -35,7 +35,11 @@ pub fn execute(protocol: &Protocol, out: &Path, device: &DeviceArgs, jobs: usize
     let start = Instant::now();
     let device = device.device()?;
     let outcome = crate::protocol::run(protocol, out, &device, jobs)?;
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    // As a user types it: `aurl`, whatever path the binary was started by.
+    let command = std::iter::once("aurl".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
     let page = crate::report::write(&outcome, &command)?;
     println!("{}", outcome.table_1.to_markdown());
     println!("{}", outcome.table_2.to_markdown());
