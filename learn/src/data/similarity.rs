@@ -82,8 +82,15 @@ pub fn envelope(signal: &[f32], frame: usize, hop: usize) -> Vec<f32> {
 
 /// Dynamic time warping distance: the square root of the smallest sum of squared differences
 /// along a warping path from (0, 0) to the end of both series (steps (1,0), (0,1), (1,1), no
-/// window), as dtaidistance's `distance` computes it. Written here because no well-kept Rust
-/// crate implements this variant; two rows of the cost matrix are kept.
+/// window), as dtaidistance's `distance` computes it; NaN where a series holds a NaN. Written
+/// here because no well-kept Rust crate implements this variant.
+///
+/// The cost matrix is swept by anti-diagonals (cells with equal i + j) rather than by rows: a
+/// row's cells each wait for their left neighbour, one add and one min after another, while a
+/// diagonal's cells depend only on the two diagonals before it, so the sweep runs in vector
+/// lanes. `multiversion` compiles it for AVX-512 and AVX2 too and picks the widest the CPU
+/// has at run time. Each cell sums and compares exactly as a row sweep would, so the result
+/// is the same to the bit.
 pub fn dtw(a: &[f32], b: &[f32]) -> f64 {
     if a.is_empty() || b.is_empty() {
         return if a.len() == b.len() {
@@ -92,18 +99,54 @@ pub fn dtw(a: &[f32], b: &[f32]) -> f64 {
             f64::INFINITY
         };
     }
-    let mut previous = vec![f64::INFINITY; b.len() + 1];
-    let mut current = vec![f64::INFINITY; b.len() + 1];
-    previous[0] = 0.0;
-    for &x in a {
-        current[0] = f64::INFINITY;
-        for (j, &y) in b.iter().enumerate() {
-            let d = (f64::from(x) - f64::from(y)).powi(2);
-            current[j + 1] = d + previous[j].min(previous[j + 1]).min(current[j]);
-        }
-        std::mem::swap(&mut previous, &mut current);
+    if a.iter().chain(b).any(|v| v.is_nan()) {
+        return f64::NAN;
     }
-    previous[b.len()].sqrt()
+    let a: Vec<f64> = a.iter().map(|&x| f64::from(x)).collect();
+    // Reversed, so that the b-values along a diagonal are contiguous.
+    let b_reversed: Vec<f64> = b.iter().rev().map(|&y| f64::from(y)).collect();
+    anti_diagonal_sweep(&a, &b_reversed).sqrt()
+}
+
+/// The smallest summed squared difference, D(n, m), by anti-diagonals `k = i + j` of the
+/// (n + 1) x (m + 1) matrix whose row and column 0 are the boundary (D(0, 0) = 0, infinite
+/// elsewhere). Each diagonal is stored by its row index i, with the cells just outside its
+/// range set to infinity so that the next two diagonals read the boundary there.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn anti_diagonal_sweep(a: &[f64], b_reversed: &[f64]) -> f64 {
+    let (n, m) = (a.len(), b_reversed.len());
+    let mut before_last = vec![f64::INFINITY; n + 2];
+    let mut last = vec![f64::INFINITY; n + 2];
+    let mut current = vec![f64::INFINITY; n + 2];
+    before_last[0] = 0.0;
+    for k in 2..=n + m {
+        let lo = (k.saturating_sub(m)).max(1);
+        let hi = n.min(k - 1);
+        current[lo - 1] = f64::INFINITY;
+        current[hi + 1] = f64::INFINITY;
+        // Cell (i, k - i) compares a[i - 1] with b[k - i - 1] = b_reversed[m - k + i].
+        let xs = &a[lo - 1..hi];
+        let ys = &b_reversed[m + lo - k..m + hi + 1 - k];
+        let diagonal = &before_last[lo - 1..hi];
+        let up = &last[lo - 1..hi];
+        let left = &last[lo..=hi];
+        for ((((out, &x), &y), (&d, &u)), &l) in current[lo..=hi]
+            .iter_mut()
+            .zip(xs)
+            .zip(ys)
+            .zip(diagonal.iter().zip(up))
+            .zip(left)
+        {
+            // Compare-and-select (not f64::min, whose NaN rule does not vectorise as well):
+            // no NaN reaches here.
+            let best = if d < u { d } else { u };
+            let best = if best < l { best } else { l };
+            *out = (x - y) * (x - y) + best;
+        }
+        std::mem::swap(&mut before_last, &mut last);
+        std::mem::swap(&mut last, &mut current);
+    }
+    last[n]
 }
 
 /// The paper's raw audio distance between two recordings of a task.
@@ -145,6 +188,43 @@ pub fn normalised(distance: f64, repeat_mean: f64, repeat_std: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::collection::vec;
+    use proptest::prelude::*;
+
+    /// The textbook sweep, row by row with two rows kept: what the anti-diagonal sweep must
+    /// equal to the bit.
+    fn dtw_by_rows(a: &[f32], b: &[f32]) -> f64 {
+        let mut previous = vec![f64::INFINITY; b.len() + 1];
+        let mut current = vec![f64::INFINITY; b.len() + 1];
+        previous[0] = 0.0;
+        for &x in a {
+            current[0] = f64::INFINITY;
+            for (j, &y) in b.iter().enumerate() {
+                let d = (f64::from(x) - f64::from(y)).powi(2);
+                current[j + 1] = d + previous[j].min(previous[j + 1]).min(current[j]);
+            }
+            std::mem::swap(&mut previous, &mut current);
+        }
+        previous[b.len()].sqrt()
+    }
+
+    proptest! {
+        #[test]
+        fn the_diagonal_sweep_equals_the_row_sweep_to_the_bit(
+            a in vec(-2.0f32..2.0, 1..90),
+            b in vec(-2.0f32..2.0, 1..90),
+        ) {
+            prop_assert_eq!(dtw(&a, &b).to_bits(), dtw_by_rows(&a, &b).to_bits());
+        }
+    }
+
+    #[test]
+    fn a_nan_in_either_series_gives_nan() {
+        assert!(dtw(&[0.0, f32::NAN, 1.0], &[0.0, 1.0]).is_nan());
+        assert!(dtw(&[0.0, 1.0], &[f32::NAN]).is_nan());
+        assert_eq!(dtw(&[], &[]), 0.0);
+        assert_eq!(dtw(&[1.0], &[]), f64::INFINITY);
+    }
 
     #[test]
     fn dtw_matches_hand_computed_paths() {
