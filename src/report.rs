@@ -191,17 +191,28 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
         "<p>{SEARCH_LABEL} is beyond the paper: the cross-entropy method's closest-sounding simulated action for each desired sound, an upper bound only a simulator allows. Truth (a repeat) rolls out each recording's own action: it checks the scale of Table 2, on which a repeat scores 0.</p>"
     );
 
-    for t in [&outcome.table_1, &outcome.table_2] {
+    for (t, name) in [(&outcome.table_1, "table-1"), (&outcome.table_2, "table-2")] {
         html.push_str(&html_table(t));
         md.push('\n');
         md.push_str(&t.to_markdown());
+        let png = format!("{name}.png");
+        let link = media(&dir, &outcome.root.join("tables").join(&png), &png)?;
+        let _ = writeln!(
+            html,
+            "<img src=\"{link}\" alt=\"{}\" width=\"900\">",
+            escape(&t.title)
+        );
+        let _ = writeln!(md, "\n![{}]({link})\n", t.title);
     }
     for name in ["table-1.csv", "table-2.csv", "scaling.csv"] {
         let link = media(&dir, &outcome.root.join("tables").join(name), name)?;
         let _ = write!(html, "<a href=\"{link}\">{name}</a> ");
         let _ = write!(md, "[{name}]({link}) ");
     }
-    md.push('\n');
+    html.push_str(
+        "<p>The stages behind each number, and a command for each: <a href=\"#stages\">below</a>.</p>\n",
+    );
+    md.push_str("\n\nThe stages behind each number, and a command for each: at the end.\n");
 
     html.push_str("<h2>Data scaling</h2>\n");
     md.push_str("\n## Data scaling\n\n");
@@ -320,15 +331,34 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
     let _ = writeln!(html, "</ul><pre>{}</pre>", escape(&protocol));
     let _ = writeln!(md, "\n## Configuration\n\n```json\n{protocol}\n```\n");
     html.push_str(
-        "<p>Each stage is a directory under the run, with its own <code>config.toml</code> where it trains; the same numbers come from the single commands (<code>aurl collect</code>, <code>aurl pretrain</code>, <code>aurl probe</code>, <code>aurl supervised</code>, <code>aurl baseline</code>, <code>aurl search</code>, <code>aurl rollout</code>) with those settings.</p>\n<table><thead><tr><th>stage</th><th>ran in this invocation</th><th>seconds</th></tr></thead><tbody>\n",
+        "<h2 id=\"stages\">Stages, and the commands that remake each number</h2>\n<p>Each stage is a directory under the run. A cell of Table 1 is the mean over seeds of the stages <code>TASK/eval-METHOD-sSEED</code> (their <code>result.json</code>), one of Table 2 that of <code>TASK/rollouts-sSEED</code>, a point of the data-scaling figure that of <code>TASK/eval-METHOD-nN-sSEED</code>. Each stage's command makes the same files by hand (add <code>--threads 1</code> to both for equal bits); the stages it reads come first in the table.</p>\n<table><thead><tr><th>stage</th><th>ran in this invocation</th><th>seconds</th><th style=\"text-align:left\">command</th></tr></thead><tbody>\n",
     );
+    md.push_str("\n## Stages, and the commands that remake each number\n\n| stage | ran | seconds | command |\n|---|---|---|---|\n");
     for s in &outcome.stages {
+        let ran = if s.ran { "yes" } else { "reused" };
+        let commands: Vec<String> = s
+            .commands
+            .iter()
+            .map(|c| format!("<code>{}</code>", escape(c)))
+            .collect();
         let _ = writeln!(
             html,
-            "<tr><td>{}</td><td>{}</td><td>{:.1}</td></tr>",
+            "<tr><td>{}</td><td>{ran}</td><td>{:.1}</td><td style=\"text-align:left\">{}</td></tr>",
             escape(&s.name),
-            if s.ran { "yes" } else { "reused" },
-            s.seconds
+            s.seconds,
+            commands.join("<br>")
+        );
+        let commands: Vec<String> = s
+            .commands
+            .iter()
+            .map(|c| format!("`{}`", c.replace('|', "\\|")))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {ran} | {:.1} | {} |",
+            s.name,
+            s.seconds,
+            commands.join(" then ")
         );
     }
     html.push_str("</tbody></table>\n</body></html>\n");

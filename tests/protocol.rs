@@ -69,6 +69,38 @@ fn the_protocol_resumes_after_sigkill_reruns_only_what_changed_and_its_tables_re
     let all = ran(&text(&out));
     assert!(all > 20, "{}", text(&out));
 
+    // What --plan said the run would be, it was: its stages, and the episodes the rollouts
+    // simulated (a row each in rollouts.csv).
+    let plan = cli::succeed(&[
+        "reproduce",
+        "--protocol",
+        &file.display().to_string(),
+        "--plan",
+    ]);
+    let totals: Vec<usize> = plan
+        .lines()
+        .last()
+        .unwrap()
+        .split(' ')
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(totals[0], all, "{plan}");
+    let rollouts_row: usize = plan
+        .lines()
+        .find(|l| l.starts_with("| rollouts |"))
+        .and_then(|l| l.split('|').nth(3))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("{plan}"));
+    let rolled: usize = (0..2)
+        .map(|s| {
+            read(&whole.join(format!("shaking/rollouts-s{s}/rollouts.csv")))
+                .lines()
+                .count()
+                - 1
+        })
+        .sum();
+    assert_eq!(rollouts_row, rolled, "{plan}");
+
     // Killed once a pretraining stage has started, then the same command.
     let killed = root.join("killed");
     let mut child = Command::new(cli::AURL)
@@ -122,6 +154,32 @@ fn the_protocol_resumes_after_sigkill_reruns_only_what_changed_and_its_tables_re
         println!("{}", String::from_utf8_lossy(&out.stdout));
     }
 
+    // A stage's command, as the report prints it, makes the stage's files by hand: the AuRL
+    // probe's and Sup's predictions to the bit (one thread, as the protocol ran).
+    for stage in ["eval-aurl-s0", "eval-sup-s1"] {
+        let marker: serde_json::Value =
+            serde_json::from_str(&read(&whole.join(format!(".stages/shaking/{stage}.json"))))
+                .unwrap();
+        let command = marker["commands"][0].as_str().unwrap();
+        assert!(
+            read(&whole.join("report/report.md")).contains(command),
+            "{command}"
+        );
+        let mut words = shlex::split(command).unwrap();
+        assert_eq!(words.remove(0), "aurl");
+        let by_hand = root.join(format!("by-hand-{stage}"));
+        let at = words.iter().position(|w| w == "--out").unwrap();
+        words[at + 1] = by_hand.display().to_string();
+        words.extend(["--threads".to_string(), "1".to_string()]);
+        let out = aurl(&words);
+        assert!(out.status.success(), "{command}: {}", text(&out));
+        assert_eq!(
+            read(&by_hand.join("predictions.csv")),
+            read(&whole.join("shaking").join(stage).join("predictions.csv")),
+            "{command}"
+        );
+    }
+
     // The report: every referenced file exists, and it shows both tables.
     let page = whole.join("report/index.html");
     let html = read(&page);
@@ -132,6 +190,13 @@ fn the_protocol_resumes_after_sigkill_reruns_only_what_changed_and_its_tables_re
     for attr in ["src=\"", "href=\""] {
         for piece in html.split(attr).skip(1) {
             let target = &piece[..piece.find('"').unwrap()];
+            if let Some(anchor) = target.strip_prefix('#') {
+                assert!(
+                    html.contains(&format!("id=\"{anchor}\"")),
+                    "the report links to #{anchor}, which it lacks"
+                );
+                continue;
+            }
             assert!(
                 page.parent().unwrap().join(target).is_file(),
                 "the report references {target}, which is not there"

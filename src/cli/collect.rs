@@ -2,6 +2,7 @@
 //! UR10 (`--backend ur10`), into a dataset directory, resumable.
 
 use super::backend::{BackendArgs, BackendKind};
+use super::command_line::CommandLine;
 use super::parse_task;
 use anyhow::Result;
 use aurl_learn::collect::{Plan, collect};
@@ -9,8 +10,7 @@ use aurl_learn::dataset::Shard;
 use aurl_real::backend::RealBackend;
 use aurl_sim::{SimBackend, SimConfig};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Args)]
@@ -43,6 +43,23 @@ pub struct CollectArgs {
     dry_run: bool,
     #[command(flatten)]
     backend: BackendArgs,
+}
+
+/// The `aurl collect` command that collects `plan` into `out` (in simulation, the default
+/// jobs).
+pub fn command_line(plan: &Plan, out: &Path) -> CommandLine {
+    let shard = plan.shard;
+    let line = CommandLine::aurl(&["collect"])
+        .arg("task", plan.spec.name)
+        .arg("actions", plan.actions)
+        .arg("repeats", plan.repeats)
+        .path("out", out)
+        .arg("seed", plan.seed);
+    if shard == Shard::WHOLE {
+        line
+    } else {
+        line.arg("shard", format!("{}/{}", shard.index(), shard.count()))
+    }
 }
 
 /// `--dry-run`: the reset program, then per unique action its checks and its program.
@@ -109,19 +126,9 @@ pub fn run(args: CollectArgs) -> Result<()> {
         assets: args.backend.assets(),
         ..SimConfig::default()
     };
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template(
-            "{prefix} [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
-        )
-        .expect("the template is valid")
-        .progress_chars("=> "),
-    );
-    bar.set_prefix(spec.name);
+    let bar = super::progress::counter(spec.name, "episodes");
     let start = Instant::now();
-    let progress = |done: usize, total: usize| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    };
+    let progress = super::progress::reporter(&bar);
     let summary = if on_robot {
         let real = args.backend.real_config(&spec)?;
         collect(
@@ -160,4 +167,31 @@ pub fn run(args: CollectArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_line_parses_back_to_the_plan() {
+        let plan = Plan {
+            spec: aurl_gym::TaskId::Rattling.spec(),
+            actions: 30,
+            repeats: 2,
+            seed: 9,
+            shard: Shard::new(1, 3).unwrap(),
+            jobs: 2,
+            command: String::new(),
+        };
+        let line = command_line(&plan, Path::new("/data/rattling"));
+        let args: CollectArgs = crate::cli::command_line::parse(&line, 1);
+        assert_eq!(parse_task(&args.task).unwrap().name, plan.spec.name);
+        assert_eq!(
+            (args.actions, args.repeats, args.seed, args.shard),
+            (plan.actions, plan.repeats, plan.seed, plan.shard)
+        );
+        assert_eq!(args.out, Path::new("/data/rattling"));
+        assert!(!args.dry_run);
+    }
 }

@@ -1,12 +1,20 @@
 //! `aurl dataset ...`: work on dataset directories.
 
+use super::command_line::CommandLine;
 use super::parse_task;
 use anyhow::{Result, bail};
 use aurl_learn::dataset::{merge, split, verify};
 use aurl_learn::import::{ImportOptions, import_aurl};
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// The `aurl dataset split` command that splits `dir` as `split(dir, test_actions, seed)` does.
+pub fn split_command_line(dir: &Path, test_actions: usize, seed: u64) -> CommandLine {
+    CommandLine::aurl(&["dataset", "split"])
+        .word(dir.display())
+        .arg("test-actions", test_actions)
+        .arg("seed", seed)
+}
 
 #[derive(Args)]
 pub struct DatasetArgs {
@@ -145,17 +153,8 @@ pub fn run(args: DatasetArgs) -> Result<()> {
                 jobs,
                 command: std::env::args().collect::<Vec<_>>().join(" "),
             };
-            let bar = ProgressBar::new(0).with_style(
-                ProgressStyle::with_template(
-                    "import [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
-                )
-                .expect("the template is valid")
-                .progress_chars("=> "),
-            );
-            let s = import_aurl(&src, &dir, &options, &|done, total| {
-                bar.set_length(total as u64);
-                bar.set_position(done as u64);
-            })?;
+            let bar = super::progress::counter("import", "episodes");
+            let s = import_aurl(&src, &dir, &options, &super::progress::reporter(&bar))?;
             bar.finish_and_clear();
             println!(
                 "{}: {} sample folders -> {} unique actions x {} repeats = {} episodes in {} ({} already there, {} imported)",
@@ -185,6 +184,28 @@ pub fn run(args: DatasetArgs) -> Result<()> {
                 }
             }
             Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_split_command_line_parses_back() {
+        let line = split_command_line(Path::new("/data/my set"), 40, 42);
+        let args: DatasetArgs = crate::cli::command_line::parse(&line, 1);
+        match args.command {
+            DatasetCommand::Split {
+                dir,
+                test_actions,
+                seed,
+            } => assert_eq!(
+                (dir.as_path(), test_actions, seed),
+                (Path::new("/data/my set"), 40, 42)
+            ),
+            _ => panic!("{line}: not a split"),
         }
     }
 }

@@ -1,6 +1,7 @@
 //! `aurl probe`, `aurl supervised` and `aurl baseline`: one method scored on a task's test
 //! split, into its own directory (predictions, score, model).
 
+use super::command_line::{CommandLine, kebab};
 use super::device::DeviceArgs;
 use super::plot::plot_loss;
 use super::pretrain::absolute;
@@ -11,7 +12,7 @@ use aurl_learn::train::run::config::{CropSize, PretrainConfig};
 use aurl_learn::train::run::evaluate::{EpochMetrics, EvalConfig, Method, evaluate};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// What every evaluation takes.
 #[derive(Args)]
@@ -172,35 +173,95 @@ fn execute(eval: &EvalArgs, config: EvalConfig) -> Result<()> {
     Ok(())
 }
 
+impl ProbeArgs {
+    pub fn config(&self) -> Result<EvalConfig> {
+        let (method, run) = match (self.random_encoder, self.finetune, &self.run) {
+            (true, _, _) => (Method::RandomEncoder, None),
+            (false, true, Some(run)) => (Method::Finetune, Some(run.clone())),
+            (false, false, Some(run)) => (Method::Probe, Some(run.clone())),
+            (false, _, None) => bail!("give the pretraining run (--run) or --random-encoder"),
+        };
+        let mut c = config(&self.eval, method, run)?;
+        c.width = self.width;
+        Ok(c)
+    }
+}
+
+impl SupervisedArgs {
+    pub fn config(&self) -> Result<EvalConfig> {
+        let method = if self.augment {
+            Method::SupAug
+        } else {
+            Method::Supervised
+        };
+        let mut c = config(&self.eval, method, None)?;
+        c.width = self.width;
+        c.crop_size = self.crop_size;
+        Ok(c)
+    }
+}
+
+impl BaselineArgs {
+    pub fn config(&self) -> Result<EvalConfig> {
+        let method = match self.method {
+            Baseline::Random => Method::Random,
+            Baseline::Oracle => Method::Oracle,
+        };
+        config(&self.eval, method, None)
+    }
+}
+
 pub fn probe(args: ProbeArgs) -> Result<()> {
-    let (method, run) = match (args.random_encoder, args.finetune, args.run) {
-        (true, _, _) => (Method::RandomEncoder, None),
-        (false, true, Some(run)) => (Method::Finetune, Some(run)),
-        (false, false, Some(run)) => (Method::Probe, Some(run)),
-        (false, _, None) => bail!("give the pretraining run (--run) or --random-encoder"),
-    };
-    let mut c = config(&args.eval, method, run)?;
-    c.width = args.width;
+    let c = args.config()?;
     execute(&args.eval, c)
 }
 
 pub fn supervised(args: SupervisedArgs) -> Result<()> {
-    let method = if args.augment {
-        Method::SupAug
-    } else {
-        Method::Supervised
-    };
-    let mut c = config(&args.eval, method, None)?;
-    c.width = args.width;
-    c.crop_size = args.crop_size;
+    let c = args.config()?;
     execute(&args.eval, c)
 }
 
 pub fn baseline(args: BaselineArgs) -> Result<()> {
-    let method = match args.method {
-        Baseline::Random => Method::Random,
-        Baseline::Oracle => Method::Oracle,
-    };
-    let c = config(&args.eval, method, None)?;
+    let c = args.config()?;
     execute(&args.eval, c)
+}
+
+/// The command (`aurl probe`, `supervised` or `baseline`) that scores `config` into `out`,
+/// each setting spelled out. The baselines take no width or crop: theirs must be the
+/// defaults.
+pub fn command_line(config: &EvalConfig, out: &Path) -> CommandLine {
+    let c = config;
+    let run = |line: CommandLine| match &c.pretrained {
+        Some(run) => line.path("run", run),
+        None => line,
+    };
+    let line = match c.method {
+        Method::Probe => run(CommandLine::aurl(&["probe"])),
+        Method::Finetune => run(CommandLine::aurl(&["probe"])).switch("finetune", true),
+        Method::RandomEncoder => CommandLine::aurl(&["probe"]).switch("random-encoder", true),
+        Method::Supervised => CommandLine::aurl(&["supervised"]),
+        Method::SupAug => CommandLine::aurl(&["supervised"])
+            .switch("augment", true)
+            .arg("crop-size", kebab(&c.crop_size)),
+        Method::Random => CommandLine::aurl(&["baseline"]).word("random"),
+        Method::Oracle => CommandLine::aurl(&["baseline"]).word("oracle"),
+    };
+    let line = if c.method.learns() {
+        line.arg("width", c.width)
+    } else {
+        line
+    };
+    let line = line
+        .path("dataset", &c.dataset)
+        .path("out", out)
+        .arg("preset", &c.preset)
+        .arg("epochs", c.epochs)
+        .arg("batch", c.batch)
+        .arg("lr", c.lr)
+        .arg("weight-decay", c.weight_decay)
+        .arg("seed", c.seed);
+    match c.train_actions {
+        Some(n) => line.arg("train-actions", n),
+        None => line,
+    }
 }

@@ -3,7 +3,6 @@
 use anyhow::Result;
 use aurl_learn::features::{CacheStatus, PRESETS, Preset, cache, load_or_build};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -21,18 +20,14 @@ pub struct FeaturesArgs {
 
 pub fn run(args: FeaturesArgs) -> Result<()> {
     let preset = Preset::named(&args.preset)?;
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template(
-            "features [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
-        )
-        .expect("the template is valid")
-        .progress_chars("=> "),
-    );
+    let bar = super::progress::counter("features", "episodes");
     let start = Instant::now();
-    let (features, status) = load_or_build(&args.dir, &preset, args.jobs, &|done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    })?;
+    let (features, status) = load_or_build(
+        &args.dir,
+        &preset,
+        args.jobs,
+        &super::progress::reporter(&bar),
+    )?;
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     let path = cache::cache_path(&args.dir, &preset);

@@ -1,5 +1,6 @@
 pub mod backend;
 pub mod collect;
+pub mod command_line;
 pub mod dataset;
 pub mod demo;
 pub mod device;
@@ -10,6 +11,7 @@ pub mod model;
 pub mod plot;
 pub mod predict;
 pub mod pretrain;
+pub mod progress;
 pub mod reproduce;
 pub mod robot;
 pub mod rollout;

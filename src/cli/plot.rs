@@ -1,5 +1,6 @@
 //! PNG plots (plotters, with an embedded font so that no system font library is needed): audio
-//! (per channel, the waveform and a spectrogram), loss curves and the data-scaling figure.
+//! (per channel, the waveform and a spectrogram), loss curves, the data-scaling figure and
+//! Tables 1 and 2 as bar charts.
 
 use anyhow::{Result, anyhow};
 use aurl_gym::Audio;
@@ -224,6 +225,116 @@ pub fn plot_scaling(path: &Path, title: &str, series: &[ScalingSeries]) -> Resul
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()?;
+    root.present()
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(())
+}
+
+/// A table of the paper's (Table 1 or 2) as a figure: per task, one bar per method (the mean
+/// over seeds, the sample spread as an error bar) from this run, and below it, apart and
+/// labelled, the paper's real-robot figures. Each method keeps its colour in both panels.
+pub fn plot_table(
+    path: &Path,
+    table: &aurl_learn::eval::tables::Table,
+    y_desc: &str,
+) -> Result<()> {
+    register_font();
+    let mut methods: Vec<String> = table.methods.clone();
+    for (m, _) in &table.paper {
+        if !methods.contains(m) {
+            methods.push(m.clone());
+        }
+    }
+    let colour =
+        |m: &str| Palette99::pick(methods.iter().position(|n| n == m).unwrap_or(0)).to_rgba();
+    let simulated: Vec<(String, Vec<Option<(f64, f64)>>)> = table
+        .methods
+        .iter()
+        .map(|m| {
+            let row = table
+                .tasks
+                .iter()
+                .map(|t| {
+                    let cell = table.cells.get(m).and_then(|r| r.get(t))?;
+                    Some((cell.mean, cell.std.unwrap_or(0.0)))
+                })
+                .collect();
+            (m.clone(), row)
+        })
+        .collect();
+    let paper: Vec<(String, Vec<Option<(f64, f64)>>)> = table
+        .paper
+        .iter()
+        .map(|(m, row)| (m.clone(), row.iter().map(|v| v.map(|v| (v, 0.0))).collect()))
+        .collect();
+    let root = BitMapBackend::new(path, (1200, 1000)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((2, 1));
+    let captions = [
+        format!(
+            "{}: in simulation (this run; mean, error bar: spread over seeds)",
+            table.title
+        ),
+        format!(
+            "{}: the paper, on the real robot (not comparable bar by bar)",
+            table.title
+        ),
+    ];
+    for ((panel, rows), caption) in panels.iter().zip([&simulated, &paper]).zip(captions) {
+        let values = rows.iter().flat_map(|(_, r)| r.iter().flatten());
+        let (lo, hi) = values.fold((0.0f64, 1e-3f64), |(lo, hi), &(m, s)| {
+            (lo.min(m - s), hi.max(m + s))
+        });
+        let n = table.tasks.len();
+        let mut chart = ChartBuilder::on(panel)
+            .caption(caption, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, lo * 1.1..hi * 1.1)?;
+        let tasks = table.tasks.clone();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                match tasks.get(i as usize) {
+                    Some(t) if (x - i).abs() < 1e-6 && i >= 0.0 => t.clone(),
+                    _ => String::new(),
+                }
+            })
+            .y_desc(y_desc)
+            .draw()?;
+        let width = 0.8 / rows.len().max(1) as f64;
+        for (k, (method, row)) in rows.iter().enumerate() {
+            let c = colour(method);
+            let bars: Vec<(f64, f64, f64)> = row
+                .iter()
+                .enumerate()
+                .filter_map(|(t, v)| {
+                    v.map(|(m, s)| (t as f64 - 0.4 + (k as f64 + 0.5) * width, m, s))
+                })
+                .collect();
+            chart
+                .draw_series(bars.iter().map(|&(x, m, _)| {
+                    Rectangle::new([(x - width * 0.45, 0.0), (x + width * 0.45, m)], c.filled())
+                }))?
+                .label(method.clone())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
+            chart.draw_series(
+                bars.iter().filter(|b| b.2 > 0.0).map(|&(x, m, s)| {
+                    ErrorBar::new_vertical(x, m - s, m, m + s, BLACK.filled(), 6)
+                }),
+            )?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+    }
     root.present()
         .map_err(|e| anyhow!("{}: {e}", path.display()))?;
     Ok(())

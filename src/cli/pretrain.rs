@@ -1,6 +1,7 @@
 //! `aurl pretrain`: BYOL on one task's dataset (or, variant `all`, several) into a run
 //! directory; the same command (or `aurl pretrain --run DIR` alone) resumes it.
 
+use super::command_line::{CommandLine, kebab};
 use super::device::DeviceArgs;
 use super::plot::plot_loss;
 use anyhow::{Context, Result};
@@ -13,7 +14,7 @@ use aurl_learn::train::views::{Boxes, Variant};
 use aurl_models::Representation;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct PretrainArgs {
@@ -75,7 +76,7 @@ pub struct PretrainArgs {
 
 impl PretrainArgs {
     /// The run's configuration: the directory's (or the paper's), with the flags given.
-    fn config(&self) -> Result<PretrainConfig> {
+    pub fn config(&self) -> Result<PretrainConfig> {
         let dir = RunDir::new(&self.run);
         let mut c = if dir.config().exists() {
             let text = std::fs::read_to_string(dir.config())
@@ -131,6 +132,52 @@ impl PretrainArgs {
     }
 }
 
+/// The `aurl pretrain` command that trains `config` into `run`: its datasets and variant, and
+/// each flag whose setting is not the paper's (where the command starts from). The settings
+/// no flag reaches (LARS's momentum, eta and decay, the crops' scale and ratio) are the paper's
+/// in every configuration aurl makes.
+pub fn command_line(config: &PretrainConfig, run: &Path) -> CommandLine {
+    let (c, p) = (config, PretrainConfig::paper(Vec::new(), Variant::Aurl));
+    let mut line = CommandLine::aurl(&["pretrain"]).path("run", run);
+    for d in &c.data.datasets {
+        line = line.path("dataset", d);
+    }
+    line.arg("variant", kebab(&c.augment.variant))
+        .changed("preset", &c.data.preset, &p.data.preset)
+        .changed("epochs", c.optim.epochs, p.optim.epochs)
+        .changed("batch", c.optim.batch, p.optim.batch)
+        .changed("base-lr", c.optim.base_lr, p.optim.base_lr)
+        .changed(
+            "warmup-epochs",
+            c.optim.warmup_epochs,
+            p.optim.warmup_epochs,
+        )
+        .changed("width", c.model.width, p.model.width)
+        .changed(
+            "representation",
+            kebab(&c.model.representation),
+            kebab(&p.model.representation),
+        )
+        .changed("ema-decay", c.optim.ema_decay, p.optim.ema_decay)
+        .changed(
+            "ema-schedule",
+            kebab(&c.optim.ema_schedule),
+            kebab(&p.optim.ema_schedule),
+        )
+        .changed(
+            "crop-size",
+            kebab(&c.augment.crop_size),
+            kebab(&p.augment.crop_size),
+        )
+        .changed(
+            "crop-boxes",
+            kebab(&c.augment.crop_boxes),
+            kebab(&p.augment.crop_boxes),
+        )
+        .changed("seed", c.seed, p.seed)
+        .changed("checkpoint-every", c.checkpoint_every, p.checkpoint_every)
+}
+
 /// `path` as an absolute path without `.` or `..`, so that a run names its data the same
 /// whatever directory it is resumed from and however the path is spelled.
 pub fn absolute(path: &std::path::Path) -> Result<PathBuf> {
@@ -151,14 +198,13 @@ pub fn run(args: PretrainArgs) -> Result<()> {
     let config = args.config()?;
     let device = args.device.device()?;
     let dir = RunDir::new(&args.run);
-    let features = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template("features [{bar:40}] {pos}/{len} episodes, ETA {eta}")
-            .expect("the template is valid"),
-    );
-    let mut run = PretrainRun::open(dir.clone(), config, args.jobs, &|done, total| {
-        features.set_length(total as u64);
-        features.set_position(done as u64);
-    })?;
+    let features = super::progress::counter("features", "episodes");
+    let mut run = PretrainRun::open(
+        dir.clone(),
+        config,
+        args.jobs,
+        &super::progress::reporter(&features),
+    )?;
     features.finish_and_clear();
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template("pretrain [{bar:40}] step {pos}/{len}, {msg}, ETA {eta}")

@@ -25,8 +25,32 @@ pub struct ReproduceArgs {
     /// Parallel simulations and feature workers.
     #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
     pub jobs: usize,
+    /// Print what the protocol would run (its stages, the episodes they simulate and the
+    /// clips their training passes over), and run nothing.
+    #[arg(long)]
+    pub plan: bool,
     #[command(flatten)]
     pub device: DeviceArgs,
+}
+
+/// The protocol's workload as a table, and its totals on the last line.
+pub fn print_plan(protocol: &Protocol) -> Result<()> {
+    let work = protocol.checked()?.workload();
+    println!("| stage | stages | episodes | training clips |\n|---|---|---|---|");
+    for w in &work {
+        println!(
+            "| {} | {} | {} | {} |",
+            w.kind, w.stages, w.episodes, w.training_clips
+        );
+    }
+    let sum = |f: fn(&crate::protocol::Work) -> usize| work.iter().map(f).sum::<usize>();
+    println!(
+        "\n{} stages, {} episodes, {} training clips",
+        sum(|w| w.stages),
+        sum(|w| w.episodes),
+        sum(|w| w.training_clips)
+    );
+    Ok(())
 }
 
 /// Runs `protocol` into `out` and writes the report; prints each stage's time and the
@@ -78,5 +102,8 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         }
         None => Protocol::of(args.scale),
     };
+    if args.plan {
+        return print_plan(&protocol);
+    }
     execute(&protocol, &args.out, &args.device, args.jobs)
 }

@@ -4,13 +4,13 @@
 //! repeats of one action.
 
 use super::backend::{BackendArgs, BackendKind};
+use super::command_line::CommandLine;
 use anyhow::{Context, Result, bail};
 use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
 use aurl_learn::train::run::predictions;
 use aurl_real::backend::RealBackend;
 use aurl_sim::{SimBackend, SimConfig};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
 #[derive(Args)]
@@ -40,6 +40,20 @@ pub struct RolloutArgs {
     jobs: Option<usize>,
     #[command(flatten)]
     backend: BackendArgs,
+}
+
+/// The `aurl rollout` command that runs `plan` in simulation with each method's predictions
+/// (`(name, its predictions.csv)`) and the truth's row last.
+pub fn command_line(plan: &RolloutPlan, methods: &[(String, PathBuf)]) -> CommandLine {
+    let mut line = CommandLine::aurl(&["rollout"]).path("dataset", &plan.dataset);
+    for (name, file) in methods {
+        line = line.arg("method", format!("{name}={}", file.display()));
+    }
+    let line = line.path("out", &plan.out).arg("seed", plan.seed);
+    match plan.keep_sounds {
+        Some(n) => line.arg("keep-sounds", n),
+        None => line,
+    }
 }
 
 /// `NAME=PATH` or `PATH`: the name, and the predictions file.
@@ -91,17 +105,8 @@ pub fn run(args: RolloutArgs) -> Result<()> {
         jobs,
         keep_sounds: args.keep_sounds,
     };
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template(
-            "rollouts [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}",
-        )
-        .expect("the template is valid")
-        .progress_chars("=> "),
-    );
-    let progress = |done: usize, total: usize| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    };
+    let bar = super::progress::counter("rollouts", "episodes");
+    let progress = super::progress::reporter(&bar);
     let summary = if args.backend.backend == BackendKind::Ur10 {
         let metadata =
             aurl_learn::dataset::read_metadata(&aurl_learn::dataset::Layout::new(&args.dataset))?;
@@ -142,4 +147,40 @@ pub fn run(args: RolloutArgs) -> Result<()> {
     }
     println!("{}", args.out.join("rollouts.csv").display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_line_parses_back_to_the_plan_and_methods() {
+        let plan = RolloutPlan {
+            dataset: "/data/shaking".into(),
+            out: "/runs/rollouts s0".into(),
+            seed: 7,
+            jobs: 2,
+            keep_sounds: Some(5),
+        };
+        let methods = vec![
+            (
+                "aurl".to_string(),
+                PathBuf::from("/runs/eval-aurl-s0/predictions.csv"),
+            ),
+            (
+                "search".to_string(),
+                PathBuf::from("/runs/search/predictions.csv"),
+            ),
+        ];
+        let line = command_line(&plan, &methods);
+        let args: RolloutArgs = crate::cli::command_line::parse(&line, 1);
+        assert_eq!(
+            (&args.dataset, &args.out, args.seed, args.keep_sounds),
+            (&plan.dataset, &plan.out, plan.seed, plan.keep_sounds)
+        );
+        assert!(!args.no_truth);
+        let parsed: Vec<(String, PathBuf)> =
+            args.methods.iter().map(|m| method(m).unwrap()).collect();
+        assert_eq!(parsed, methods);
+    }
 }

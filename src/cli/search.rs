@@ -2,11 +2,11 @@
 //! whose simulated sound is closest to it (an upper bound on any method that predicts actions
 //! from sound; simulation only). Its `predictions.csv` goes to `aurl rollout` as a method's.
 
+use super::command_line::CommandLine;
 use anyhow::Result;
 use aurl_learn::eval::search::{SearchConfig, SearchPlan, search};
 use aurl_sim::{Assets, SimBackend, SimConfig};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -38,34 +38,42 @@ pub struct SearchArgs {
     assets: Option<PathBuf>,
 }
 
+impl SearchArgs {
+    fn plan(&self) -> SearchPlan {
+        SearchPlan {
+            dataset: self.dataset.clone(),
+            out: self.out.clone(),
+            config: SearchConfig {
+                budget: self.budget,
+                population: self.population,
+                elite: self.elite,
+                seed: self.seed,
+            },
+            jobs: self.jobs,
+        }
+    }
+}
+
+/// The `aurl search` command that runs `plan` (on the embedded scenes, with the default jobs).
+pub fn command_line(plan: &SearchPlan) -> CommandLine {
+    CommandLine::aurl(&["search"])
+        .path("dataset", &plan.dataset)
+        .path("out", &plan.out)
+        .arg("budget", plan.config.budget)
+        .arg("population", plan.config.population)
+        .arg("elite", plan.config.elite)
+        .arg("seed", plan.config.seed)
+}
+
 pub fn run(args: SearchArgs) -> Result<()> {
-    let plan = SearchPlan {
-        dataset: args.dataset.clone(),
-        out: args.out.clone(),
-        config: SearchConfig {
-            budget: args.budget,
-            population: args.population,
-            elite: args.elite,
-            seed: args.seed,
-        },
-        jobs: args.jobs,
-    };
+    let plan = args.plan();
     let config = SimConfig {
         keep_contact_samples: false,
         assets: args.assets.clone().map_or(Assets::Embedded, Assets::Dir),
         ..SimConfig::default()
     };
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template(
-            "search [{bar:40}] {pos}/{len} desired sounds, {per_sec}, ETA {eta}",
-        )
-        .expect("the template is valid")
-        .progress_chars("=> "),
-    );
-    let progress = |done: usize, total: usize| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    };
+    let bar = super::progress::counter("search", "desired sounds");
+    let progress = super::progress::reporter(&bar);
     let predictions = search(
         &plan,
         || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
@@ -82,4 +90,28 @@ pub fn run(args: SearchArgs) -> Result<()> {
         args.out.join("predictions.csv").display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_line_parses_back_to_the_plan() {
+        let plan = SearchPlan {
+            dataset: "/data/shaking set".into(),
+            out: "/runs/search".into(),
+            config: SearchConfig {
+                budget: 24,
+                population: 8,
+                elite: 0.3,
+                seed: 5,
+            },
+            jobs: 2,
+        };
+        let line = command_line(&plan);
+        let args: SearchArgs = crate::cli::command_line::parse(&line, 1);
+        assert_eq!(args.plan().config, plan.config);
+        assert_eq!((&args.dataset, &args.out), (&plan.dataset, &plan.out));
+    }
 }

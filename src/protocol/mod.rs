@@ -8,6 +8,9 @@
 //! can be remade by hand with the command it names.
 
 pub mod stage;
+mod workload;
+
+pub use workload::Work;
 
 use crate::cli::plot::{ScalingSeries, plot_loss, plot_scaling};
 use anyhow::{Context, Result, bail};
@@ -172,6 +175,11 @@ impl Row {
         self.label().to_lowercase().replace('+', "-")
     }
 
+    /// The data-scaling figure's methods, evaluated at each of its sizes too.
+    fn scaled(self) -> bool {
+        matches!(self, Row::Sup | Row::SupAug | Row::Aurl(Variant::Aurl))
+    }
+
     /// Table 2's methods (the paper's), of those that ran.
     fn rolled_out(self) -> bool {
         !matches!(self, Row::Aurl(Variant::Act | Variant::All))
@@ -237,9 +245,17 @@ fn sim_backend() -> impl Fn() -> Result<SimBackend, aurl_sim::SimError> {
 }
 
 impl Protocol {
+    /// Table 1's rows for this protocol's variants, in the paper's order.
+    fn rows(&self) -> Vec<Row> {
+        [Row::Random, Row::Oracle, Row::Sup, Row::SupAug]
+            .into_iter()
+            .chain(self.variants.iter().map(|&v| Row::Aurl(v)))
+            .collect()
+    }
+
     /// The protocol with its tasks under their canonical names, checked whole before any
     /// stage runs: what would fail late (a scaling size the split cannot give) fails first.
-    fn checked(&self) -> Result<Protocol> {
+    pub fn checked(&self) -> Result<Protocol> {
         let mut p = self.clone();
         if p.tasks.is_empty() || p.seeds.is_empty() {
             bail!("the protocol needs at least one task and one seed");
@@ -289,26 +305,8 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
     aurl_gym::write_atomic(&path, text.as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
     let mut stages = Stages::new(root);
-    let rows: Vec<Row> = [Row::Random, Row::Oracle, Row::Sup, Row::SupAug]
-        .into_iter()
-        .chain(protocol.variants.iter().map(|&v| Row::Aurl(v)))
-        .collect();
-    let tasks = protocol.tasks.len();
-    let seeds = protocol.seeds.len();
-    let pretrains = protocol
-        .variants
-        .iter()
-        .filter(|v| **v != Variant::All)
-        .count()
-        * tasks
-        + usize::from(protocol.variants.contains(&Variant::All));
-    let total = tasks
-        + pretrains * seeds
-        + tasks * rows.len() * seeds
-        + tasks
-        + tasks * seeds
-        + tasks * protocol.scaling_sizes.len() * 3 * seeds;
-    let progress = Progress::new(total);
+    let rows = protocol.rows();
+    let progress = Progress::new(protocol.workload().iter().map(|w| w.stages).sum());
 
     // Collection and split, per task.
     let mut data: BTreeMap<String, Stage> = BTreeMap::new();
@@ -326,19 +324,28 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             protocol.split_seed,
             env!("CARGO_PKG_VERSION"),
         );
-        let stage = stages.run(&name, &key, &[], |dir| {
-            let plan = Plan {
-                spec: spec.clone(),
-                actions: protocol.actions,
-                repeats: protocol.repeats,
-                seed: protocol.collect_seed,
-                shard: Shard::WHOLE,
-                jobs,
-                command: format!(
-                    "aurl collect --task {task} --actions {} --repeats {} --seed {}",
-                    protocol.actions, protocol.repeats, protocol.collect_seed
-                ),
-            };
+        let mut plan = Plan {
+            spec: spec.clone(),
+            actions: protocol.actions,
+            repeats: protocol.repeats,
+            seed: protocol.collect_seed,
+            shard: Shard::WHOLE,
+            jobs,
+            command: String::new(),
+        };
+        let dir = root.join(&name);
+        let collect_line = crate::cli::collect::command_line(&plan, &dir);
+        plan.command = collect_line.to_string();
+        let commands = vec![
+            plan.command.clone(),
+            crate::cli::dataset::split_command_line(
+                &dir,
+                protocol.test_actions,
+                protocol.split_seed,
+            )
+            .to_string(),
+        ];
+        let stage = stages.run(&name, &key, &[], commands, |dir| {
             collect(dir, &plan, sim_backend(), &|done, total| {
                 progress.detail(&name, &format!("episode {done}/{total}"));
             })?;
@@ -368,15 +375,12 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                 };
                 progress.stage(&name);
                 let datasets: Vec<PathBuf> = upstream.iter().map(|s| s.dir.clone()).collect();
-                let mut config = PretrainConfig::paper(datasets, variant);
-                config.seed = seed;
-                config.data.preset = protocol.preset.clone();
-                config.model.width = protocol.width;
-                config.optim.epochs = protocol.pretrain_epochs;
-                config.optim.batch = protocol.pretrain_batch;
-                config.optim.warmup_epochs = protocol.warmup_epochs;
+                let config = pretrain_config(protocol, datasets, variant, seed);
                 let key = config.to_toml();
-                let stage = stages.run(&name, &key, &upstream, |dir| {
+                let commands = vec![
+                    crate::cli::pretrain::command_line(&config, &root.join(&name)).to_string(),
+                ];
+                let stage = stages.run(&name, &key, &upstream, commands, |dir| {
                     let run_dir = RunDir::new(dir);
                     let mut run =
                         PretrainRun::open(run_dir.clone(), config.clone(), jobs, &|_, _| {})?;
@@ -420,7 +424,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
         for &seed in &protocol.seeds {
             for &row in &rows {
                 let mut sizes: Vec<Option<usize>> = vec![None];
-                if matches!(row, Row::Sup | Row::SupAug | Row::Aurl(Variant::Aurl)) {
+                if row.scaled() {
                     sizes.extend(protocol.scaling_sizes.iter().map(|&n| Some(n)));
                 }
                 for size in sizes {
@@ -430,7 +434,10 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                     let (config, upstream) =
                         eval_config(protocol, row, &data[task], &pretrained, task, seed, size);
                     let key = toml::to_string(&config).expect("configurations serialise");
-                    let stage = stages.run(&name, &key, &upstream, |dir| {
+                    let commands = vec![
+                        crate::cli::evaluate::command_line(&config, &root.join(&name)).to_string(),
+                    ];
+                    let stage = stages.run(&name, &key, &upstream, commands, |dir| {
                         evaluate(
                             RunDir::new(dir),
                             &config,
@@ -486,13 +493,14 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
         let name = format!("{task}/search");
         progress.stage(&name);
         let key = (&protocol.search, env!("CARGO_PKG_VERSION"));
-        let stage = stages.run(&name, &key, &[&data[task]], |dir| {
-            let plan = SearchPlan {
-                dataset: data[task].dir.clone(),
-                out: dir.to_path_buf(),
-                config: protocol.search.clone(),
-                jobs,
-            };
+        let plan = SearchPlan {
+            dataset: data[task].dir.clone(),
+            out: root.join(&name),
+            config: protocol.search.clone(),
+            jobs,
+        };
+        let commands = vec![crate::cli::search::command_line(&plan).to_string()];
+        let stage = stages.run(&name, &key, &[&data[task]], commands, |_| {
             search(&plan, sim_backend(), &|done, total| {
                 progress.detail(&name, &format!("desired sound {done}/{total}"));
             })?;
@@ -535,22 +543,27 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                 KEPT_SOUNDS,
                 env!("CARGO_PKG_VERSION"),
             );
-            let stage = stages.run(&name, &key, &upstream, |dir| {
+            let plan = RolloutPlan {
+                dataset: data[task].dir.clone(),
+                out: root.join(&name),
+                seed: protocol.rollout_seed,
+                jobs,
+                keep_sounds: Some(KEPT_SOUNDS),
+            };
+            let files: Vec<(String, PathBuf)> = methods
+                .iter()
+                .map(|(m, s)| (m.clone(), s.dir.join("predictions.csv")))
+                .collect();
+            let commands = vec![crate::cli::rollout::command_line(&plan, &files).to_string()];
+            let stage = stages.run(&name, &key, &upstream, commands, |_| {
                 let mut actions = Vec::new();
                 let mut truth = None;
-                for (method, stage) in &methods {
-                    let p = predictions::read(&stage.dir.join("predictions.csv"))?;
+                for (method, file) in &files {
+                    let p = predictions::read(file)?;
                     actions.push(MethodActions::predicted(method, &p));
                     truth.get_or_insert_with(|| MethodActions::truth(&p));
                 }
                 actions.extend(truth);
-                let plan = RolloutPlan {
-                    dataset: data[task].dir.clone(),
-                    out: dir.to_path_buf(),
-                    seed: protocol.rollout_seed,
-                    jobs,
-                    keep_sounds: Some(KEPT_SOUNDS),
-                };
                 rollouts(&plan, &actions, sim_backend(), &|done, total| {
                     progress.detail(&name, &format!("episode {done}/{total}"));
                 })?;
@@ -603,12 +616,16 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             .expect("entries serialise")
             .as_bytes(),
     )?;
-    for (name, t) in [("table-1", &table_1), ("table-2", &table_2)] {
+    for (name, t, unit) in [
+        ("table-1", &table_1, "test MSE (normalised)"),
+        ("table-2", &table_2, "normalised distance (0: a repeat)"),
+    ] {
         aurl_gym::write_atomic(&tables.join(format!("{name}.csv")), t.to_csv().as_bytes())?;
         aurl_gym::write_atomic(
             &tables.join(format!("{name}.md")),
             t.to_markdown().as_bytes(),
         )?;
+        crate::cli::plot::plot_table(&tables.join(format!("{name}.png")), t, unit)?;
     }
     let scaling = scaling_figures(protocol, &tables, &table_1, &scaling_points, &data)?;
 
@@ -642,6 +659,23 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
         runs,
         stages: stages.log.clone(),
     })
+}
+
+/// The pretraining of `variant` at `seed` on `datasets`, at the protocol's settings.
+fn pretrain_config(
+    protocol: &Protocol,
+    datasets: Vec<PathBuf>,
+    variant: Variant,
+    seed: u64,
+) -> PretrainConfig {
+    let mut config = PretrainConfig::paper(datasets, variant);
+    config.seed = seed;
+    config.data.preset = protocol.preset.clone();
+    config.model.width = protocol.width;
+    config.optim.epochs = protocol.pretrain_epochs;
+    config.optim.batch = protocol.pretrain_batch;
+    config.optim.warmup_epochs = protocol.warmup_epochs;
+    config
 }
 
 fn variant_name(v: Variant) -> &'static str {
@@ -689,7 +723,10 @@ fn eval_config<'a>(
     let mut config = EvalConfig::paper(method, data.dir.clone(), epochs);
     config.preset = protocol.preset.clone();
     config.pretrained = run.map(|s| s.dir.clone());
-    config.width = protocol.width;
+    // The baselines train no encoder: their width stays the default their command keeps.
+    if method.learns() {
+        config.width = protocol.width;
+    }
     // A data-scaling point may hold fewer clips than a batch: the batch is then all of them.
     config.batch = match size {
         Some(n) => batch.min(n * protocol.repeats),
@@ -774,4 +811,60 @@ fn table_1_cell(entries: &[Entry], label: &str, task: &str) -> Result<(f64, f64)
     let t = table_1(entries)?;
     let c = &t.cells[label][task];
     Ok((c.mean, c.std.unwrap_or(0.0)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cli::command_line::parse;
+    use crate::cli::evaluate::{BaselineArgs, ProbeArgs, SupervisedArgs};
+    use crate::cli::pretrain::PretrainArgs;
+
+    /// What the report prints beside each training stage makes that stage's configuration:
+    /// parsed by the commands' own parsers, at both scales, for every row and data size.
+    #[test]
+    fn each_training_stages_command_parses_back_to_its_configuration() {
+        let root =
+            std::env::temp_dir().join(format!("aurl-protocol-commands-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(root.join("shaking data")).unwrap();
+        let root = std::fs::canonicalize(&root).unwrap();
+        let stage = |name: &str| {
+            let dir = root.join(name);
+            std::fs::create_dir_all(&dir).unwrap();
+            Stage {
+                name: name.into(),
+                dir,
+                fingerprint: "-".into(),
+            }
+        };
+        let data = stage("shaking data");
+        for scale in [Scale::Demo, Scale::Paper] {
+            let protocol = Protocol::of(scale).checked().unwrap();
+            let mut pretrained = BTreeMap::new();
+            for &variant in &protocol.variants {
+                let config = pretrain_config(&protocol, vec![data.dir.clone()], variant, 2);
+                let run = stage(&format!("pretrain-{}", variant_name(variant)));
+                let line = crate::cli::pretrain::command_line(&config, &run.dir);
+                let args: PretrainArgs = parse(&line, 1);
+                assert_eq!(args.config().unwrap(), config, "{line}");
+                pretrained.insert(("shaking".to_string(), variant, 2), run);
+            }
+            for row in protocol.rows() {
+                for size in [None, Some(protocol.scaling_sizes[0])] {
+                    let (config, _) =
+                        eval_config(&protocol, row, &data, &pretrained, "shaking", 2, size);
+                    let line = crate::cli::evaluate::command_line(&config, &root.join("out"));
+                    let parsed = match line.words()[1].as_str() {
+                        "probe" => parse::<ProbeArgs>(&line, 1).config(),
+                        "supervised" => parse::<SupervisedArgs>(&line, 1).config(),
+                        "baseline" => parse::<BaselineArgs>(&line, 1).config(),
+                        other => panic!("{line}: {other}"),
+                    };
+                    assert_eq!(parsed.unwrap(), config, "{line}");
+                }
+            }
+        }
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }

@@ -32,6 +32,9 @@ struct Marker {
     upstream: Vec<String>,
     finished: bool,
     seconds: f64,
+    /// The single commands that make the same files by hand.
+    #[serde(default)]
+    commands: Vec<String>,
 }
 
 /// What happened to one stage in this run.
@@ -42,6 +45,9 @@ pub struct StageLog {
     pub ran: bool,
     /// Wall time of its work in this run, or when it was made.
     pub seconds: f64,
+    /// The single commands (`aurl collect`, `pretrain`, `probe`, ...) that make its files by
+    /// hand, in order.
+    pub commands: Vec<String>,
 }
 
 /// The stages under one directory.
@@ -63,12 +69,14 @@ impl Stages {
     }
 
     /// Runs stage `name` (its directory `ROOT/NAME`) by `work`, unless it is there, finished,
-    /// for the same `configuration` and `upstream` stages.
+    /// for the same `configuration` and `upstream` stages. `commands` do by hand what `work`
+    /// does (they are derived from the configuration, so they do not key the stage).
     pub fn run<C: Serialize>(
         &mut self,
         name: &str,
         configuration: &C,
         upstream: &[&Stage],
+        commands: Vec<String>,
         work: impl FnOnce(&Path) -> Result<()>,
     ) -> Result<Stage> {
         let configuration = serde_json::to_value(configuration).expect("configurations serialise");
@@ -104,6 +112,7 @@ impl Stages {
                     name: name.to_string(),
                     ran: false,
                     seconds: m.seconds,
+                    commands,
                 });
                 return Ok(stage);
             }
@@ -124,6 +133,7 @@ impl Stages {
             upstream,
             finished: false,
             seconds: 0.0,
+            commands,
         };
         write_marker(&marker_path, &marker)?;
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -136,6 +146,7 @@ impl Stages {
             name: name.to_string(),
             ran: true,
             seconds: marker.seconds,
+            commands: marker.commands,
         });
         Ok(stage)
     }
@@ -167,32 +178,32 @@ mod tests {
             Ok(())
         };
         let mut stages = Stages::new(&root);
-        let a = stages.run("a", &1, &[], work).unwrap();
-        let b = stages.run("b", &"x", &[&a], work).unwrap();
+        let a = stages.run("a", &1, &[], vec![], work).unwrap();
+        let b = stages.run("b", &"x", &[&a], vec![], work).unwrap();
         assert_eq!(runs.get(), 2);
         // The same again: nothing runs.
         let mut stages = Stages::new(&root);
-        let a2 = stages.run("a", &1, &[], work).unwrap();
-        let b2 = stages.run("b", &"x", &[&a2], work).unwrap();
+        let a2 = stages.run("a", &1, &[], vec![], work).unwrap();
+        let b2 = stages.run("b", &"x", &[&a2], vec![], work).unwrap();
         assert_eq!((runs.get(), &a2, &b2), (2, &a, &b));
         assert!(stages.log.iter().all(|l| !l.ran));
         // The upstream stage's setting changes: both run, b because a did.
-        let a3 = stages.run("a", &2, &[], work).unwrap();
-        let b3 = stages.run("b", &"x", &[&a3], work).unwrap();
+        let a3 = stages.run("a", &2, &[], vec![], work).unwrap();
+        let b3 = stages.run("b", &"x", &[&a3], vec![], work).unwrap();
         assert_eq!(runs.get(), 4);
         assert_ne!(b3.fingerprint, b.fingerprint);
         // Only the downstream stage's setting changes: only it runs.
-        let a4 = stages.run("a", &2, &[], work).unwrap();
-        stages.run("b", &"y", &[&a4], work).unwrap();
+        let a4 = stages.run("a", &2, &[], vec![], work).unwrap();
+        stages.run("b", &"y", &[&a4], vec![], work).unwrap();
         assert_eq!(runs.get(), 5);
         // A stage that failed (or was killed) runs again, into the same directory.
-        let failed = stages.run("c", &0, &[], |dir: &Path| {
+        let failed = stages.run("c", &0, &[], vec![], |dir: &Path| {
             std::fs::write(dir.join("partial"), b"p")?;
             anyhow::bail!("killed")
         });
         assert!(failed.is_err());
         stages
-            .run("c", &0, &[], |dir: &Path| {
+            .run("c", &0, &[], vec![], |dir: &Path| {
                 assert!(
                     dir.join("partial").exists(),
                     "an unfinished stage keeps its files"

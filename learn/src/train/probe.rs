@@ -77,7 +77,9 @@ fn loss(prediction: Tensor<2>, target: Tensor<2>) -> Tensor<1> {
 }
 
 /// Fits a linear map from `features` to `targets` (both one row per sample) on `device` (an
-/// autodiff device); returns it and each epoch's mean loss.
+/// autodiff device); returns it and each epoch's mean loss. The head starts from burn's
+/// initialiser seeded by `config.seed` here, so that a probe is the same in any process,
+/// whatever else the process initialised before it.
 pub fn fit(
     features: &[Vec<f32>],
     targets: &[Vec<f32>],
@@ -91,6 +93,7 @@ pub fn fit(
         });
     }
     let (inputs, outputs) = (width(features)?, width(targets)?);
+    device.seed(config.seed);
     let mut head = LinearConfig::new(inputs, outputs).init(device);
     let mut optim = AdamConfig::new()
         .with_weight_decay(Some(WeightDecayConfig::new(config.weight_decay)))
@@ -201,6 +204,32 @@ mod tests {
         let random = mse(&truth, &baselines::random(&train, truth.len(), 2)).unwrap();
         println!("probe MSE {probe:.5}, random {random:.5}");
         assert!(probe < 0.05 * random, "{probe} against {random}");
+    }
+
+    /// A probe does not depend on what the process drew from burn's generator before it: the
+    /// bug that made `aurl probe` differ from the protocol's probe stage with the same settings.
+    #[test]
+    fn a_probe_is_the_same_whatever_was_initialised_before_it() {
+        let device = Device::flex().autodiff();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (x, y): (Vec<Vec<f32>>, Vec<Vec<f32>>) = (0..32)
+            .map(|_| {
+                let x: Vec<f32> = (0..8).map(|_| rng.random_range(-1.0..1.0)).collect();
+                (x.clone(), vec![x[0] * 0.5, x[3]])
+            })
+            .unzip();
+        let config = ProbeConfig {
+            lr: 1e-2,
+            weight_decay: 1e-4,
+            batch: 8,
+            epochs: 3,
+            seed: 3,
+        };
+        let (_, first) = fit(&x, &y, &config, &device).unwrap();
+        device.seed(77);
+        let _ = LinearConfig::new(40, 9).init(&device);
+        let (_, second) = fit(&x, &y, &config, &device).unwrap();
+        assert_eq!(first, second);
     }
 
     #[test]

@@ -1,0 +1,106 @@
+//! What a protocol costs before it runs (`aurl reproduce --plan`): per kind of stage, how many
+//! stages, how many episodes they simulate and how many clips their training passes over
+//! (a clip seen once in one epoch is one; BYOL's two views of it count once). The protocol's
+//! run counts its stages from here too, so the plan and the run cannot disagree.
+
+use super::{Protocol, Row};
+use aurl_learn::train::views::Variant;
+
+/// One kind of stage of a protocol.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Work {
+    pub kind: String,
+    pub stages: usize,
+    /// Simulated (or, on a robot, executed) episodes.
+    pub episodes: usize,
+    /// Clips through the network in training, summed over epochs.
+    pub training_clips: usize,
+}
+
+impl Protocol {
+    /// The stages of a run of this (checked) protocol, by kind, in the order they run.
+    pub fn workload(&self) -> Vec<Work> {
+        let tasks = self.tasks.len();
+        let seeds = self.seeds.len();
+        let clips = self.actions * self.repeats;
+        let test_clips = self.test_actions * self.repeats;
+        let train_clips = clips - test_clips;
+        let work = |kind: String, stages, episodes, training_clips| Work {
+            kind,
+            stages,
+            episodes,
+            training_clips,
+        };
+        let mut out = vec![work("collect and split".into(), tasks, tasks * clips, 0)];
+        for &v in &self.variants {
+            // The variants that pair recordings of an action see the train split only; `all`
+            // pools every task's clips in one run per seed.
+            let (stages, per_run) = match v {
+                Variant::All => (seeds, tasks * clips),
+                _ if v.pairs_recordings() => (tasks * seeds, train_clips),
+                _ => (tasks * seeds, clips),
+            };
+            out.push(work(
+                format!("pretrain {}", super::variant_name(v)),
+                stages,
+                0,
+                stages * per_run * self.pretrain_epochs,
+            ));
+        }
+        let scaled_clips: usize = self.scaling_sizes.iter().map(|n| n * self.repeats).sum();
+        for row in self.rows() {
+            let epochs = match row {
+                Row::Random | Row::Oracle => 0,
+                Row::Aurl(_) => self.probe_epochs,
+                Row::Sup | Row::SupAug => self.supervised_epochs,
+            };
+            let scaled = row.scaled();
+            let stages = tasks * seeds * (1 + if scaled { self.scaling_sizes.len() } else { 0 });
+            let per_seed = train_clips + if scaled { scaled_clips } else { 0 };
+            out.push(work(
+                format!("evaluate {}", row.label()),
+                stages,
+                0,
+                tasks * seeds * per_seed * epochs,
+            ));
+        }
+        let budget = self.search.budget;
+        out.push(work("search".into(), tasks, tasks * test_clips * budget, 0));
+        // Each rolled-out method, the search and the truth, once per test recording.
+        let rolled = self.rows().iter().filter(|r| r.rolled_out()).count() + 2;
+        out.push(work(
+            "rollouts".into(),
+            tasks * seeds,
+            tasks * seeds * rolled * test_clips,
+            0,
+        ));
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::Scale;
+
+    #[test]
+    fn the_papers_workload_is_its_arithmetic() {
+        let p = Protocol::of(Scale::Paper).checked().unwrap();
+        let w = p.workload();
+        let get = |kind: &str| w.iter().find(|k| k.kind == kind).unwrap().clone();
+        // 5 tasks x 1 000 actions x 5 repeats.
+        assert_eq!(get("collect and split").episodes, 25_000);
+        // AuRL: 5 tasks x 3 seeds, each 1 000 epochs over 5 000 clips; AuRL+Act over the
+        // 4 000 train clips; AuRL+All: 3 runs over 25 000 clips.
+        assert_eq!(get("pretrain aurl").training_clips, 15 * 5_000 * 1_000);
+        assert_eq!(get("pretrain act").training_clips, 15 * 4_000 * 1_000);
+        assert_eq!(get("pretrain all").training_clips, 3 * 25_000 * 1_000);
+        // 200 test actions x 5 repeats x 64 episodes, per task.
+        assert_eq!(get("search").episodes, 5 * 1_000 * 64);
+        // Random, Oracle, Sup, Sup+Aug, AuRL, AuRL+AA, the search and the truth.
+        assert_eq!(get("rollouts").episodes, 5 * 3 * 8 * 1_000);
+        // Sup at every scaling size too: 5 tasks x 3 seeds x 6 points.
+        assert_eq!(get("evaluate Sup").stages, 5 * 3 * 6);
+        assert_eq!(get("evaluate Oracle").training_clips, 0);
+    }
+}
