@@ -54,7 +54,8 @@ impl CommandLine {
         self
     }
 
-    /// The words after `aurl`, as clap's parsers take them (program name first).
+    /// Its words, `aurl` first (what the tests parse back).
+    #[cfg(test)]
     pub fn words(&self) -> &[String] {
         &self.words
     }
