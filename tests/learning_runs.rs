@@ -425,7 +425,9 @@ fn a_train_subset_keeps_every_repeat_of_its_actions_and_a_subset_too_large_is_re
         ]);
         (out, out_dir)
     };
-    // The fixture's train split: two actions of three repeats.
+    // The fixture's train split: two actions of three repeats. Both sizes score in the same
+    // units, the whole train split's: the test actions normalise alike.
+    let mut units = Vec::new();
     for (n, episodes) in [("1", 3), ("2", 6)] {
         let (out, dir) = oracle(n, "0", "size");
         assert!(out.status.success(), "{}", text(&out));
@@ -433,7 +435,23 @@ fn a_train_subset_keeps_every_repeat_of_its_actions_and_a_subset_too_large_is_re
             serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap())
                 .unwrap();
         assert_eq!(result["train_episodes"], episodes, "{n} actions");
+        let csv = std::fs::read_to_string(dir.join("predictions.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let truth: Vec<Vec<String>> = csv
+            .lines()
+            .skip(1)
+            .map(|row| {
+                row.split(',')
+                    .zip(&header)
+                    .filter(|(_, h)| h.starts_with("true_normalised_"))
+                    .map(|(v, _)| v.to_string())
+                    .collect()
+            })
+            .collect();
+        assert!(!truth.is_empty() && !truth[0].is_empty(), "{csv}");
+        units.push(truth);
     }
+    assert_eq!(units[0], units[1], "a subset's actions in other units");
     // One seed, one subset: the same predictions twice.
     let (a, b) = (oracle("1", "5", "a"), oracle("1", "5", "b"));
     assert!(a.0.status.success() && b.0.status.success());

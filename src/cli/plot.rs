@@ -230,6 +230,9 @@ pub fn plot_scaling(path: &Path, title: &str, series: &[ScalingSeries]) -> Resul
     Ok(())
 }
 
+/// A row of bars: the method, and per task its mean and spread (where it ran).
+type BarRow = (String, Vec<Option<(f64, f64)>>);
+
 /// A table of the paper's (Table 1 or 2) as a figure: per task, one bar per method (the mean
 /// over seeds, the sample spread as an error bar) from this run, and below it, apart and
 /// labelled, the paper's real-robot figures. Each method keeps its colour in both panels.
@@ -247,7 +250,7 @@ pub fn plot_table(
     }
     let colour =
         |m: &str| Palette99::pick(methods.iter().position(|n| n == m).unwrap_or(0)).to_rgba();
-    let simulated: Vec<(String, Vec<Option<(f64, f64)>>)> = table
+    let simulated: Vec<BarRow> = table
         .methods
         .iter()
         .map(|m| {
@@ -262,7 +265,7 @@ pub fn plot_table(
             (m.clone(), row)
         })
         .collect();
-    let paper: Vec<(String, Vec<Option<(f64, f64)>>)> = table
+    let paper: Vec<BarRow> = table
         .paper
         .iter()
         .map(|(m, row)| (m.clone(), row.iter().map(|v| v.map(|v| (v, 0.0))).collect()))

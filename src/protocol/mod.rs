@@ -186,6 +186,13 @@ impl Row {
     }
 }
 
+/// Keys the training and evaluation stages beside their configurations: raised whenever a
+/// change to aurl's code changes what those stages compute from the same settings (as when the
+/// probe's head came to be seeded by the probe), so that a run directory made by older code
+/// makes them anew instead of mixing old and new results. (The simulation's stages are keyed
+/// by aurl's version.)
+const RESULTS_REVISION: u32 = 2;
+
 /// The produced sounds the protocol's rollouts keep per method: the report shows three.
 pub const KEPT_SOUNDS: usize = 5;
 
@@ -376,7 +383,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                 progress.stage(&name);
                 let datasets: Vec<PathBuf> = upstream.iter().map(|s| s.dir.clone()).collect();
                 let config = pretrain_config(protocol, datasets, variant, seed);
-                let key = config.to_toml();
+                let key = (config.to_toml(), RESULTS_REVISION);
                 let commands = vec![
                     crate::cli::pretrain::command_line(&config, &root.join(&name)).to_string(),
                 ];
@@ -433,7 +440,10 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                     progress.stage(&name);
                     let (config, upstream) =
                         eval_config(protocol, row, &data[task], &pretrained, task, seed, size);
-                    let key = toml::to_string(&config).expect("configurations serialise");
+                    let key = (
+                        toml::to_string(&config).expect("configurations serialise"),
+                        RESULTS_REVISION,
+                    );
                     let commands = vec![
                         crate::cli::evaluate::command_line(&config, &root.join(&name)).to_string(),
                     ];

@@ -1,6 +1,7 @@
 //! What a protocol costs before it runs (`aurl reproduce --plan`): per kind of stage, how many
 //! stages, how many episodes they simulate and how many clips their training passes over
-//! (a clip seen once in one epoch is one; BYOL's two views of it count once). The protocol's
+//! (a clip seen once in one epoch is one; BYOL's two views of it count once, and BYOL's epochs
+//! leave out the last partial batch, as its runs do). The protocol's
 //! run counts its stages from here too, so the plan and the run cannot disagree.
 
 use super::{Protocol, Row};
@@ -40,11 +41,12 @@ impl Protocol {
                 _ if v.pairs_recordings() => (tasks * seeds, train_clips),
                 _ => (tasks * seeds, clips),
             };
+            let per_epoch = per_run / self.pretrain_batch * self.pretrain_batch;
             out.push(work(
                 format!("pretrain {}", super::variant_name(v)),
                 stages,
                 0,
-                stages * per_run * self.pretrain_epochs,
+                stages * per_epoch * self.pretrain_epochs,
             ));
         }
         let scaled_clips: usize = self.scaling_sizes.iter().map(|n| n * self.repeats).sum();
@@ -90,11 +92,12 @@ mod tests {
         let get = |kind: &str| w.iter().find(|k| k.kind == kind).unwrap().clone();
         // 5 tasks x 1 000 actions x 5 repeats.
         assert_eq!(get("collect and split").episodes, 25_000);
-        // AuRL: 5 tasks x 3 seeds, each 1 000 epochs over 5 000 clips; AuRL+Act over the
-        // 4 000 train clips; AuRL+All: 3 runs over 25 000 clips.
-        assert_eq!(get("pretrain aurl").training_clips, 15 * 5_000 * 1_000);
-        assert_eq!(get("pretrain act").training_clips, 15 * 4_000 * 1_000);
-        assert_eq!(get("pretrain all").training_clips, 3 * 25_000 * 1_000);
+        // AuRL: 5 tasks x 3 seeds, each 1 000 epochs of the 4 whole batches of 1 024 in
+        // 5 000 clips; AuRL+Act of the 3 in the 4 000 train clips; AuRL+All: 3 runs of the 24
+        // in 25 000 clips.
+        assert_eq!(get("pretrain aurl").training_clips, 15 * 4_096 * 1_000);
+        assert_eq!(get("pretrain act").training_clips, 15 * 3_072 * 1_000);
+        assert_eq!(get("pretrain all").training_clips, 3 * 24_576 * 1_000);
         // 200 test actions x 5 repeats x 64 episodes, per task.
         assert_eq!(get("search").episodes, 5 * 1_000 * 64);
         // Random, Oracle, Sup, Sup+Aug, AuRL, AuRL+AA, the search and the truth.

@@ -82,7 +82,8 @@ pub fn envelope(signal: &[f32], frame: usize, hop: usize) -> Vec<f32> {
 
 /// Dynamic time warping distance: the square root of the smallest sum of squared differences
 /// along a warping path from (0, 0) to the end of both series (steps (1,0), (0,1), (1,1), no
-/// window), as dtaidistance's `distance` computes it; NaN where a series holds a NaN. Written
+/// window), as dtaidistance's `distance` computes it; NaN where a series holds a value that is
+/// not finite (no recording does). Written
 /// here because no well-kept Rust crate implements this variant.
 ///
 /// The cost matrix is swept by anti-diagonals (cells with equal i + j) rather than by rows: a
@@ -99,7 +100,7 @@ pub fn dtw(a: &[f32], b: &[f32]) -> f64 {
             f64::INFINITY
         };
     }
-    if a.iter().chain(b).any(|v| v.is_nan()) {
+    if a.iter().chain(b).any(|v| !v.is_finite()) {
         return f64::NAN;
     }
     let a: Vec<f64> = a.iter().map(|&x| f64::from(x)).collect();
@@ -219,8 +220,9 @@ mod tests {
     }
 
     #[test]
-    fn a_nan_in_either_series_gives_nan() {
+    fn a_value_that_is_not_finite_gives_nan() {
         assert!(dtw(&[0.0, f32::NAN, 1.0], &[0.0, 1.0]).is_nan());
+        assert!(dtw(&[0.0, 1.0], &[f32::INFINITY, 0.0]).is_nan());
         assert!(dtw(&[0.0, 1.0], &[f32::NAN]).is_nan());
         assert_eq!(dtw(&[], &[]), 0.0);
         assert_eq!(dtw(&[1.0], &[]), f64::INFINITY);

@@ -379,6 +379,14 @@ pub fn evaluate(
     let text = toml::to_string_pretty(config).expect("configurations serialise");
     let record = DatasetRecord::of(&config.dataset)?;
     let mut data = TaskData::load(&config.dataset, &preset, jobs, &|_, _| {})?;
+    // The actions' units are the whole train split's range, also where training keeps only a
+    // subset of it (the data-scaling points): every point of the figure, and Table 1, is then
+    // an error in the same units, and a smaller subset does not stretch them.
+    let split_train_actions: Vec<Vec<f64>> = data
+        .train
+        .iter()
+        .map(|&i| data.actions[i].clone())
+        .collect();
     if let Some(n) = config.train_actions {
         data.keep_train_actions(n, config.seed)?;
     }
@@ -434,7 +442,7 @@ pub fn evaluate(
         .map(|&i| data.actions[i].clone())
         .collect();
     let test_actions: Vec<Vec<f64>> = data.test.iter().map(|&i| data.actions[i].clone()).collect();
-    let scaler = ActionScaler::fit(&train_actions)?;
+    let scaler = ActionScaler::fit(&split_train_actions)?;
     let targets: Vec<Vec<f32>> = train_actions
         .iter()
         .map(|a| scaler.normalise(a).into_iter().map(|v| v as f32).collect())
