@@ -17,6 +17,12 @@ const HOP: usize = 256;
 /// The spectrogram's colour scale spans this many dB below its peak.
 const RANGE_DB: f32 = 90.0;
 
+/// Writes the drawn image to its file, the error naming the file.
+fn written(root: &DrawingArea<BitMapBackend, plotters::coord::Shift>, path: &Path) -> Result<()> {
+    root.present()
+        .map_err(|e| anyhow!("{}: {e}", path.display()))
+}
+
 fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
@@ -118,9 +124,7 @@ pub fn plot_audio(path: &Path, audio: &Audio, title: &str) -> Result<()> {
         });
         spec.draw_series(cells)?;
     }
-    root.present()
-        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    Ok(())
+    written(&root, path)
 }
 
 /// A training curve: `points` (step, loss), on a log scale where every loss is positive (BYOL's
@@ -159,9 +163,7 @@ pub fn plot_loss(path: &Path, title: &str, x_label: &str, points: &[(f64, f64)])
         c.configure_mesh().x_desc(x_label).y_desc("loss").draw()?;
         c.draw_series(LineSeries::new(finite, BLUE.stroke_width(1)))?;
     }
-    root.present()
-        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    Ok(())
+    written(&root, path)
 }
 
 /// One method's line of the data-scaling figure: (unique train actions, mean, spread) points.
@@ -225,9 +227,7 @@ pub fn plot_scaling(path: &Path, title: &str, series: &[ScalingSeries]) -> Resul
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()?;
-    root.present()
-        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    Ok(())
+    written(&root, path)
 }
 
 /// A row of bars: the method, and per task its mean and spread (where it ran).
@@ -338,7 +338,5 @@ pub fn plot_table(
             .border_style(BLACK)
             .draw()?;
     }
-    root.present()
-        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    Ok(())
+    written(&root, path)
 }
