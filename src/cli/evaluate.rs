@@ -3,13 +3,13 @@
 
 use super::command_line::{CommandLine, kebab};
 use super::device::DeviceArgs;
-use super::plot::plot_loss;
+use super::plot::plot_training_curve;
 use super::pretrain::absolute;
 use anyhow::{Context, Result, bail};
 use aurl_learn::features::PRESETS;
 use aurl_learn::train::run::RunDir;
 use aurl_learn::train::run::config::{CropSize, PretrainConfig};
-use aurl_learn::train::run::evaluate::{EpochMetrics, EvalConfig, Method, evaluate};
+use aurl_learn::train::run::evaluate::{EvalConfig, Method, evaluate};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -150,13 +150,8 @@ fn execute(eval: &EvalArgs, config: EvalConfig) -> Result<()> {
     bar.finish_and_clear();
     let result = result?;
     if learns {
-        let rows: Vec<EpochMetrics> = dir.read_metrics()?;
-        let points: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|m| (m.epoch as f64, f64::from(m.loss)))
-            .collect();
         let title = format!("{} on {}: train loss", config.method.name(), result.task);
-        if let Err(e) = plot_loss(&dir.loss_plot(), &title, "epoch", &points) {
+        if let Err(e) = plot_training_curve(&dir, &title) {
             tracing::warn!("{}: {e}", dir.loss_plot().display());
         }
     }

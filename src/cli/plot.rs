@@ -5,6 +5,9 @@
 use anyhow::{Result, anyhow};
 use aurl_gym::Audio;
 use aurl_learn::features::{Normalization, Stft, StftConfig};
+use aurl_learn::train::run::RunDir;
+use aurl_learn::train::run::evaluate::EpochMetrics;
+use aurl_learn::train::run::pretrain::StepMetrics;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use std::path::Path;
@@ -228,6 +231,27 @@ pub fn plot_scaling(path: &Path, title: &str, series: &[ScalingSeries]) -> Resul
         .border_style(BLACK)
         .draw()?;
     written(&root, path)
+}
+
+/// `loss.png` of a pretraining run, from its per-step metrics.
+pub fn plot_pretraining_curve(dir: &RunDir, title: &str) -> Result<()> {
+    let rows: Vec<StepMetrics> = dir.read_metrics()?;
+    let points: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|m| (m.step as f64, f64::from(m.loss)))
+        .collect();
+    plot_loss(&dir.loss_plot(), title, "step", &points)
+}
+
+/// `loss.png` of an evaluation that trains (a probe, Sup, Sup+Aug), from its per-epoch
+/// metrics.
+pub fn plot_training_curve(dir: &RunDir, title: &str) -> Result<()> {
+    let rows: Vec<EpochMetrics> = dir.read_metrics()?;
+    let points: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|m| (m.epoch as f64, f64::from(m.loss)))
+        .collect();
+    plot_loss(&dir.loss_plot(), title, "epoch", &points)
 }
 
 /// A row of bars: the method, and per task its mean and spread (where it ran).

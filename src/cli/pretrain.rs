@@ -3,12 +3,12 @@
 
 use super::command_line::{CommandLine, kebab};
 use super::device::DeviceArgs;
-use super::plot::plot_loss;
+use super::plot::plot_pretraining_curve;
 use anyhow::{Context, Result};
 use aurl_learn::features::PRESETS;
 use aurl_learn::train::ema::DecaySchedule;
 use aurl_learn::train::run::config::CropSize;
-use aurl_learn::train::run::pretrain::{PretrainRun, StepMetrics};
+use aurl_learn::train::run::pretrain::PretrainRun;
 use aurl_learn::train::run::{PretrainConfig, RunDir};
 use aurl_learn::train::views::{Boxes, Variant};
 use aurl_models::Representation;
@@ -184,16 +184,6 @@ pub fn absolute(path: &std::path::Path) -> Result<PathBuf> {
     std::fs::canonicalize(path).with_context(|| format!("{}: not a directory here", path.display()))
 }
 
-/// `loss.png` from the run's metrics.
-pub fn plot_run(dir: &RunDir) -> Result<()> {
-    let rows: Vec<StepMetrics> = dir.read_metrics()?;
-    let points: Vec<(f64, f64)> = rows
-        .iter()
-        .map(|m| (m.step as f64, f64::from(m.loss)))
-        .collect();
-    plot_loss(&dir.loss_plot(), "BYOL loss", "step", &points)
-}
-
 pub fn run(args: PretrainArgs) -> Result<()> {
     let config = args.config()?;
     let device = args.device.device()?;
@@ -221,7 +211,7 @@ pub fn run(args: PretrainArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     // The curve so far, whether it ended or stopped.
-    if let Err(e) = plot_run(&dir) {
+    if let Err(e) = plot_pretraining_curve(&dir, "BYOL loss") {
         tracing::warn!("{}: {e}", dir.loss_plot().display());
     }
     let summary = result?;

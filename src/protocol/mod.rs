@@ -12,7 +12,7 @@ mod workload;
 
 pub use workload::Work;
 
-use crate::cli::plot::{ScalingSeries, plot_loss, plot_scaling};
+use crate::cli::plot::{ScalingSeries, plot_pretraining_curve, plot_scaling, plot_training_curve};
 use anyhow::{Context, Result, bail};
 use aurl_learn::collect::{Plan, collect};
 use aurl_learn::dataset::{Shard, split};
@@ -21,9 +21,9 @@ use aurl_learn::eval::search::{SearchConfig, SearchPlan, search};
 use aurl_learn::eval::tables::{Entry, Table, table_1, table_2};
 use aurl_learn::train::run::RunDir;
 use aurl_learn::train::run::config::{CropSize, PretrainConfig};
-use aurl_learn::train::run::evaluate::{EpochMetrics, EvalConfig, Method, evaluate};
+use aurl_learn::train::run::evaluate::{EvalConfig, Method, evaluate};
 use aurl_learn::train::run::predictions;
-use aurl_learn::train::run::pretrain::{PretrainRun, StepMetrics};
+use aurl_learn::train::run::pretrain::PretrainRun;
 use aurl_learn::train::views::Variant;
 use aurl_sim::{SimBackend, SimConfig};
 use burn::tensor::Device;
@@ -340,7 +340,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             jobs,
             command: String::new(),
         };
-        let dir = root.join(&name);
+        let dir = stages.dir(&name);
         let collect_line = crate::cli::collect::command_line(&plan, &dir);
         plan.command = collect_line.to_string();
         let commands = vec![
@@ -385,7 +385,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                 let config = pretrain_config(protocol, datasets, variant, seed);
                 let key = (config.to_toml(), RESULTS_REVISION);
                 let commands = vec![
-                    crate::cli::pretrain::command_line(&config, &root.join(&name)).to_string(),
+                    crate::cli::pretrain::command_line(&config, &stages.dir(&name)).to_string(),
                 ];
                 let stage = stages.run(&name, &key, &upstream, commands, |dir| {
                     let run_dir = RunDir::new(dir);
@@ -397,17 +397,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                             &format!("step {}/{}, loss {:.4}", p.step, p.total_steps, p.loss),
                         );
                     });
-                    let rows: Vec<StepMetrics> = run_dir.read_metrics()?;
-                    let points: Vec<(f64, f64)> = rows
-                        .iter()
-                        .map(|m| (m.step as f64, f64::from(m.loss)))
-                        .collect();
-                    plot_loss(
-                        &run_dir.loss_plot(),
-                        &format!("BYOL loss: {name}"),
-                        "step",
-                        &points,
-                    )?;
+                    plot_pretraining_curve(&run_dir, &format!("BYOL loss: {name}"))?;
                     result?;
                     Ok(())
                 })?;
@@ -445,7 +435,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                         RESULTS_REVISION,
                     );
                     let commands = vec![
-                        crate::cli::evaluate::command_line(&config, &root.join(&name)).to_string(),
+                        crate::cli::evaluate::command_line(&config, &stages.dir(&name)).to_string(),
                     ];
                     let stage = stages.run(&name, &key, &upstream, commands, |dir| {
                         evaluate(
@@ -458,18 +448,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                             },
                         )?;
                         if config.method.learns() {
-                            let dir = RunDir::new(dir);
-                            let rows: Vec<EpochMetrics> = dir.read_metrics()?;
-                            let points: Vec<(f64, f64)> = rows
-                                .iter()
-                                .map(|m| (m.epoch as f64, f64::from(m.loss)))
-                                .collect();
-                            plot_loss(
-                                &dir.loss_plot(),
-                                &format!("train loss: {name}"),
-                                "epoch",
-                                &points,
-                            )?;
+                            plot_training_curve(&RunDir::new(dir), &format!("train loss: {name}"))?;
                         }
                         Ok(())
                     })?;
@@ -505,7 +484,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
         let key = (&protocol.search, env!("CARGO_PKG_VERSION"));
         let plan = SearchPlan {
             dataset: data[task].dir.clone(),
-            out: root.join(&name),
+            out: stages.dir(&name),
             config: protocol.search.clone(),
             jobs,
         };
@@ -555,7 +534,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             );
             let plan = RolloutPlan {
                 dataset: data[task].dir.clone(),
-                out: root.join(&name),
+                out: stages.dir(&name),
                 seed: protocol.rollout_seed,
                 jobs,
                 keep_sounds: Some(KEPT_SOUNDS),

@@ -64,6 +64,11 @@ impl Stages {
         }
     }
 
+    /// Where stage `name` keeps its files: what its commands name as their output.
+    pub fn dir(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
     fn marker(&self, name: &str) -> PathBuf {
         self.root.join(".stages").join(format!("{name}.json"))
     }
@@ -87,7 +92,7 @@ impl Stages {
             key.push('\n');
         }
         let fingerprint = sha256_hex(key.as_bytes());
-        let dir = self.root.join(name);
+        let dir = self.dir(name);
         let stage = Stage {
             name: name.to_string(),
             dir: dir.clone(),
