@@ -1,14 +1,17 @@
-"""One BYOL step in PyTorch on the CPU, as `learn/examples/byol_step.rs` takes it in aurl.
+"""One BYOL step in PyTorch, as `aurl benchmark` takes it in aurl.
 
     python3 scripts/bench_byol_step.py [STEPS] [WIDTH] [crops|whole] [--threads N]
+        [--batch N] [--device cpu|cuda] [--warmup-steps N]
 
 The model of `scripts/load_checkpoint.py` (two microphones, the projector on the pooled
 features); the online network on both views, the target on both (no gradient), the
 symmetric loss 2 - 2 cos, the backward pass, LARS (momentum 0.9, eta 0.001, weight decay
 1.5e-6, one-dimensional tensors excluded) and the target's moving average (0.99). Inputs are
-fresh normal noise each step: (a) `crops`, batch 256 of 2 x 4 x 14; (b) `whole`, batch 64 of
-2 x 16 x 113. Prints the median of STEPS steps after one warm-up step, in samples per
-second, and the process's peak resident memory. Needs torch.
+fresh normal noise each step: (a) `crops`, 2 x 4 x 14 (batch 256 unless given); (b) `whole`,
+2 x 16 x 113 (batch 64). Prints the median of STEPS steps after the warm-up steps (one unless
+given), in samples per second, the process's peak resident memory and, on a GPU, the most
+memory PyTorch's allocator reserved. Each timed step ends with the device's synchronisation.
+Needs torch.
 """
 import argparse
 import copy
@@ -53,14 +56,20 @@ def main():
     parser.add_argument("width", nargs="?", type=float, default=1.0)
     parser.add_argument("only", nargs="?", choices=list(CONFIGS))
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--batch", type=int)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--warmup-steps", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"PyTorch {torch.__version__}, {torch.get_num_threads()} threads, width {args.width}, "
-          f"{args.steps} timed steps after one warm-up, median")
+    device = torch.device(args.device)
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    print(f"PyTorch {torch.__version__} on {device}, {torch.get_num_threads()} threads, "
+          f"width {args.width}, {args.steps} timed steps after {args.warmup_steps} warm-up, median")
     for name, (batch, bands, frames) in CONFIGS.items():
         if args.only and args.only != name:
             continue
-        model = Byol(mics=2, width=args.width, pooled=True)
+        batch = args.batch or batch
+        model = Byol(mics=2, width=args.width, pooled=True).to(device)
         model.target_encoder = copy.deepcopy(model.online_encoder)
         for p in model.target_encoder.parameters():
             p.requires_grad_(False)
@@ -68,8 +77,10 @@ def main():
         online = list(model.online_encoder.parameters()) + list(model.online_predictor.parameters())
         buffers = {}
         times = []
-        for k in range(args.steps + 1):
-            a, b = torch.randn(batch, 2, bands, frames), torch.randn(batch, 2, bands, frames)
+        for k in range(args.warmup_steps + args.steps):
+            a = torch.randn(batch, 2, bands, frames, device=device)
+            b = torch.randn(batch, 2, bands, frames, device=device)
+            sync()
             start = time.perf_counter()
             p_a = model.online_predictor(model.online_encoder(a))
             p_b = model.online_predictor(model.online_encoder(b))
@@ -83,13 +94,17 @@ def main():
             with torch.no_grad():
                 for t, o in zip(model.target_encoder.parameters(), model.online_encoder.parameters()):
                     t.mul_(0.99).add_(o, alpha=0.01)
-            if k > 0:
+            sync()
+            if k >= args.warmup_steps:
                 times.append(time.perf_counter() - start)
         times.sort()
         median = times[len(times) // 2]
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024
-        print(f"{name}: batch {batch} of 2 x {bands} x {frames}: {median:.2f} s a step, "
-              f"{batch / median:.1f} samples/s, peak memory {peak} MiB")
+        gpu = ""
+        if device.type == "cuda":
+            gpu = f", {torch.cuda.max_memory_reserved(device) >> 20} MiB device"
+        print(f"{name}: batch {batch} of 2 x {bands} x {frames}: {median:.3f} s a step, "
+              f"{batch / median:.1f} samples/s, peak memory {peak} MiB{gpu}")
 
 
 if __name__ == "__main__":

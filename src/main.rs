@@ -65,6 +65,9 @@ enum Command {
     /// The paper's whole protocol at the demo's or the paper's scale: every stage cached,
     /// Tables 1 and 2, the data-scaling figure and the report.
     Reproduce(cli::reproduce::ReproduceArgs),
+    /// Times BYOL pretraining steps on a device (`--device`): samples/s, peak memory, and one
+    /// task's paper-scale pretraining projected from them.
+    Benchmark(cli::benchmark::BenchmarkArgs),
     /// An emulated UR10 controller backed by the simulator, on this machine's controller ports:
     /// RTDE, programs, the dashboard and a sound card, with faults to inject.
     Twin(cli::twin::TwinArgs),
@@ -104,5 +107,6 @@ fn main() -> Result<()> {
         Command::Rollout(args) => cli::rollout::run(args),
         Command::Search(args) => cli::search::run(args),
         Command::Reproduce(args) => cli::reproduce::run(args),
+        Command::Benchmark(args) => cli::benchmark::run(args),
     }
 }

@@ -4,7 +4,7 @@
 
 mod cli;
 
-use cli::{assert_fails_naming, aurl, scratch, text};
+use cli::{assert_fails_naming, aurl, fixture, scratch, text};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -13,36 +13,6 @@ use std::time::{Duration, Instant};
 /// split.
 fn dataset(name: &str) -> PathBuf {
     fixture("striking-horizontal", name)
-}
-
-/// An AuRL fixture (`striking-horizontal`, or `rattling`: 5 episodes, one microphone),
-/// imported and split.
-fn fixture(task: &str, name: &str) -> PathBuf {
-    let dir = scratch("learning", name);
-    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("learn/tests/fixtures/aurl")
-        .join(task);
-    for args in [
-        vec![
-            "dataset".into(),
-            "import-aurl".into(),
-            src.display().to_string(),
-            dir.display().to_string(),
-            "--task".into(),
-            task.into(),
-        ],
-        vec![
-            "dataset".into(),
-            "split".into(),
-            dir.display().to_string(),
-            "--test-actions".into(),
-            "1".into(),
-        ],
-    ] {
-        let out = aurl(&args);
-        assert!(out.status.success(), "{}", text(&out));
-    }
-    dir
 }
 
 /// `aurl pretrain` of a small, one-thread run of `epochs` epochs.

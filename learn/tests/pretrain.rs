@@ -31,6 +31,7 @@ fn the_byol_loss_falls_on_two_views_of_the_same_inputs() {
         schedule,
         Decay::constant(0.99),
         &device,
+        7,
     )
     .unwrap();
     let base = Tensor::<4>::random([16, 2, 4, 14], Distribution::Normal(0.0, 1.0), &device);
@@ -63,6 +64,7 @@ fn a_loss_that_is_not_a_number_stops_at_its_step() {
         schedule,
         Decay::constant(0.99),
         &device,
+        7,
     )
     .unwrap();
     let x = Tensor::<4>::random([4, 2, 4, 14], Distribution::Normal(0.0, 1.0), &device);

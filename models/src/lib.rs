@@ -1,12 +1,14 @@
 //! aurl-models: the burn modules of AuRL: the resnetish-18 encoder ([`encoder`]), BYOL's
-//! projector and predictor ([`heads`]), the encoder with a linear action head ([`regressor`]), and a summary of their
-//! layers, shapes and parameters ([`summary`]) to compare with the PyTorch reference. Training
-//! lives in `aurl-learn`; this crate only defines the networks.
+//! projector and predictor ([`heads`]), the encoder with a linear action head ([`regressor`]),
+//! a summary of their layers, shapes and parameters ([`summary`]) to compare with the PyTorch
+//! reference, and initial weights that a seed fixes on every device ([`init`]). Training lives
+//! in `aurl-learn`; this crate only defines the networks.
 
 pub mod byol;
 pub mod conv;
 pub mod encoder;
 pub mod heads;
+pub mod init;
 pub mod params;
 pub mod regressor;
 pub mod summary;
@@ -14,5 +16,6 @@ pub mod summary;
 pub use byol::{ByolConfig, Online, Representation, Target};
 pub use encoder::{EncoderConfig, ResNetish18};
 pub use heads::{Mlp, MlpConfig};
+pub use init::seeded;
 pub use params::trainable_params;
 pub use regressor::Regressor;

@@ -1,4 +1,5 @@
 pub mod backend;
+pub mod benchmark;
 pub mod collect;
 pub mod command_line;
 pub mod dataset;

@@ -100,3 +100,33 @@ pub fn copy_tree(from: &Path, to: &Path) {
         std::fs::write(path, bytes).unwrap();
     }
 }
+
+/// An AuRL fixture (`striking-horizontal`: 9 episodes, two microphones; or `rattling`: 5
+/// episodes, one microphone), imported and split into a scratch directory `name`.
+pub fn fixture(task: &str, name: &str) -> PathBuf {
+    let dir = scratch("fixture", name);
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("learn/tests/fixtures/aurl")
+        .join(task);
+    for args in [
+        vec![
+            "dataset".into(),
+            "import-aurl".into(),
+            src.display().to_string(),
+            dir.display().to_string(),
+            "--task".into(),
+            task.into(),
+        ],
+        vec![
+            "dataset".into(),
+            "split".into(),
+            dir.display().to_string(),
+            "--test-actions".into(),
+            "1".into(),
+        ],
+    ] {
+        let out = aurl(&args);
+        assert!(out.status.success(), "{}", text(&out));
+    }
+    dir
+}

@@ -1,13 +1,17 @@
 //! `cargo xtask`: the project's set-up and task runner.
 //!
-//! - `cargo xtask setup`: provision the official MuJoCo 3.17.0 library (idempotent).
+//! - `cargo xtask setup`: provision the official MuJoCo 3.17.0 library (idempotent); with
+//!   `--torch`, also PyTorch 2.9.0 into `.venv-torch/`, whose libtorch the `tch` feature links.
 //! - `cargo xtask demo [ARGS]`: set up, then run `aurl demo` (release build).
 //! - `cargo xtask test [ARGS]`: set up (MuJoCo, and a Python virtual environment with numpy and
-//!   soundfile for the tests that load a dataset the way Python users do), then run the whole
-//!   test suite.
-//! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, and
-//!   the same clippy of the real backend with sound card capture (`--features cpal`), whose
-//!   ALSA headers it installs from Debian's packages where they are missing and it may.
+//!   soundfile for the tests that load a dataset the way Python users do, and Mesa's software
+//!   Vulkan, lavapipe, on which the GPU backend's tests run), then run the whole test suite on
+//!   the default build, then `tests/devices.rs` and the binary's own tests with `--features
+//!   wgpu` (and, with `--torch`, `tch`, on the libtorch it sets up).
+//! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, with
+//!   and without the GPU backends (`--features aurl/vulkan`, which includes wgpu), and the same
+//!   clippy of the real backend with sound card capture (`--features cpal`), whose ALSA
+//!   headers it installs from Debian's packages where they are missing and it may.
 //!
 //! MuJoCo is not on crates.io; its official Linux build is shipped inside the `mujoco==3.17.0`
 //! wheel of the Python package index. `setup` fetches that wheel with `python3 -m pip download`
@@ -24,12 +28,22 @@ const MUJOCO_VERSION: &str = "3.17.0";
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
     let task = args.next().unwrap_or_else(|| "help".into());
-    let rest: Vec<String> = args.collect();
+    let mut rest: Vec<String> = args.collect();
+    // `--torch` is ours (set up, or test, the libtorch backend); the rest is cargo's.
+    let torch = rest.iter().any(|a| a == "--torch");
+    rest.retain(|a| a != "--torch");
     let root = workspace_root();
     match task.as_str() {
         "setup" => {
             let dir = provision_mujoco(&root)?;
             println!("MuJoCo {MUJOCO_VERSION} ready in {}", dir.display());
+            if torch {
+                let libtorch = provision_torch(&root)?;
+                println!(
+                    "PyTorch {TORCH_VERSION}'s libtorch ready in {} (build with --features tch)",
+                    libtorch.display()
+                );
+            }
             Ok(())
         }
         "demo" => {
@@ -61,14 +75,74 @@ fn main() -> Result<()> {
                     None
                 }
             };
-            let mut cargo_args = vec!["test", "--workspace"];
-            cargo_args.extend(rest.iter().map(String::as_str));
+            // The GPU code path's tests run on a software Vulkan (Mesa's lavapipe).
+            let lavapipe = match provision_lavapipe() {
+                Ok(()) => true,
+                Err(e) if std::env::var_os("CI").is_some() => return Err(e),
+                Err(e) => {
+                    eprintln!(
+                        "warning: {e:#}\nwarning: the GPU backend's tests (--features wgpu, on lavapipe) will be skipped"
+                    );
+                    false
+                }
+            };
+            if torch {
+                provision_torch(&root)?;
+            }
             let mut env: Vec<(&str, &Path)> = python
                 .as_deref()
                 .map(|p| ("AURL_PYTHON", p))
                 .into_iter()
                 .collect();
             env.extend(chromium.as_deref().map(|c| ("AURL_CHROMIUM", c)));
+            // The whole suite on the default build (flex alone, no GPU, no Python's libtorch).
+            let mut cargo_args = vec!["test", "--workspace"];
+            cargo_args.extend(rest.iter().map(String::as_str));
+            cargo_with_env(&root, &cargo_args, &env)?;
+            // Then the device tests, in a build with the device backends. Only they and the
+            // binary they drive are built with those features: linking every test binary
+            // against wgpu and CubeCL would more than double the suite's build time.
+            let mut features = Vec::new();
+            if lavapipe {
+                features.push("wgpu");
+            }
+            if torch {
+                features.push("tch");
+            }
+            if features.is_empty() {
+                return Ok(());
+            }
+            // Cargo options (before `--`) select packages or targets; then only those ran.
+            let (options, harness) = match rest.iter().position(|a| a == "--") {
+                Some(at) => rest.split_at(at),
+                None => (&rest[..], &[][..]),
+            };
+            if !options.is_empty() {
+                eprintln!(
+                    "note: the device tests run only when no package or target is selected; on their own: cargo test -p aurl --features {} --test devices",
+                    features.join(",")
+                );
+                return Ok(());
+            }
+            let features = features.join(",");
+            let mut cargo_args = vec![
+                "test",
+                "-p",
+                "aurl",
+                "--features",
+                &features,
+                "--bin",
+                "aurl",
+                "--test",
+                "devices",
+            ];
+            cargo_args.extend(harness.iter().map(String::as_str));
+            let runtime_dir = root.join("target").join("xdg-runtime");
+            if lavapipe && std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+                // wgpu's Vulkan instance wants a runtime directory, which a CI shell lacks.
+                std::fs::create_dir_all(&runtime_dir)?;
+                env.push(("XDG_RUNTIME_DIR", &runtime_dir));
+            }
             cargo_with_env(&root, &cargo_args, &env)
         }
         "lint" => {
@@ -80,6 +154,21 @@ fn main() -> Result<()> {
                     "clippy",
                     "--workspace",
                     "--all-targets",
+                    "--",
+                    "-D",
+                    "warnings",
+                ],
+            )?;
+            // The GPU backends' code, which the default build leaves out (`vulkan` includes
+            // `wgpu`).
+            cargo(
+                &root,
+                &[
+                    "clippy",
+                    "--workspace",
+                    "--all-targets",
+                    "--features",
+                    "aurl/vulkan",
                     "--",
                     "-D",
                     "warnings",
@@ -110,7 +199,9 @@ fn main() -> Result<()> {
             }
         }
         _ => {
-            eprintln!("usage: cargo xtask <setup | demo [ARGS] | test [ARGS] | lint>");
+            eprintln!(
+                "usage: cargo xtask <setup [--torch] | demo [ARGS] | test [--torch] [ARGS] | lint>"
+            );
             if task == "help" {
                 Ok(())
             } else {
@@ -364,6 +455,109 @@ fn provision_chromium() -> Result<PathBuf> {
         which().is_some()
     })?;
     which().context("chromium installed but not on PATH")
+}
+
+/// The PyTorch release whose libtorch burn's `tch` backend (tch 0.22, torch-sys 0.22) is
+/// written against; torch-sys refuses another.
+const TORCH_VERSION: &str = "2.9.0";
+
+/// Makes sure `.venv-torch/` is a virtual environment with PyTorch [`TORCH_VERSION`] from the
+/// Python package index, and that `.libtorch` (where `.cargo/config.toml` points torch-sys)
+/// links to the wheel's `torch/` directory, which holds libtorch's headers and libraries.
+/// Returns that directory. Idempotent. The index's Linux wheel is built for CUDA and runs on a
+/// CPU alone as well; it brings NVIDIA's runtime libraries with it (about 4 GB in all).
+fn provision_torch(root: &Path) -> Result<PathBuf> {
+    let venv = root.join(".venv-torch");
+    let python = venv.join("bin").join("python");
+    let torch_dir = |python: &Path| -> Option<PathBuf> {
+        let out = Command::new(python)
+            .args([
+                "-c",
+                "import torch, os; print(torch.__version__); print(os.path.dirname(torch.__file__))",
+            ])
+            .output()
+            .ok()?;
+        let text = String::from_utf8(out.stdout).ok()?;
+        let mut lines = text.lines();
+        let version = lines.next()?;
+        let dir = lines.next()?;
+        (out.status.success() && version.split('+').next() == Some(TORCH_VERSION))
+            .then(|| PathBuf::from(dir))
+    };
+    let dir = match torch_dir(&python) {
+        Some(dir) => dir,
+        None => {
+            let system = find_python()?;
+            eprintln!(
+                "provisioning {} with torch=={TORCH_VERSION} (about 4 GB) ...",
+                venv.display()
+            );
+            if !python.exists() {
+                let status = Command::new(&system)
+                    .args(["-m", "venv"])
+                    .arg(&venv)
+                    .status()
+                    .with_context(|| format!("could not run {system} -m venv"))?;
+                if !status.success() {
+                    bail!("{system} -m venv {} failed ({status})", venv.display());
+                }
+            }
+            let status = Command::new(&python)
+                .args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                    &format!("torch=={TORCH_VERSION}"),
+                ])
+                .status()
+                .context("could not run pip in .venv-torch")?;
+            if !status.success() {
+                bail!(
+                    "pip install torch=={TORCH_VERSION} failed ({status}); does pip reach the Python package index?"
+                );
+            }
+            torch_dir(&python).with_context(|| {
+                format!(
+                    "{} still cannot import torch {TORCH_VERSION}",
+                    python.display()
+                )
+            })?
+        }
+    };
+    let link = root.join(".libtorch");
+    if std::fs::read_link(&link).ok().as_deref() != Some(dir.as_path()) {
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink(&dir, &link)
+            .with_context(|| format!("could not link {} to {}", link.display(), dir.display()))?;
+    }
+    Ok(link)
+}
+
+/// Mesa's software Vulkan driver (lavapipe) and the Vulkan loader, on which the tests run the
+/// wgpu backend: Debian's `mesa-vulkan-drivers` and `libvulkan1`, installed as root where
+/// either is missing.
+fn provision_lavapipe() -> Result<()> {
+    let found = || {
+        let icd = std::fs::read_dir("/usr/share/vulkan/icd.d").is_ok_and(|entries| {
+            entries.flatten().any(|e| {
+                e.file_name()
+                    .to_str()
+                    .is_some_and(|n| n.starts_with("lvp_icd"))
+            })
+        });
+        let loader = Command::new("sh")
+            .args(["-c", "ldconfig -p | grep -q 'libvulkan.so.1 '"])
+            .status()
+            .is_ok_and(|s| s.success());
+        icd && loader
+    };
+    apt_install(
+        "Mesa's software Vulkan (lavapipe)",
+        &["mesa-vulkan-drivers", "libvulkan1"],
+        &found,
+    )
 }
 
 /// Installs Debian packages `packages` for `what` as root, unless `found()` already.

@@ -9,7 +9,7 @@ use super::checkpoint::{self, CheckpointError};
 use super::ema::{self, Decay};
 use super::lars::LarsConfig;
 use super::schedule::WarmupCosine;
-use aurl_models::{ByolConfig, Online, Target};
+use aurl_models::{ByolConfig, Online, Target, seeded};
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use std::collections::HashMap;
@@ -59,15 +59,17 @@ pub struct Pretrainer {
 }
 
 impl Pretrainer {
-    /// Fresh networks on `device` (an autodiff device), the target a copy of the online one.
+    /// Fresh networks on `device` (an autodiff device), drawn from `seed` the same on every
+    /// device; the target a copy of the online one.
     pub fn new(
         config: &ByolConfig,
         lars: &LarsConfig,
         schedule: WarmupCosine,
         decay: Decay,
         device: &Device,
+        seed: u64,
     ) -> Result<Self, PretrainError> {
-        let online = config.init_online(device);
+        let online = seeded(device, seed, |host| config.init_online(host));
         let target = ema::update(config.init_target(device), &online, 0.0)?;
         Ok(Pretrainer {
             online,

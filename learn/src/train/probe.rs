@@ -5,6 +5,7 @@
 //! neither knows nor changes the encoder that made them: frozen means frozen here, including
 //! its BatchNorm statistics (the reference code's probe let them drift).
 
+use aurl_models::seeded;
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::optim::decay::WeightDecayConfig;
@@ -93,8 +94,9 @@ pub fn fit(
         });
     }
     let (inputs, outputs) = (width(features)?, width(targets)?);
-    device.seed(config.seed);
-    let mut head = LinearConfig::new(inputs, outputs).init(device);
+    let mut head = seeded(device, config.seed, |host| {
+        LinearConfig::new(inputs, outputs).init(host)
+    });
     let mut optim = AdamConfig::new()
         .with_weight_decay(Some(WeightDecayConfig::new(config.weight_decay)))
         .init();

@@ -27,7 +27,7 @@ use crate::train::probe::{self, ProbeConfig};
 use crate::train::supervised::{self, RegressionConfig, SupervisedError};
 use crate::train::views::Pool;
 use aurl_gym::TaskSpec;
-use aurl_models::{EncoderConfig, Regressor, ResNetish18};
+use aurl_models::{EncoderConfig, Regressor, ResNetish18, seeded};
 use burn::tensor::Device;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -490,10 +490,7 @@ pub fn evaluate(
         Method::Probe | Method::RandomEncoder => {
             let encoder = match pretrained {
                 Some((encoder, ..)) => encoder,
-                None => {
-                    device.seed(config.seed);
-                    encoder_config.init(device)
-                }
+                None => seeded(device, config.seed, |host| encoder_config.init(host)),
             };
             let batch = config.batch;
             let encoder = crate::train::batchnorm::recalibrate(
@@ -521,8 +518,9 @@ pub fn evaluate(
             (predicted, Some(Regressor { encoder, head }))
         }
         Method::Finetune | Method::Supervised | Method::SupAug => {
-            device.seed(config.seed);
-            let mut model = Regressor::init(&encoder_config, dim, device);
+            let mut model = seeded(device, config.seed, |host| {
+                Regressor::init(&encoder_config, dim, host)
+            });
             if let Some((encoder, ..)) = pretrained {
                 model.encoder = encoder;
             }

@@ -209,10 +209,7 @@ impl PretrainRun {
             Some((path, state)) => {
                 Pretrainer::restore(&byol, &c.lars(), schedule, decay, device, path, state.step)?
             }
-            None => {
-                device.seed(c.seed);
-                Pretrainer::new(&byol, &c.lars(), schedule, decay, device)?
-            }
+            None => Pretrainer::new(&byol, &c.lars(), schedule, decay, device, c.seed)?,
         };
         let resumed_from = trainer.steps_done();
         let kept: Vec<StepMetrics> = self

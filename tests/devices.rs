@@ -1,0 +1,421 @@
+//! The other training backends against the CPU's (`flex`): burn's wgpu backend, the GPU code
+//! path, on Mesa's software Vulkan (lavapipe, `--device wgpu:cpu`), and its tch backend,
+//! libtorch, on the CPU (`--device tch`). For each, the same seed gives the same weights; one
+//! BYOL step gives the same loss and the same gradient of every parameter; `aurl pretrain` and
+//! `aurl probe` run end to end, with the losses of the CPU's run; a run started on one device
+//! resumes on the other.
+//!
+//! The kernels differ between the backends (their reductions add in other orders, and each
+//! has convolutions of its own), so they agree to float32 rounding, not bit for bit.
+//! BYOL's loss at initialisation sums about 10^4 products per unit through 17 convolutions
+//! and batch normalisations; float32 keeps 7 digits, so a relative difference of 1e-4 is a few
+//! hundred units in the last place of each reduction; a parameter group's gradient is held to
+//! 2e-2 of its own norm, for the reason [`GRADIENT_TOLERANCE`] gives. A wrong kernel, a
+//! transposed weight or a gradient that does not reach a layer misses those by orders of
+//! magnitude.
+//!
+//! `cargo xtask test` installs lavapipe and runs the wgpu tests (`--features aurl/wgpu`);
+//! `cargo xtask test --torch` sets up libtorch and adds the tch tests (`--features aurl/tch`).
+
+#![cfg(any(feature = "wgpu", feature = "tch"))]
+
+mod cli;
+
+use aurl_learn::train::byol::symmetric_loss;
+use aurl_learn::train::ema::Decay;
+use aurl_learn::train::pretrain::Pretrainer;
+use aurl_learn::train::{LarsConfig, WarmupCosine};
+use aurl_models::{ByolConfig, EncoderConfig, Representation};
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Tensor, TensorData};
+use cli::{aurl, fixture, scratch, text};
+use rand::{RngExt, SeedableRng};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The loss's tolerance, relative to the loss.
+const LOSS_TOLERANCE: f64 = 1e-4;
+/// A parameter group's gradient's tolerance, relative to its norm. The stem's is the furthest
+/// from agreeing (9.45e-3 seen on lavapipe): max-pooling's backward pass sends each window's
+/// gradient to one of its maxima, and after the ReLU many windows tie at zero, where the two
+/// backends pick different ones; the loss itself agrees to 1.2e-7.
+const GRADIENT_TOLERANCE: f64 = 2e-2;
+
+fn config() -> ByolConfig {
+    ByolConfig {
+        encoder: EncoderConfig {
+            in_channels: 2,
+            width: 0.125,
+        },
+        representation: Representation::Pooled,
+    }
+}
+
+/// Two fixed views of a batch of 8 whole clips (2 microphones, 16 bands, 113 frames), the same
+/// numbers on every device. Whole clips, not the reference code's 4 x 14 crops: on crops the
+/// last stages are 1 x 1 a sample, and batch normalisation over 8 values that are nearly one
+/// divides rounding by a tiny deviation (a relative difference in the loss of 7e-3 was seen
+/// there, against 1.2e-7 on whole clips).
+fn views(device: &Device) -> (Tensor<4>, Tensor<4>) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let shape = [8, 2, 16, 113];
+    let mut view = || {
+        let values: Vec<f32> = (0..shape.iter().product::<usize>())
+            .map(|_| rng.random_range(-2.0f32..2.0))
+            .collect();
+        Tensor::<4>::from_data(TensorData::new(values, shape), device)
+    };
+    (view(), view())
+}
+
+fn pretrainer(device: &Device) -> Pretrainer {
+    let schedule = WarmupCosine {
+        peak: 0.2,
+        warmup_steps: 0,
+        total_steps: 10,
+    };
+    Pretrainer::new(
+        &config(),
+        &LarsConfig::new(),
+        schedule,
+        Decay::constant(0.99),
+        device,
+        11,
+    )
+    .unwrap()
+}
+
+/// Every float parameter of a module by its path, with its values, or its gradient in
+/// `grads`.
+struct ByPath<'a> {
+    path: Vec<String>,
+    grads: Option<&'a GradientsParams>,
+    found: BTreeMap<String, Vec<f32>>,
+}
+
+impl ModuleVisitor for ByPath<'_> {
+    fn enter_module(&mut self, name: &str, _container: &str) {
+        self.path.push(name.to_string());
+    }
+
+    fn exit_module(&mut self, _name: &str, _container: &str) {
+        self.path.pop();
+    }
+
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let tensor = match self.grads {
+            Some(grads) => match grads.get::<D>(param.id) {
+                Some(g) => g,
+                None => return,
+            },
+            None => param.val(),
+        };
+        let name = self.path.join(".");
+        let values = tensor
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .unwrap();
+        self.found.insert(name, values);
+    }
+}
+
+fn by_path<M: Module>(module: &M, grads: Option<&GradientsParams>) -> BTreeMap<String, Vec<f32>> {
+    let mut visitor = ByPath {
+        path: Vec::new(),
+        grads,
+        found: BTreeMap::new(),
+    };
+    module.visit(&mut visitor);
+    visitor.found
+}
+
+/// The initial weights, and the loss and every parameter's gradient of one BYOL step, on
+/// `device`.
+type Values = BTreeMap<String, Vec<f32>>;
+fn loss_and_gradients(device: &Device) -> (Values, f64, Values) {
+    let trainer = pretrainer(device);
+    let weights = by_path(&trainer.online, None);
+    let (a, b) = views(device);
+    let loss = symmetric_loss(
+        trainer.online.forward(a.clone()),
+        trainer.online.forward(b.clone()),
+        trainer.target.forward(a),
+        trainer.target.forward(b),
+    );
+    let value = f64::from(loss.clone().into_scalar::<f32>());
+    let grads = GradientsParams::from_grads(loss.backward(), &trainer.online);
+    (weights, value, by_path(&trainer.online, Some(&grads)))
+}
+
+fn norm(v: &[f32]) -> f64 {
+    v.iter().map(|&x| f64::from(x).powi(2)).sum::<f64>().sqrt()
+}
+
+/// The same seed gives `device` flex's weights, and one step flex's loss and gradients.
+fn same_weights_loss_and_gradients_as_flex(device: Device) {
+    let flex = Device::flex().autodiff();
+    let (cpu_weights, cpu_loss, cpu_grads) = loss_and_gradients(&flex);
+    let (gpu_weights, gpu_loss, gpu_grads) = loss_and_gradients(&device.autodiff());
+
+    // Drawn on the host and moved: bit for bit.
+    assert_eq!(
+        cpu_weights.keys().collect::<Vec<_>>(),
+        gpu_weights.keys().collect::<Vec<_>>()
+    );
+    assert!(cpu_weights.len() > 60, "{} parameters", cpu_weights.len());
+    for (name, cpu) in &cpu_weights {
+        assert!(
+            cpu == &gpu_weights[name],
+            "{name}: the same seed drew other weights"
+        );
+    }
+
+    let relative = (gpu_loss - cpu_loss).abs() / cpu_loss.abs();
+    println!("BYOL loss: flex {cpu_loss}, the other {gpu_loss}, relative {relative:.2e}");
+    assert!(cpu_loss.is_finite() && cpu_loss > 0.0, "{cpu_loss}");
+    assert!(relative < LOSS_TOLERANCE, "{cpu_loss} against {gpu_loss}");
+
+    // Every parameter takes a gradient on both, and each agrees.
+    assert_eq!(
+        cpu_grads.keys().collect::<Vec<_>>(),
+        gpu_grads.keys().collect::<Vec<_>>()
+    );
+    // All but the running statistics and the encoder's last linear layer, which the pooled
+    // features BYOL learns from skip.
+    let without: Vec<&String> = cpu_weights
+        .keys()
+        .filter(|name| !cpu_grads.contains_key(*name))
+        .filter(|name| !name.ends_with(".running_mean") && !name.ends_with(".running_var"))
+        .collect();
+    assert!(
+        without.len() == 2 && without.iter().all(|name| name.starts_with("encoder.fc.")),
+        "parameters without a gradient: {without:?}"
+    );
+    // Compared by parameter group (the stem, each residual block, each layer of the two
+    // heads), as the difference's norm against the gradient's: within one tensor, a bias whose
+    // gradient is a sum that nearly cancels (a normalisation's shift, zero in exact arithmetic
+    // where batch normalisation follows) is rounding alone, a percent of a tiny number.
+    let group = |name: &str| -> String {
+        let parts: Vec<&str> = name.split('.').collect();
+        let depth = if parts.get(1) == Some(&"blocks") {
+            3
+        } else {
+            2
+        };
+        parts[..depth.min(parts.len() - 1)].join(".")
+    };
+    let mut groups: BTreeMap<String, (f64, f64)> = BTreeMap::new();
+    for (name, cpu) in &cpu_grads {
+        let gpu = &gpu_grads[name];
+        assert_eq!(cpu.len(), gpu.len(), "{name}");
+        let difference: Vec<f32> = cpu.iter().zip(gpu).map(|(a, b)| a - b).collect();
+        let entry = groups.entry(group(name)).or_default();
+        entry.0 += norm(&difference).powi(2);
+        entry.1 += norm(cpu).powi(2);
+    }
+    let mut worst = (0.0f64, String::new());
+    for (name, (difference, scale)) in &groups {
+        assert!(*scale > 0.0, "{name}: a zero gradient on flex");
+        let relative = (difference / scale).sqrt();
+        if relative > worst.0 {
+            worst = (relative, name.clone());
+        }
+    }
+    println!(
+        "gradients: worst relative difference {:.2e} ({}), of {} groups of {} parameters",
+        worst.0,
+        worst.1,
+        groups.len(),
+        cpu_grads.len()
+    );
+    assert!(worst.0 < GRADIENT_TOLERANCE, "{}: {:.2e}", worst.1, worst.0);
+}
+
+/// `aurl pretrain` of 2 epochs (9 clips at batch 4: 4 steps, a checkpoint every 2) on
+/// `device`, into `run`.
+fn pretrain(data: &Path, run: &Path, device: &str) -> String {
+    let out = aurl([
+        "pretrain",
+        "--run",
+        &run.display().to_string(),
+        "--dataset",
+        &data.display().to_string(),
+        "--preset",
+        "reference-code",
+        "--width",
+        "0.0625",
+        "--batch",
+        "4",
+        "--epochs",
+        "2",
+        "--checkpoint-every",
+        "2",
+        "--warmup-epochs",
+        "0",
+        "--threads",
+        "1",
+        "--jobs",
+        "1",
+        "--device",
+        device,
+    ]);
+    assert!(out.status.success(), "pretrain on {device}: {}", text(&out));
+    text(&out)
+}
+
+/// Each step's loss, in order.
+fn losses(run: &Path) -> Vec<f64> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["loss"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect()
+}
+
+/// A run's loss against another device's at the same step from the same weights, relative.
+/// The runs take the reference code's 4 x 14 crops at batch 4, where batch normalisation of
+/// the last stages (1 x 1 a sample, 4 samples) divides rounding by a tiny deviation: 1.2e-3
+/// and 3.9e-3 were seen on lavapipe. From there, each update amplifies the difference (4 % by
+/// the next step), so only a step taken from the same weights is compared.
+const RUN_TOLERANCE: f64 = 1e-2;
+
+fn assert_loss_agrees(a: f64, b: f64, what: &str) {
+    let relative = (a - b).abs() / a.abs();
+    assert!(
+        a.is_finite() && b.is_finite() && relative < RUN_TOLERANCE,
+        "{what}: {a} against {b} ({relative:.2e})"
+    );
+}
+
+/// `aurl pretrain` and `aurl probe` on `device`, the pretraining's losses the CPU's.
+fn pretrain_and_probe_end_to_end(device: &str) {
+    let data = fixture("striking-horizontal", &format!("{device}-end-to-end"));
+    let (cpu, gpu) = (
+        scratch("devices", &format!("{device}-cpu-run")),
+        scratch("devices", &format!("{device}-run")),
+    );
+    pretrain(&data, &cpu, "cpu");
+    pretrain(&data, &gpu, device);
+    let (cpu_losses, gpu_losses) = (losses(&cpu), losses(&gpu));
+    println!("losses: cpu {cpu_losses:?}, {device} {gpu_losses:?}");
+    assert_eq!(cpu_losses.len(), 4);
+    assert_eq!(gpu_losses.len(), 4);
+    assert!(gpu_losses.iter().all(|l| l.is_finite()), "{gpu_losses:?}");
+    assert_loss_agrees(
+        cpu_losses[0],
+        gpu_losses[0],
+        &format!("step 0 on cpu and {device}"),
+    );
+
+    let probe = scratch("devices", &format!("{device}-probe"));
+    let out = aurl([
+        "probe",
+        "--run",
+        &gpu.display().to_string(),
+        "--dataset",
+        &data.display().to_string(),
+        "--out",
+        &probe.display().to_string(),
+        "--batch",
+        "2",
+        "--epochs",
+        "3",
+        "--threads",
+        "1",
+        "--device",
+        device,
+    ]);
+    assert!(out.status.success(), "probe on {device}: {}", text(&out));
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(probe.join("result.json")).unwrap()).unwrap();
+    let mse = result["mse"].as_f64().unwrap();
+    assert!(mse.is_finite() && mse >= 0.0, "{result}");
+    assert!(
+        probe.join("model.safetensors").is_file(),
+        "no model written"
+    );
+}
+
+/// The newest checkpoint removed: the run as if it had been stopped after step 2 of 4.
+fn stop_after_step_2(run: &Path) {
+    std::fs::remove_dir_all(run.join("checkpoints/step-00000004")).unwrap();
+}
+
+/// A run started on the CPU resumes on `device`, and the reverse, with the CPU's losses.
+fn resumes_across(device: &str) {
+    let data = fixture("striking-horizontal", &format!("{device}-resume"));
+    let whole = scratch("devices", &format!("{device}-whole"));
+    pretrain(&data, &whole, "cpu");
+    let reference = losses(&whole);
+    for (first, then) in [("cpu", device), (device, "cpu")] {
+        let run = scratch("devices", &format!("resume-{first}-{then}"));
+        pretrain(&data, &run, first);
+        stop_after_step_2(&run);
+        let out = pretrain(&data, &run, then);
+        assert!(
+            out.contains("resumed at step 2"),
+            "{first} then {then}: {out}"
+        );
+        let resumed = losses(&run);
+        assert_eq!(resumed.len(), 4, "{first} then {then}: {resumed:?}");
+        // Step 2 starts from the checkpoint's weights on either device.
+        assert_loss_agrees(
+            reference[2],
+            resumed[2],
+            &format!("step 2, {first} then {then}"),
+        );
+        assert!(resumed.iter().all(|l| l.is_finite()), "{resumed:?}");
+    }
+}
+
+#[cfg(feature = "wgpu")]
+mod wgpu {
+    use burn::tensor::{Device, DeviceKind};
+
+    /// Lavapipe: wgpu's CPU adapter.
+    const DEVICE: &str = "wgpu:cpu";
+
+    #[test]
+    fn a_seed_gives_the_same_weights_and_one_step_the_same_loss_and_gradients_as_flex() {
+        super::same_weights_loss_and_gradients_as_flex(Device::wgpu(DeviceKind::Cpu));
+    }
+
+    #[test]
+    fn pretrain_and_probe_run_end_to_end_with_the_cpu_s_losses() {
+        super::pretrain_and_probe_end_to_end(DEVICE);
+    }
+
+    #[test]
+    fn a_run_started_on_the_cpu_resumes_on_wgpu_and_the_reverse() {
+        super::resumes_across(DEVICE);
+    }
+}
+
+#[cfg(feature = "tch")]
+mod tch {
+    use burn::tensor::Device;
+
+    const DEVICE: &str = "tch";
+
+    #[test]
+    #[allow(deprecated)] // burn 0.22's tch backend (see src/cli/device.rs)
+    fn a_seed_gives_the_same_weights_and_one_step_the_same_loss_and_gradients_as_flex() {
+        super::same_weights_loss_and_gradients_as_flex(Device::libtorch());
+    }
+
+    #[test]
+    fn pretrain_and_probe_run_end_to_end_with_the_cpu_s_losses() {
+        super::pretrain_and_probe_end_to_end(DEVICE);
+    }
+
+    #[test]
+    fn a_run_started_on_the_cpu_resumes_on_libtorch_and_the_reverse() {
+        super::resumes_across(DEVICE);
+    }
+}
