@@ -5,9 +5,8 @@
 //! - `cargo xtask demo [ARGS]`: set up, then run `aurl demo` (release build).
 //! - `cargo xtask test [ARGS]`: set up (MuJoCo, and a Python virtual environment with numpy and
 //!   soundfile for the tests that load a dataset the way Python users do, and Mesa's software
-//!   Vulkan, lavapipe, on which the GPU backend's tests run), then run the whole test suite on
-//!   the default build, then `tests/devices.rs` and the binary's own tests with `--features
-//!   wgpu` (and, with `--torch`, `tch`, on the libtorch it sets up).
+//!   Vulkan, lavapipe, on which the GPU backend's tests run), then run the whole test suite,
+//!   with `--features aurl/wgpu` (and, with `--torch`, `aurl/tch`, on the libtorch it sets up).
 //! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, with
 //!   and without the GPU backends (`--features aurl/vulkan`, which includes wgpu), and the same
 //!   clippy of the real backend with sound card capture (`--features cpal`), whose ALSA
@@ -95,48 +94,17 @@ fn main() -> Result<()> {
                 .into_iter()
                 .collect();
             env.extend(chromium.as_deref().map(|c| ("AURL_CHROMIUM", c)));
-            // The whole suite on the default build (flex alone, no GPU, no Python's libtorch).
+            // The whole suite, built once with the device backends whose tests can run here.
+            // (A second build for `tests/devices.rs` alone costs more than it saves: those
+            // features reach proc-macro2, hashbrown and bitflags, so the whole tree is rebuilt.)
             let mut cargo_args = vec!["test", "--workspace"];
-            cargo_args.extend(rest.iter().map(String::as_str));
-            cargo_with_env(&root, &cargo_args, &env)?;
-            // Then the device tests, in a build with the device backends. Only they and the
-            // binary they drive are built with those features: linking every test binary
-            // against wgpu and CubeCL would more than double the suite's build time.
-            let mut features = Vec::new();
             if lavapipe {
-                features.push("wgpu");
+                cargo_args.extend(["--features", "aurl/wgpu"]);
             }
             if torch {
-                features.push("tch");
+                cargo_args.extend(["--features", "aurl/tch"]);
             }
-            if features.is_empty() {
-                return Ok(());
-            }
-            // Cargo options (before `--`) select packages or targets; then only those ran.
-            let (options, harness) = match rest.iter().position(|a| a == "--") {
-                Some(at) => rest.split_at(at),
-                None => (&rest[..], &[][..]),
-            };
-            if !options.is_empty() {
-                eprintln!(
-                    "note: the device tests run only when no package or target is selected; on their own: cargo test -p aurl --features {} --test devices",
-                    features.join(",")
-                );
-                return Ok(());
-            }
-            let features = features.join(",");
-            let mut cargo_args = vec![
-                "test",
-                "-p",
-                "aurl",
-                "--features",
-                &features,
-                "--bin",
-                "aurl",
-                "--test",
-                "devices",
-            ];
-            cargo_args.extend(harness.iter().map(String::as_str));
+            cargo_args.extend(rest.iter().map(String::as_str));
             let runtime_dir = root.join("target").join("xdg-runtime");
             if lavapipe && std::env::var_os("XDG_RUNTIME_DIR").is_none() {
                 // wgpu's Vulkan instance wants a runtime directory, which a CI shell lacks.
