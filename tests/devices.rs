@@ -29,7 +29,7 @@ use aurl_models::{ByolConfig, EncoderConfig, Representation};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
-use cli::{aurl, fixture, scratch, text};
+use cli::{aurl, fixture, losses, scratch, text};
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -263,19 +263,6 @@ fn pretrain(data: &Path, run: &Path, device: &str) -> String {
     ]);
     assert!(out.status.success(), "pretrain on {device}: {}", text(&out));
     text(&out)
-}
-
-/// Each step's loss, in order.
-fn losses(run: &Path) -> Vec<f64> {
-    std::fs::read_to_string(run.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            serde_json::from_str::<serde_json::Value>(l).unwrap()["loss"]
-                .as_f64()
-                .unwrap()
-        })
-        .collect()
 }
 
 /// A run's loss against another device's at the same step from the same weights, relative.

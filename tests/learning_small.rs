@@ -68,15 +68,7 @@ fn byol_features_let_a_linear_probe_recover_the_action() {
     ]);
     let pretrained = start.elapsed().as_secs_f64();
     // The loss falls: the last epoch's mean against the first's.
-    let losses: Vec<f64> = std::fs::read_to_string(Path::new(&pre).join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            serde_json::from_str::<serde_json::Value>(l).unwrap()["loss"]
-                .as_f64()
-                .unwrap()
-        })
-        .collect();
+    let losses = cli::losses(Path::new(&pre));
     let per_epoch = losses.len() / 60;
     let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
     let (first, last) = (

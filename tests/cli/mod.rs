@@ -130,3 +130,16 @@ pub fn fixture(task: &str, name: &str) -> PathBuf {
     }
     dir
 }
+
+/// Each step's loss, in order, from a run's `metrics.jsonl`.
+pub fn losses(run: &Path) -> Vec<f64> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["loss"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect()
+}
