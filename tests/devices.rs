@@ -29,7 +29,7 @@ use aurl_models::{ByolConfig, EncoderConfig, Representation};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
-use cli::{aurl, fixture, losses, scratch, text};
+use cli::{aurl, fixture, losses, pretrain_args, scratch, text};
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -236,31 +236,9 @@ fn same_weights_loss_and_gradients_as_flex(device: Device) {
 /// `aurl pretrain` of 2 epochs (9 clips at batch 4: 4 steps, a checkpoint every 2) on
 /// `device`, into `run`.
 fn pretrain(data: &Path, run: &Path, device: &str) -> String {
-    let out = aurl([
-        "pretrain",
-        "--run",
-        &run.display().to_string(),
-        "--dataset",
-        &data.display().to_string(),
-        "--preset",
-        "reference-code",
-        "--width",
-        "0.0625",
-        "--batch",
-        "4",
-        "--epochs",
-        "2",
-        "--checkpoint-every",
-        "2",
-        "--warmup-epochs",
-        "0",
-        "--threads",
-        "1",
-        "--jobs",
-        "1",
-        "--device",
-        device,
-    ]);
+    let mut args = pretrain_args(data, run, 2);
+    args.extend(["--device".into(), device.into()]);
+    let out = aurl(args);
     assert!(out.status.success(), "pretrain on {device}: {}", text(&out));
     text(&out)
 }

@@ -4,7 +4,7 @@
 
 mod cli;
 
-use cli::{assert_fails_naming, aurl, fixture, scratch, text};
+use cli::{assert_fails_naming, aurl, fixture, pretrain_args, scratch, text};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -13,35 +13,6 @@ use std::time::{Duration, Instant};
 /// split.
 fn dataset(name: &str) -> PathBuf {
     fixture("striking-horizontal", name)
-}
-
-/// `aurl pretrain` of a small, one-thread run of `epochs` epochs.
-fn pretrain_args(data: &Path, run: &Path, epochs: usize) -> Vec<String> {
-    [
-        "pretrain",
-        "--run",
-        &run.display().to_string(),
-        "--dataset",
-        &data.display().to_string(),
-        "--preset",
-        "reference-code",
-        "--width",
-        "0.0625",
-        "--batch",
-        "4",
-        "--epochs",
-        &epochs.to_string(),
-        "--checkpoint-every",
-        "2",
-        "--warmup-epochs",
-        "0",
-        "--threads",
-        "1",
-        "--jobs",
-        "1",
-    ]
-    .map(String::from)
-    .to_vec()
 }
 
 /// Every metrics line's loss, as written.

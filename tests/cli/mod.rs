@@ -143,3 +143,32 @@ pub fn losses(run: &Path) -> Vec<f64> {
         })
         .collect()
 }
+
+/// `aurl pretrain` of a small, one-thread run of `epochs` epochs.
+pub fn pretrain_args(data: &Path, run: &Path, epochs: usize) -> Vec<String> {
+    [
+        "pretrain",
+        "--run",
+        &run.display().to_string(),
+        "--dataset",
+        &data.display().to_string(),
+        "--preset",
+        "reference-code",
+        "--width",
+        "0.0625",
+        "--batch",
+        "4",
+        "--epochs",
+        &epochs.to_string(),
+        "--checkpoint-every",
+        "2",
+        "--warmup-epochs",
+        "0",
+        "--threads",
+        "1",
+        "--jobs",
+        "1",
+    ]
+    .map(String::from)
+    .to_vec()
+}
