@@ -340,6 +340,43 @@ fn unpack_wheel(wheel: &Path, home: &Path) -> Result<()> {
 /// The Python packages the tests use (the dataset loader's), installed into `.venv-test/`.
 const TEST_PYTHON_PACKAGES: [&str; 2] = ["numpy", "soundfile"];
 
+/// Makes `venv` a virtual environment (if it is not one) of the system's Python and installs
+/// `packages` into it from the Python package index.
+fn pip_install_into(venv: &Path, packages: &[&str]) -> Result<()> {
+    let run = |cmd: &mut Command, what: &str| -> Result<()> {
+        let status = cmd
+            .status()
+            .with_context(|| format!("could not run {what}"))?;
+        if !status.success() {
+            bail!("{what} failed ({status})");
+        }
+        Ok(())
+    };
+    let python = venv.join("bin").join("python");
+    if !python.exists() {
+        let system = find_python()?;
+        run(
+            Command::new(&system).args(["-m", "venv"]).arg(venv),
+            &format!("{system} -m venv {}", venv.display()),
+        )?;
+    }
+    run(
+        Command::new(&python)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+            ])
+            .args(packages),
+        &format!(
+            "pip install {} (does pip reach the Python package index?)",
+            packages.join(" ")
+        ),
+    )
+}
+
 /// Makes sure `.venv-test/` is a virtual environment with [`TEST_PYTHON_PACKAGES`], and returns
 /// its interpreter. Idempotent: an environment that imports them is left alone.
 fn provision_test_python(root: &Path) -> Result<PathBuf> {
@@ -354,37 +391,12 @@ fn provision_test_python(root: &Path) -> Result<PathBuf> {
     if imports(&python) {
         return Ok(python);
     }
-    let system = find_python()?;
     eprintln!(
         "provisioning {} with {} for the tests ...",
         venv.display(),
         TEST_PYTHON_PACKAGES.join(" and ")
     );
-    let run = |cmd: &mut Command, what: &str| -> Result<()> {
-        let status = cmd
-            .status()
-            .with_context(|| format!("could not run {what}"))?;
-        if !status.success() {
-            bail!("{what} failed ({status})");
-        }
-        Ok(())
-    };
-    run(
-        Command::new(&system).args(["-m", "venv"]).arg(&venv),
-        &format!("{system} -m venv {}", venv.display()),
-    )?;
-    run(
-        Command::new(&python)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-            ])
-            .args(TEST_PYTHON_PACKAGES),
-        "pip install numpy soundfile (does pip reach the Python package index?)",
-    )?;
+    pip_install_into(&venv, &TEST_PYTHON_PACKAGES)?;
     if !imports(&python) {
         bail!(
             "{} still cannot import numpy and soundfile",
@@ -455,37 +467,11 @@ fn provision_torch(root: &Path) -> Result<PathBuf> {
     let dir = match torch_dir(&python) {
         Some(dir) => dir,
         None => {
-            let system = find_python()?;
             eprintln!(
                 "provisioning {} with torch=={TORCH_VERSION} (about 4 GB) ...",
                 venv.display()
             );
-            if !python.exists() {
-                let status = Command::new(&system)
-                    .args(["-m", "venv"])
-                    .arg(&venv)
-                    .status()
-                    .with_context(|| format!("could not run {system} -m venv"))?;
-                if !status.success() {
-                    bail!("{system} -m venv {} failed ({status})", venv.display());
-                }
-            }
-            let status = Command::new(&python)
-                .args([
-                    "-m",
-                    "pip",
-                    "install",
-                    "--quiet",
-                    "--disable-pip-version-check",
-                    &format!("torch=={TORCH_VERSION}"),
-                ])
-                .status()
-                .context("could not run pip in .venv-torch")?;
-            if !status.success() {
-                bail!(
-                    "pip install torch=={TORCH_VERSION} failed ({status}); does pip reach the Python package index?"
-                );
-            }
+            pip_install_into(&venv, &[&format!("torch=={TORCH_VERSION}")])?;
             torch_dir(&python).with_context(|| {
                 format!(
                     "{} still cannot import torch {TORCH_VERSION}",
