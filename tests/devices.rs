@@ -312,15 +312,14 @@ fn stop_after_step_2(run: &Path) {
     std::fs::remove_dir_all(run.join("checkpoints/step-00000004")).unwrap();
 }
 
-/// A run started on the CPU resumes on `device`, and the reverse, with the CPU's losses.
+/// A run started on the CPU resumes on `device`, and the reverse: the resumed step's loss is the
+/// one the first device computed from the same checkpoint, and the steps before it are kept.
 fn resumes_across(device: &str) {
     let data = fixture("striking-horizontal", &format!("{device}-resume"));
-    let whole = scratch("devices", &format!("{device}-whole"));
-    pretrain(&data, &whole, "cpu");
-    let reference = losses(&whole);
     for (first, then) in [("cpu", device), (device, "cpu")] {
         let run = scratch("devices", &format!("resume-{first}-{then}"));
         pretrain(&data, &run, first);
+        let uninterrupted = losses(&run);
         stop_after_step_2(&run);
         let out = pretrain(&data, &run, then);
         assert!(
@@ -329,9 +328,16 @@ fn resumes_across(device: &str) {
         );
         let resumed = losses(&run);
         assert_eq!(resumed.len(), 4, "{first} then {then}: {resumed:?}");
-        // Step 2 starts from the checkpoint's weights on either device.
+        assert_eq!(
+            resumed[..2],
+            uninterrupted[..2],
+            "{first} then {then}: the steps before the checkpoint"
+        );
+        // Step 2 starts from the checkpoint's weights, optimiser state and target network on
+        // either device; the uninterrupted run's later steps do not (each update amplifies the
+        // devices' rounding), so they are not compared.
         assert_loss_agrees(
-            reference[2],
+            uninterrupted[2],
             resumed[2],
             &format!("step 2, {first} then {then}"),
         );

@@ -6,7 +6,8 @@
 //! - `cargo xtask test [ARGS]`: set up (MuJoCo, and a Python virtual environment with numpy and
 //!   soundfile for the tests that load a dataset the way Python users do, and Mesa's software
 //!   Vulkan, lavapipe, on which the GPU backend's tests run), then run the whole test suite,
-//!   with `--features aurl/wgpu` (and, with `--torch`, `aurl/tch`, on the libtorch it sets up).
+//!   then `tests/devices.rs` with `--features aurl/wgpu` (and, with `--torch`, `aurl/tch`, on
+//!   the libtorch it sets up).
 //! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, with
 //!   and without the GPU backends (`--features aurl/vulkan`, which includes wgpu), and the same
 //!   clippy of the real backend with sound card capture (`--features cpal`), whose ALSA
@@ -94,24 +95,31 @@ fn main() -> Result<()> {
                 .into_iter()
                 .collect();
             env.extend(chromium.as_deref().map(|c| ("AURL_CHROMIUM", c)));
-            // The whole suite, built once with the device backends whose tests can run here.
-            // (A second build for `tests/devices.rs` alone costs more than it saves: those
-            // features reach proc-macro2, hashbrown and bitflags, so the whole tree is rebuilt.)
-            let mut cargo_args = vec!["test", "--workspace"];
-            if lavapipe {
-                cargo_args.extend(["--features", "aurl/wgpu"]);
-            }
-            if torch {
-                cargo_args.extend(["--features", "aurl/tch"]);
-            }
-            cargo_args.extend(rest.iter().map(String::as_str));
+            // The suite on `flex`, then the device tests with the backends that can run here.
+            // `workspace-hack` keeps the two builds' features apart only in burn and the
+            // crates above it, so the second compiles the GPU crates, burn and aurl's learning
+            // crates, and reuses the rest.
             let runtime_dir = root.join("target").join("xdg-runtime");
             if lavapipe && std::env::var_os("XDG_RUNTIME_DIR").is_none() {
                 // wgpu's Vulkan instance wants a runtime directory, which a CI shell lacks.
                 std::fs::create_dir_all(&runtime_dir)?;
                 env.push(("XDG_RUNTIME_DIR", &runtime_dir));
             }
-            cargo_with_env(&root, &cargo_args, &env)
+            let mut suite = vec!["test", "--workspace"];
+            suite.extend(rest.iter().map(String::as_str));
+            cargo_with_env(&root, &suite, &env)?;
+            if !lavapipe && !torch {
+                return Ok(());
+            }
+            let mut devices = vec!["test", "--workspace", "--test", "devices"];
+            if lavapipe {
+                devices.extend(["--features", "aurl/wgpu"]);
+            }
+            if torch {
+                devices.extend(["--features", "aurl/tch"]);
+            }
+            devices.extend(rest.iter().map(String::as_str));
+            cargo_with_env(&root, &devices, &env)
         }
         "lint" => {
             provision_mujoco(&root)?;
