@@ -6,12 +6,13 @@
 //! - `cargo xtask test [ARGS]`: set up (MuJoCo, and a Python virtual environment with numpy and
 //!   soundfile for the tests that load a dataset the way Python users do, and Mesa's software
 //!   Vulkan, lavapipe, on which the GPU backend's tests run), then run the whole test suite,
-//!   then `tests/devices.rs` with `--features aurl/wgpu` (and, with `--torch`, `aurl/tch`, on
-//!   the libtorch it sets up).
-//! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, with
-//!   and without the GPU backends (`--features aurl/vulkan`, which includes wgpu), and the same
-//!   clippy of the real backend with sound card capture (`--features cpal`), whose ALSA
-//!   headers it installs from Debian's packages where they are missing and it may.
+//!   with `--features aurl/wgpu` (and, with `--torch`, `aurl/tch`, on the libtorch it sets up).
+//! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, and
+//!   the same clippy with the real backend's sound card capture (`--features aurl-real/cpal`),
+//!   whose ALSA headers it installs from Debian's packages where they are missing and it may.
+//!   (The GPU backends' own lines are a few device constructors, which the device tests'
+//!   build compiles; a clippy of them would check wgpu, naga and CubeCL again: 7 minutes of
+//!   CI on 2 cores.)
 //!
 //! MuJoCo is not on crates.io; its official Linux build is shipped inside the `mujoco==3.17.0`
 //! wheel of the Python package index. `setup` fetches that wheel with `python3 -m pip download`
@@ -95,31 +96,25 @@ fn main() -> Result<()> {
                 .into_iter()
                 .collect();
             env.extend(chromium.as_deref().map(|c| ("AURL_CHROMIUM", c)));
-            // The suite on `flex`, then the device tests with the backends that can run here.
-            // `workspace-hack` keeps the two builds' features apart only in burn and the
-            // crates above it, so the second compiles the GPU crates, burn and aurl's learning
-            // crates, and reuses the rest.
+            // The whole suite, built once with the device backends whose tests can run here.
+            // (The suite on `flex` and then `tests/devices.rs` with the GPU features took
+            // longer: 18 + 32 minutes of build on 2 cores, against 41 for one, because burn and
+            // aurl's learning crates are compiled twice; the GPU crates dominate either way.)
+            let mut cargo_args = vec!["test", "--workspace"];
+            if lavapipe {
+                cargo_args.extend(["--features", "aurl/wgpu"]);
+            }
+            if torch {
+                cargo_args.extend(["--features", "aurl/tch"]);
+            }
+            cargo_args.extend(rest.iter().map(String::as_str));
             let runtime_dir = root.join("target").join("xdg-runtime");
             if lavapipe && std::env::var_os("XDG_RUNTIME_DIR").is_none() {
                 // wgpu's Vulkan instance wants a runtime directory, which a CI shell lacks.
                 std::fs::create_dir_all(&runtime_dir)?;
                 env.push(("XDG_RUNTIME_DIR", &runtime_dir));
             }
-            let mut suite = vec!["test", "--workspace"];
-            suite.extend(rest.iter().map(String::as_str));
-            cargo_with_env(&root, &suite, &env)?;
-            if !lavapipe && !torch {
-                return Ok(());
-            }
-            let mut devices = vec!["test", "--workspace", "--test", "devices"];
-            if lavapipe {
-                devices.extend(["--features", "aurl/wgpu"]);
-            }
-            if torch {
-                devices.extend(["--features", "aurl/tch"]);
-            }
-            devices.extend(rest.iter().map(String::as_str));
-            cargo_with_env(&root, &devices, &env)
+            cargo_with_env(&root, &cargo_args, &env)
         }
         "lint" => {
             provision_mujoco(&root)?;
@@ -135,31 +130,15 @@ fn main() -> Result<()> {
                     "warnings",
                 ],
             )?;
-            // The GPU backends' code, which the default build leaves out (`vulkan` includes
-            // `wgpu`).
-            cargo(
-                &root,
-                &[
-                    "clippy",
-                    "--workspace",
-                    "--all-targets",
-                    "--features",
-                    "aurl/vulkan",
-                    "--",
-                    "-D",
-                    "warnings",
-                ],
-            )?;
             match provision_alsa() {
                 Ok(()) => cargo(
                     &root,
                     &[
                         "clippy",
-                        "-p",
-                        "aurl-real",
-                        "--features",
-                        "cpal",
+                        "--workspace",
                         "--all-targets",
+                        "--features",
+                        "aurl-real/cpal",
                         "--",
                         "-D",
                         "warnings",
