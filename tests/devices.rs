@@ -17,8 +17,9 @@
 //! batches, wgpu's losses on lavapipe change from run to run with the same seed, weights and
 //! views (which are built on the host). Step 0 gave 4.1359 and 4.1980 in two runs against
 //! flex's 4.1308; step 2 from one CPU checkpoint gave 4.0877, 4.0274 and 4.0925 against
-//! flex's 4.0431. On the fixed views above the two agree to 1.2e-7 every time. Until the
-//! cause is found, no tolerance on the runs could be justified.
+//! flex's 4.0431. It is so with burn's fusion and autotune, with fusion alone and with
+//! neither (step 0 then gave 4.0002). On the fixed views above the two agree to 1.2e-7 every
+//! time. Until the cause is found, no tolerance on the runs could be justified.
 //!
 //! `cargo xtask test` installs lavapipe and runs the wgpu tests (`--features aurl/wgpu`);
 //! `cargo xtask test --torch` sets up libtorch and adds the tch tests (`--features aurl/tch`).
