@@ -260,7 +260,8 @@ fn print_relative(a: f64, b: f64, what: &str) {
     println!("{what}: {a} against {b} ({:.2e})", (a - b).abs() / a.abs());
 }
 
-/// `aurl pretrain` and `aurl probe` on `device`, the pretraining's losses the CPU's.
+/// `aurl pretrain` and `aurl probe` on `device`; the pretraining's first loss printed beside a
+/// CPU run's.
 fn pretrain_and_probe_end_to_end(device: &str) {
     let data = fixture("striking-horizontal", &format!("{device}-end-to-end"));
     let (cpu, gpu) = (

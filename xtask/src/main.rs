@@ -10,9 +10,9 @@
 //! - `cargo xtask lint`: set up, then `cargo fmt --check` and `cargo clippy -D warnings`, and
 //!   the same clippy with the real backend's sound card capture (`--features aurl-real/cpal`),
 //!   whose ALSA headers it installs from Debian's packages where they are missing and it may.
-//!   (The GPU backends' own lines are a few device constructors, which the device tests'
-//!   build compiles; a clippy of them would check wgpu, naga and CubeCL again: 7 minutes of
-//!   CI on 2 cores.)
+//!   (The GPU backends' own lines are a few device constructors: the test build compiles
+//!   wgpu's, `scripts/gpu_benchmark.sh prepare` vulkan's; a clippy of them would check wgpu,
+//!   naga and CubeCL again: 7 minutes of CI on 2 cores.)
 //!
 //! MuJoCo is not on crates.io; its official Linux build is shipped inside the `mujoco==3.17.0`
 //! wheel of the Python package index. `setup` fetches that wheel with `python3 -m pip download`
