@@ -13,13 +13,15 @@
 //! transposed weight or a gradient that does not reach a layer misses those by orders of
 //! magnitude.
 //!
-//! The runs' losses are printed against the CPU's, not compared: on the fixture's spectrogram
-//! batches, wgpu's losses on lavapipe change from run to run with the same seed, weights and
-//! views (which are built on the host). Step 0 gave 4.1359 and 4.1980 in two runs against
-//! flex's 4.1308; step 2 from one CPU checkpoint gave 4.0877, 4.0274 and 4.0925 against
-//! flex's 4.0431. It is so with burn's fusion and autotune, with fusion alone and with
-//! neither (step 0 then gave 4.0002). On the fixed views above the two agree to 1.2e-7 every
-//! time. Until the cause is found, no tolerance on the runs could be justified.
+//! The runs' losses are printed against the CPU's, not compared: the fixture's batches (4 of
+//! the reference code's crops) are so ill-conditioned that rounding alone moves the loss by
+//! percents. Multiplying each value of the first batch by 1 ± 1.19e-7 (one unit in float32's
+//! last place) moved flex's own step-0 loss from 4.1308 to 4.0687 (1.5e-2); libtorch gave
+//! 4.0475 (2.0e-2 from flex), and wgpu 4.1359, 4.1980 and 4.0002 in three runs (with and
+//! without burn's fusion): some of wgpu's kernels are not bitwise reproducible (burn-cubecl's
+//! whole-tensor sum, for one, adds with float atomics; which one moves step 0 is not pinned
+//! down). On random views of the same shapes the same nudge moved the loss by at most 1.6e-6. No tolerance on the runs' losses could tell a wrong kernel from that; the fixed
+//! views above do.
 //!
 //! `cargo xtask test` installs lavapipe and runs the wgpu tests (`--features aurl/wgpu`);
 //! `cargo xtask test --torch` sets up libtorch and adds the tch tests (`--features aurl/tch`).

@@ -16,6 +16,9 @@
 //! where burn's products are wide enough, burn's convolution runs instead (measured: a higher
 //! threshold was no faster and took a fifth more memory).
 //!
+//! libtorch's convolution (oneDNN on the CPU, cuDNN on CUDA) is its own and beats the taps
+//! there: on the `tch` device the encoder calls `conv2d` throughout (see [`taps_pay_on`]).
+//!
 //! The module holds the same `weight` tensor, (out, in, k, k), as `Conv2d` does and as
 //! PyTorch names it, so checkpoints are unchanged; it starts as the authors' do (Kaiming
 //! normal over the fan-out). Convolutions here have no bias (BatchNorm follows each).
@@ -76,9 +79,10 @@ impl TapConv {
         let [batch, channels, height, width] = x.dims();
         let [out_channels, _, kernel, _] = self.weight.dims();
         let [oh, ow] = self.output_size(height, width);
-        if oh * ow >= BURN_FROM_POSITIONS {
+        if oh * ow >= BURN_FROM_POSITIONS || !taps_pay_on(&x.device()) {
             // Enough positions per sample for burn's own lowering, which keeps less memory
-            // (it rebuilds its columns in the backward pass instead of keeping them).
+            // (it rebuilds its columns in the backward pass instead of keeping them), or a
+            // backend whose convolution is its own.
             let (s, p) = (self.stride, self.padding);
             return conv2d(
                 x,
@@ -124,6 +128,27 @@ impl TapConv {
 
 /// From this many output positions per sample, burn's convolution's products are wide enough.
 pub const BURN_FROM_POSITIONS: usize = 256;
+
+/// Whether the stacked taps beat the backend's own convolution.
+/// - `flex`: yes, for the reason the module gives.
+/// - libtorch: no. Measured on a 2-core AMD EPYC at width 1, its own convolution gives 10 %
+///   more samples/s on crops and 22 % more on whole clips, with 19 % and 28 % less peak
+///   memory (BENCHMARKS.md, "BYOL step against PyTorch").
+/// - CubeCL's backends (wgpu, vulkan, cuda): kept, though neither way has been timed on a
+///   GPU. Built as aurl builds wgpu, without autotune, their convolution is a direct kernel
+///   (burn-cubecl's `ConvStrategy::Direct`), while the taps are one matrix product; and the
+///   taps are the path the lavapipe tests check.
+fn taps_pay_on(device: &Device) -> bool {
+    #[cfg(feature = "tch")]
+    if matches!(
+        device.clone().inner().as_dispatch(),
+        burn_dispatch::DispatchDevice::LibTorch(_)
+    ) {
+        return false;
+    }
+    let _ = device;
+    true
+}
 
 #[cfg(test)]
 mod tests {

@@ -428,10 +428,14 @@ fn provision_chromium() -> Result<PathBuf> {
 /// written against; torch-sys refuses another.
 const TORCH_VERSION: &str = "2.9.0";
 
+/// Beside torch in `.venv-torch/`, what `scripts/bench_byol_step.py` imports, so that
+/// `benches/byol_step_vs_pytorch.sh` times PyTorch on the very libtorch the `tch` build links.
+const TORCH_BENCH_PACKAGES: [&str; 2] = ["numpy", "safetensors"];
+
 /// Makes sure `.venv-torch/` is a virtual environment with PyTorch [`TORCH_VERSION`] from the
 /// Python package index, and that `.libtorch` (where `.cargo/config.toml` points torch-sys)
 /// links to the wheel's `torch/` directory, which holds libtorch's headers and libraries.
-/// Returns that directory. Idempotent. The index's Linux wheel is built for CUDA and runs on a
+/// Returns that directory. Idempotent; adds [`TORCH_BENCH_PACKAGES`] where they are missing. The index's Linux wheel is built for CUDA and runs on a
 /// CPU alone as well; it brings NVIDIA's runtime libraries with it (about 4 GB in all).
 fn provision_torch(root: &Path) -> Result<PathBuf> {
     let venv = root.join(".venv-torch");
@@ -440,7 +444,8 @@ fn provision_torch(root: &Path) -> Result<PathBuf> {
         let out = Command::new(python)
             .args([
                 "-c",
-                "import torch, os; print(torch.__version__); print(os.path.dirname(torch.__file__))",
+                "import numpy, safetensors, torch, os; \
+                 print(torch.__version__); print(os.path.dirname(torch.__file__))",
             ])
             .output()
             .ok()?;
@@ -458,10 +463,13 @@ fn provision_torch(root: &Path) -> Result<PathBuf> {
                 "provisioning {} with torch=={TORCH_VERSION} (about 4 GB) ...",
                 venv.display()
             );
-            pip_install_into(&venv, &[&format!("torch=={TORCH_VERSION}")])?;
+            let torch = format!("torch=={TORCH_VERSION}");
+            let mut packages = vec![torch.as_str()];
+            packages.extend(TORCH_BENCH_PACKAGES);
+            pip_install_into(&venv, &packages)?;
             torch_dir(&python).with_context(|| {
                 format!(
-                    "{} still cannot import torch {TORCH_VERSION}",
+                    "{} still cannot import torch {TORCH_VERSION}, numpy and safetensors",
                     python.display()
                 )
             })?
