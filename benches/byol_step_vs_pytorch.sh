@@ -7,10 +7,11 @@
 #
 # PYTHON (default python3) must import torch. DEVICE (default cpu) is aurl's `--device`: on
 # `cpu` and `tch` PyTorch runs on the CPU too, 2 threads for both (RAYON_NUM_THREADS for
-# burn's kernels, torch.set_num_threads for PyTorch's), at batch 256 (crops) and 64 (whole
-# clips); on a GPU device (`wgpu*`, `vulkan*`, `cuda*`, `tch-cuda*`) PyTorch runs on CUDA, at
-# the paper's batch 1 024, after 3 warm-up steps. AURL (default: built here, release) is the
-# binary to time, for a machine that does not build (the GPU script carries one).
+# burn's kernels, OMP_NUM_THREADS for libtorch's under `tch`, torch.set_num_threads for
+# PyTorch's), at batch 256 (crops) and 64 (whole clips); on a GPU device (`wgpu*`, `vulkan*`,
+# `cuda*`, `tch-cuda*`) PyTorch runs on CUDA, at the paper's batch 1 024, after 3 warm-up
+# steps. AURL (default: built here, release) is the binary to time, for a machine that does
+# not build (the GPU script carries one).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 steps="${1:-5}"
@@ -38,7 +39,7 @@ i=0
 for config in crops whole; do
   batch="${batches[$i]}"
   i=$((i + 1))
-  ours=$(RAYON_NUM_THREADS=2 "$aurl" benchmark --device "$device" --input "$config" \
+  ours=$(RAYON_NUM_THREADS=2 OMP_NUM_THREADS=2 "$aurl" benchmark --device "$device" --input "$config" \
     --batch "$batch" --width "$width" --steps "$steps" --warmup-steps "$warmup" | tail -1)
   theirs=$("$python" scripts/bench_byol_step.py "$steps" "$width" "$config" --threads 2 \
     --batch "$batch" --device "$torch_device" --warmup-steps "$warmup" | tail -1)

@@ -15,13 +15,15 @@
 //!
 //! The runs' losses are printed against the CPU's, not compared: the fixture's batches (4 of
 //! the reference code's crops) are so ill-conditioned that rounding alone moves the loss by
-//! percents. Multiplying each value of the first batch by 1 ± 1.19e-7 (one unit in float32's
-//! last place) moved flex's own step-0 loss from 4.1308 to 4.0687 (1.5e-2); libtorch gave
-//! 4.0475 (2.0e-2 from flex), and wgpu 4.1359, 4.1980 and 4.0002 in three runs (with and
-//! without burn's fusion): some of wgpu's kernels are not bitwise reproducible (burn-cubecl's
-//! whole-tensor sum, for one, adds with float atomics; which one moves step 0 is not pinned
-//! down). On random views of the same shapes the same nudge moved the loss by at most 1.6e-6. No tolerance on the runs' losses could tell a wrong kernel from that; the fixed
-//! views above do.
+//! percents. Multiplying the first batch's values by 1 - ε, 1 and 1 + ε in turn (ε = 1.19e-7,
+//! float32's machine epsilon) moved flex's own step-0 loss from 4.1308 to 4.0687 (relative
+//! 1.5e-2). libtorch gave 4.0475 (2.0e-2 from flex), and wgpu 4.1359, 4.1980 and 4.0002 in
+//! three runs (with and without burn's fusion): some of wgpu's kernels are not bitwise
+//! reproducible (burn-cubecl's whole-tensor sum, for one, adds with float atomics; the kernel
+//! that moves step 0 is not known). On random views (batch 4 or 8; crops and whole clips;
+//! widths 0.0625 and 0.125) the same nudge moved the loss by at most 1.6e-6, and libtorch
+//! agreed with flex to 2.5e-6. A tolerance on the runs' losses could not tell a wrong kernel
+//! from rounding; the fixed views above can.
 //!
 //! `cargo xtask test` installs lavapipe and runs the wgpu tests (`--features aurl/wgpu`);
 //! `cargo xtask test --torch` sets up libtorch and adds the tch tests (`--features aurl/tch`).

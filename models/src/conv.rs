@@ -16,8 +16,8 @@
 //! where burn's products are wide enough, burn's convolution runs instead (measured: a higher
 //! threshold was no faster and took a fifth more memory).
 //!
-//! libtorch's convolution (oneDNN on the CPU, cuDNN on CUDA) is its own and beats the taps
-//! there: on the `tch` device the encoder calls `conv2d` throughout (see [`taps_pay_on`]).
+//! On libtorch the encoder calls `conv2d` throughout, which is libtorch's own convolution
+//! (oneDNN on the CPU, cuDNN on CUDA): on the CPU it beats the taps (see [`taps_pay_on`]).
 //!
 //! The module holds the same `weight` tensor, (out, in, k, k), as `Conv2d` does and as
 //! PyTorch names it, so checkpoints are unchanged; it starts as the authors' do (Kaiming
@@ -131,9 +131,10 @@ pub const BURN_FROM_POSITIONS: usize = 256;
 
 /// Whether the stacked taps beat the backend's own convolution.
 /// - `flex`: yes, for the reason the module gives.
-/// - libtorch: no. Measured on a 2-core AMD EPYC at width 1, its own convolution gives 10 %
-///   more samples/s on crops and 22 % more on whole clips, with 19 % and 28 % less peak
-///   memory (BENCHMARKS.md, "BYOL step against PyTorch").
+/// - libtorch: no. On a 2-core AMD EPYC at width 1, against PyTorch in the same run, the taps
+///   gave 1.11x its samples/s on crops and 0.77x on whole clips, over its peak memory; libtorch's
+///   own convolution gives 1.14-1.23x and 0.91-0.97x, under it (BENCHMARKS.md, "On libtorch").
+///   On CUDA (`tch-cuda`) it is cuDNN's, not measured here.
 /// - CubeCL's backends (wgpu, vulkan, cuda): kept, though neither way has been timed on a
 ///   GPU. Built as aurl builds wgpu, without autotune, their convolution is a direct kernel
 ///   (burn-cubecl's `ConvStrategy::Direct`), while the taps are one matrix product; and the

@@ -435,8 +435,9 @@ const TORCH_BENCH_PACKAGES: [&str; 2] = ["numpy", "safetensors"];
 /// Makes sure `.venv-torch/` is a virtual environment with PyTorch [`TORCH_VERSION`] from the
 /// Python package index, and that `.libtorch` (where `.cargo/config.toml` points torch-sys)
 /// links to the wheel's `torch/` directory, which holds libtorch's headers and libraries.
-/// Returns that directory. Idempotent; adds [`TORCH_BENCH_PACKAGES`] where they are missing. The index's Linux wheel is built for CUDA and runs on a
-/// CPU alone as well; it brings NVIDIA's runtime libraries with it (about 4 GB in all).
+/// Returns that directory. Idempotent; adds [`TORCH_BENCH_PACKAGES`] where they are missing.
+/// The index's Linux wheel is built for CUDA and runs on a CPU alone as well; it brings
+/// NVIDIA's runtime libraries with it (about 4 GB in all).
 fn provision_torch(root: &Path) -> Result<PathBuf> {
     let venv = root.join(".venv-torch");
     let python = venv.join("bin").join("python");
