@@ -7,10 +7,15 @@ use rand::Rng;
 use serde::Serialize;
 use std::fmt;
 use std::str::FromStr;
+use strum::{EnumCount, VariantArray};
 use thiserror::Error;
 
-/// The five tasks, in the paper's column order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+/// The five tasks, in the paper's column order. `EnumCount` sizes [`TaskId::ALL`], so a new
+/// variant does not compile until it is listed there; `VariantArray` lets a test check the
+/// list's order.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, EnumCount, VariantArray,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum TaskId {
     Rattling,
@@ -86,9 +91,16 @@ pub struct TaskSpec {
 /// A task name that is none of the five.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error(
-    "unknown task '{0}'; the tasks are rattling, shaking, swatting, striking-horizontal, striking-vertical (aliases rattle, tambourine, fly_swatter, horizontal_probing, vertical_probing)"
+    "unknown task '{0}'; the tasks are {names} (aliases {aliases})",
+    names = listed(TaskId::name),
+    aliases = listed(TaskId::reference_name)
 )]
 pub struct UnknownTask(pub String);
+
+/// Every task's `name`, in [`TaskId::ALL`]'s order, comma-separated.
+fn listed(name: fn(TaskId) -> &'static str) -> String {
+    TaskId::ALL.map(name).join(", ")
+}
 
 /// URScript's default `movej` acceleration and speed, used where the reference does not say.
 const MOVEJ_DEFAULT_A: f64 = 1.4;
@@ -118,7 +130,7 @@ fn slow_movej(q: JointVector) -> Movej {
 }
 
 impl TaskId {
-    pub const ALL: [TaskId; 5] = [
+    pub const ALL: [TaskId; TaskId::COUNT] = [
         TaskId::Rattling,
         TaskId::Shaking,
         TaskId::Swatting,
@@ -321,6 +333,19 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    /// `ALL` holds every variant once, in declaration order (the paper's), and each serialises
+    /// under its `name`.
+    #[test]
+    fn all_is_every_task_in_order_under_its_name() {
+        assert_eq!(TaskId::ALL.as_slice(), TaskId::VARIANTS);
+        for t in TaskId::ALL {
+            assert_eq!(
+                serde_json::to_string(&t).unwrap(),
+                format!("\"{}\"", t.name())
+            );
+        }
+    }
+
     #[test]
     fn names_and_aliases_parse() {
         for t in TaskId::ALL {
@@ -329,8 +354,12 @@ mod tests {
             assert_eq!(t.spec().id, t);
         }
         assert_eq!("Fly_Swatter".parse::<TaskId>().unwrap(), TaskId::Swatting);
-        let e = "juggling".parse::<TaskId>().unwrap_err();
-        assert!(e.to_string().contains("juggling") && e.to_string().contains("rattling"));
+        assert_eq!(
+            "juggling".parse::<TaskId>().unwrap_err().to_string(),
+            "unknown task 'juggling'; the tasks are rattling, shaking, swatting, \
+             striking-horizontal, striking-vertical (aliases rattle, tambourine, fly_swatter, \
+             horizontal_probing, vertical_probing)"
+        );
     }
 
     #[test]

@@ -80,3 +80,47 @@ impl Assets {
         format!("sound/{}.toml", task.name())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+    use std::path::Path;
+
+    /// Every file under `dir`, by its path relative to `root` with `/` between the parts.
+    fn files_under(root: &Path, dir: &Path, found: &mut BTreeSet<String>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                files_under(root, &path, found);
+            } else {
+                let relative = path.strip_prefix(root).unwrap();
+                let parts: Vec<_> = relative.iter().map(|p| p.to_str().unwrap()).collect();
+                found.insert(parts.join("/"));
+            }
+        }
+    }
+
+    /// The binary embeds exactly what `assets/ur10_urdf/` holds, and every task finds its
+    /// cell, tool and sound among it: a file, task or tool added to one side only fails here
+    /// rather than at a user's run ("not among the embedded assets").
+    #[test]
+    fn the_embedded_files_are_the_asset_directory_and_hold_every_task_s_own() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/ur10_urdf");
+        let mut on_disk = BTreeSet::new();
+        files_under(&root, &root, &mut on_disk);
+        let embedded: BTreeSet<String> = EMBEDDED.iter().map(|(p, _)| p.to_string()).collect();
+        assert_eq!(embedded, on_disk);
+        for task in TaskId::ALL {
+            let own = [
+                Assets::cell_path(task),
+                Assets::sound_path(task),
+                Assets::tool_path(task.spec().tool),
+            ];
+            for path in own {
+                assert!(embedded.contains(&path), "{task}: {path} is not embedded");
+                assert!(Assets::Embedded.read(&path).is_ok(), "{task}: {path}");
+            }
+        }
+    }
+}

@@ -20,7 +20,7 @@ use aurl_learn::collect::{Plan, collect};
 use aurl_learn::dataset::{Shard, split};
 use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
 use aurl_learn::eval::search::{SearchConfig, SearchPlan, search};
-use aurl_learn::eval::tables::{Entry, Table, table_1, table_2};
+use aurl_learn::eval::tables::{Entry, PAPER_TASKS, Table, table_1, table_2};
 use aurl_learn::train::run::RunDir;
 use aurl_learn::train::run::config::{CropSize, PretrainConfig};
 use aurl_learn::train::run::evaluate::{EvalConfig, Method, evaluate};
@@ -114,10 +114,7 @@ impl Protocol {
             },
             Scale::Paper => Protocol {
                 scale,
-                tasks: aurl_learn::eval::tables::TASKS
-                    .iter()
-                    .map(|t| t.to_string())
-                    .collect(),
+                tasks: PAPER_TASKS.iter().map(|t| t.name().to_string()).collect(),
                 actions: 1000,
                 repeats: 5,
                 collect_seed: 0,

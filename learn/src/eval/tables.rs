@@ -8,23 +8,27 @@
 
 use super::EvalError;
 use crate::train::run::predictions;
+use aurl_gym::TaskId;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The paper's task columns, in its order.
-pub const TASKS: [&str; 5] = [
-    "rattling",
-    "shaking",
-    "swatting",
-    "striking-horizontal",
-    "striking-vertical",
+/// The tasks the paper reports, in its column order: a fact of the paper, so a task added
+/// here has no paper column.
+pub const PAPER_TASKS: [TaskId; 5] = [
+    TaskId::Rattling,
+    TaskId::Shaking,
+    TaskId::Swatting,
+    TaskId::StrikingHorizontal,
+    TaskId::StrikingVertical,
 ];
 
-/// The paper's Table 1 on the real robot (MSE, normalised units), per method in [`TASKS`]'
-/// order.
-pub const PAPER_TABLE_1: [(&str, [f64; 5]); 10] = [
+/// One paper figure per task of [`PAPER_TASKS`], in its order.
+type PerTask = [f64; PAPER_TASKS.len()];
+
+/// The paper's Table 1 on the real robot (MSE, normalised units), per method.
+pub const PAPER_TABLE_1: [(&str, PerTask); 10] = [
     ("Random", [2.36, 2.61, 0.67, 1.10, 1.06]),
     ("Oracle", [0.07, 0.07, 0.06, 0.31, 0.32]),
     ("Sup", [0.25, 0.28, 0.09, 0.59, 0.45]),
@@ -38,7 +42,7 @@ pub const PAPER_TABLE_1: [(&str, [f64; 5]); 10] = [
 ];
 
 /// The paper's Table 2 on the real robot (normalised DTW of rollouts).
-pub const PAPER_TABLE_2: [(&str, [f64; 5]); 6] = [
+pub const PAPER_TABLE_2: [(&str, PerTask); 6] = [
     ("Random", [4.95, 8.33, 7.12, 6.05, 3.36]),
     ("Oracle", [1.07, 7.61, 4.47, 3.24, 1.85]),
     ("Sup", [1.10, 7.67, 5.86, 2.43, 2.53]),
@@ -196,7 +200,7 @@ fn build(
     title: &str,
     entries: &[Entry],
     figure: impl Fn(&Entry) -> Result<f64, EvalError>,
-    paper: &[(&str, [f64; 5])],
+    paper: &[(&str, PerTask)],
 ) -> Result<Table, EvalError> {
     let mut methods: Vec<String> = Vec::new();
     let mut tasks: Vec<String> = Vec::new();
@@ -217,7 +221,14 @@ fn build(
         }
         list.push((e.seed, figure(e)?));
     }
-    let order = |t: &String| TASKS.iter().position(|p| p == t).unwrap_or(TASKS.len());
+    // The tasks in `TaskId::ALL`'s order; a name that is none of them last.
+    let order = |t: &String| {
+        TaskId::ALL
+            .iter()
+            .position(|p| p.name() == t)
+            .unwrap_or(TaskId::ALL.len())
+    };
+    let column = |t: &str| PAPER_TASKS.iter().position(|p| p.name() == t);
     tasks.sort_by_key(order);
     let mut cells: BTreeMap<String, BTreeMap<String, Cell>> = BTreeMap::new();
     for ((method, task), list) in seeds {
@@ -229,10 +240,7 @@ fn build(
     let paper = paper
         .iter()
         .map(|(m, row)| {
-            let values = tasks
-                .iter()
-                .map(|t| TASKS.iter().position(|p| p == t).map(|i| row[i]))
-                .collect();
+            let values = tasks.iter().map(|t| column(t).map(|i| row[i])).collect();
             (m.to_string(), values)
         })
         .collect();
