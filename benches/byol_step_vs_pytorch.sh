@@ -39,8 +39,9 @@ i=0
 for config in crops whole; do
   batch="${batches[$i]}"
   i=$((i + 1))
-  ours=$(RAYON_NUM_THREADS=2 OMP_NUM_THREADS=2 "$aurl" benchmark --device "$device" --input "$config" \
-    --batch "$batch" --width "$width" --steps "$steps" --warmup-steps "$warmup" | tail -1)
+  ours=$(RAYON_NUM_THREADS=2 OMP_NUM_THREADS=2 "$aurl" benchmark --device "$device" \
+    --input "$config" --batch "$batch" --width "$width" --steps "$steps" \
+    --warmup-steps "$warmup" | tail -1)
   theirs=$("$python" scripts/bench_byol_step.py "$steps" "$width" "$config" --threads 2 \
     --batch "$batch" --device "$torch_device" --warmup-steps "$warmup" | tail -1)
   echo "aurl:    $ours"

@@ -22,7 +22,8 @@
 //! reproducible (burn-cubecl's whole-tensor sum, for one, adds with float atomics; the kernel
 //! that moves step 0 is not known). On random views (batch 4 or 8; crops and whole clips;
 //! widths 0.0625 and 0.125) the same nudge moved the loss by at most 1.6e-6, and libtorch
-//! agreed with flex to 2.5e-6. A tolerance on the runs' losses could not tell a wrong kernel
+//! agreed with flex to 2.5e-6 (both measured once, with the views scaled by a change to the
+//! code that is not committed). A tolerance on the runs' losses could not tell a wrong kernel
 //! from rounding; the fixed views above can.
 //!
 //! `cargo xtask test` installs lavapipe and runs the wgpu tests (`--features aurl/wgpu`);

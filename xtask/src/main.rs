@@ -441,15 +441,14 @@ const TORCH_BENCH_PACKAGES: [&str; 2] = ["numpy", "safetensors"];
 fn provision_torch(root: &Path) -> Result<PathBuf> {
     let venv = root.join(".venv-torch");
     let python = venv.join("bin").join("python");
+    // The benchmark's packages import under their pip names.
+    let imports = TORCH_BENCH_PACKAGES.join(", ");
+    let probe = format!(
+        "import {imports}, torch, os; print(torch.__version__); \
+         print(os.path.dirname(torch.__file__))"
+    );
     let torch_dir = |python: &Path| -> Option<PathBuf> {
-        let out = Command::new(python)
-            .args([
-                "-c",
-                "import numpy, safetensors, torch, os; \
-                 print(torch.__version__); print(os.path.dirname(torch.__file__))",
-            ])
-            .output()
-            .ok()?;
+        let out = Command::new(python).args(["-c", &probe]).output().ok()?;
         let text = String::from_utf8(out.stdout).ok()?;
         let mut lines = text.lines();
         let version = lines.next()?;
@@ -470,7 +469,7 @@ fn provision_torch(root: &Path) -> Result<PathBuf> {
             pip_install_into(&venv, &packages)?;
             torch_dir(&python).with_context(|| {
                 format!(
-                    "{} still cannot import torch {TORCH_VERSION}, numpy and safetensors",
+                    "{} still cannot import torch {TORCH_VERSION} and {imports}",
                     python.display()
                 )
             })?
