@@ -9,9 +9,13 @@ resample 44.1 -> 11 kHz, mel spectrogram (n_fft 400, hop 160 or 200, 16 HTK band
 centred with reflect padding; for reference-code the window-normalised STFT and the filterbank
 built for 44.1 kHz). torchaudio: Resample + MelSpectrogram on float32 tensors, on as many
 threads as torch takes. librosa: librosa.resample (soxr, its default) + melspectrogram.
-Prints episodes per second for each. Needs torch, torchaudio, librosa, soundfile.
+Prints episodes per second for each. Needs torch, torchaudio, librosa, soundfile. The
+reference-code clip length of each task comes from `aurl tasks --json` (the binary in $AURL,
+default target/release/aurl), so that it is stated once, in the task's definition.
 """
 import json
+import os
+import subprocess
 import sys
 import time
 
@@ -21,7 +25,13 @@ import torch
 import torchaudio
 import librosa
 
-REFERENCE_CLIP = {"rattling": 100000, "shaking": 100000}
+
+
+def reference_clip_samples(task):
+    aurl = os.environ.get("AURL", "target/release/aurl")
+    tasks = json.loads(subprocess.run([aurl, "tasks", "--json"], check=True,
+                                      capture_output=True, text=True).stdout)
+    return next(t["reference_clip_samples"] for t in tasks if t["name"] == task)
 
 
 def main():
@@ -33,7 +43,7 @@ def main():
     if preset == "paper":
         clip, hop, fb_rate, normalized = 4 * 44100, 160, 11000, False
     else:
-        clip, hop, fb_rate, normalized = REFERENCE_CLIP.get(meta["task"], 90000), 200, 44100, True
+        clip, hop, fb_rate, normalized = reference_clip_samples(meta["task"]), 200, 44100, True
 
     def load(row):
         audio, _ = soundfile.read(f"{root}/{row['audio']}", dtype="float32", always_2d=True)

@@ -18,8 +18,7 @@ use aurl_gym::{Episode, Impact, RobotBackend, TaskId, TaskSpec, trajectory};
 use aurl_learn::features::{Extractor, Preset};
 use aurl_learn::similarity::{RepeatStats, audio_distance};
 use aurl_sim::assets::Assets;
-use aurl_sim::scene::is_sounding_body;
-use aurl_sim::{SimBackend, SimConfig};
+use aurl_sim::{SimBackend, SimConfig, StrikeBodies};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -31,10 +30,11 @@ fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> 
 }
 
 fn strikes(spec: &TaskSpec, e: &Episode) -> Vec<Impact> {
+    let strikes = StrikeBodies::of(&Assets::Embedded, spec.id).expect("the sound files parse");
     e.contacts
         .as_ref()
         .expect("simulated")
-        .strikes(|b| is_sounding_body(spec.id, b))
+        .strikes(|b| strikes.contains(b))
         .copied()
         .collect()
 }

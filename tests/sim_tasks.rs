@@ -3,23 +3,11 @@
 
 mod common;
 
-use aurl_gym::{Episode, RobotBackend, TaskId, TaskSpec, trajectory};
-use aurl_sim::scene::is_sounding_body;
+use aurl_gym::{RobotBackend, TaskId, trajectory};
 use aurl_sim::{SimBackend, SimConfig};
-use common::run;
+use common::{run, strikes};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-
-fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<aurl_gym::Impact> {
-    let contacts = episode
-        .contacts
-        .as_ref()
-        .expect("simulated episodes carry contact events");
-    contacts
-        .strikes(|name| is_sounding_body(spec.id, name))
-        .copied()
-        .collect()
-}
 
 /// 50 random actions per task: each runs without a non-finite state or MuJoCo warning
 /// (`execute` fails on either), none ends in a protective stop, the swatter never goes on

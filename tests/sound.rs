@@ -6,9 +6,8 @@ mod common;
 use aurl_gym::{Audio, Episode, TaskId};
 use aurl_learn::features::{Extractor, Preset};
 use aurl_learn::similarity::{RepeatStats, audio_distance};
-use aurl_sim::scene::is_sounding_body;
-use aurl_sim::{SimBackend, SimConfig};
-use common::run;
+use aurl_sim::{Assets, SimBackend, SimConfig, StrikeBodies};
+use common::{run, strikes};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -29,12 +28,7 @@ fn events_only_backend() -> SimBackend {
 
 /// The episode's first strike on a sounding body.
 fn first_strike(spec: &aurl_gym::TaskSpec, episode: &Episode) -> Option<aurl_gym::Impact> {
-    episode
-        .contacts
-        .as_ref()?
-        .strikes(|b| is_sounding_body(spec.id, b))
-        .next()
-        .copied()
+    strikes(spec, episode).first().copied()
 }
 
 fn mean(x: &[f64]) -> f64 {
@@ -51,7 +45,8 @@ fn every_task_records_its_microphones_and_its_strikes_ring() {
         let episode = run(&mut backend, &spec, &spec.action_space.center(), 1);
         let sound = backend.sound().unwrap();
         let contacts = episode.contacts.as_ref().unwrap();
-        for body in contacts.bodies.iter().filter(|b| is_sounding_body(task, b)) {
+        let strike_bodies = StrikeBodies::of(&Assets::Embedded, task).unwrap();
+        for body in contacts.bodies.iter().filter(|b| strike_bodies.contains(b)) {
             assert!(
                 sound.is_structure_body(body),
                 "{}: {body} makes no sound",

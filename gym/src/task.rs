@@ -25,8 +25,9 @@ pub enum TaskId {
     StrikingVertical,
 }
 
-/// The tool mounted at the flange.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+/// The tool mounted at the flange. `VariantArray` lets the asset test check that every tool has
+/// its file and a task that uses it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, VariantArray)]
 #[serde(rename_all = "kebab-case")]
 pub enum Tool {
     Rattle,

@@ -86,6 +86,7 @@ mod tests {
     use super::*;
     use std::collections::BTreeSet;
     use std::path::Path;
+    use strum::VariantArray;
 
     /// Every file under `dir`, by its path relative to `root` with `/` between the parts.
     fn files_under(root: &Path, dir: &Path, found: &mut BTreeSet<String>) {
@@ -121,6 +122,22 @@ mod tests {
                 assert!(embedded.contains(&path), "{task}: {path} is not embedded");
                 assert!(Assets::Embedded.read(&path).is_ok(), "{task}: {path}");
             }
+        }
+        let tools: BTreeSet<String> = Tool::VARIANTS
+            .iter()
+            .map(|&t| Assets::tool_path(t))
+            .collect();
+        let tool_files: BTreeSet<String> = embedded
+            .iter()
+            .filter(|p| p.starts_with("tools/"))
+            .cloned()
+            .collect();
+        assert_eq!(tools, tool_files, "the tools and their files");
+        for tool in Tool::VARIANTS {
+            assert!(
+                TaskId::ALL.iter().any(|t| t.spec().tool == *tool),
+                "no task uses {tool:?}"
+            );
         }
     }
 }

@@ -11,7 +11,7 @@ use crate::assets::Assets;
 use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
 use crate::sound::SoundModel;
-use crate::sound::params::SoundParams;
+use crate::sound::params::{SoundParams, StrikeBodies};
 use aurl_gym::ur::{ForceMonitor, Segment, UR_DEFAULT_FORCE_LIMIT, UrController, program};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, SAMPLE_RATE, TaskId,
@@ -91,6 +91,8 @@ struct LoadedScene {
     loose: LooseParts,
     recorder: ContactRecorder,
     sound: Option<SoundModel>,
+    /// What the episode's contact summary counts as strikes (read with sound on or off).
+    strikes: StrikeBodies,
     /// Physics steps per controller period.
     steps_per_tick: usize,
 }
@@ -123,6 +125,11 @@ impl SimBackend {
     /// The compiled model of the last reset's task.
     pub fn model(&self) -> Option<&MjModel> {
         self.scene.as_ref().map(|s| s.model.as_ref())
+    }
+
+    /// What the last reset's task counts as strikes (`None` before the first reset).
+    pub fn strikes(&self) -> Option<&StrikeBodies> {
+        self.scene.as_ref().map(|s| &s.strikes)
     }
 
     /// The sound model of the last reset's task (`None` with sound off).
@@ -241,8 +248,9 @@ impl SimBackend {
         }
         let data = MjData::new(model.clone());
         let recorder = ContactRecorder::new(&model);
+        let params = SoundParams::load(&config.assets, task.id)?;
+        let strikes = params.task.strikes.clone();
         let sound = if config.sound {
-            let params = SoundParams::load(&config.assets, task.id)?;
             Some(SoundModel::new(&model, params, f64::from(SAMPLE_RATE))?)
         } else {
             None
@@ -256,6 +264,7 @@ impl SimBackend {
             loose,
             recorder,
             sound,
+            strikes,
             steps_per_tick,
         })
     }
@@ -386,14 +395,24 @@ impl RobotBackend for SimBackend {
         }))
     }
 
+    /// Counts as strikes the impacts on the bodies the task's sound file names (`strikes`).
     fn summarize(&self, episode: &Episode) -> Option<aurl_gym::ContactSummary> {
-        let task = episode.task;
-        episode.contacts.as_ref().map(|c| {
-            c.summary(
-                |name| scene::is_sounding_body(task, name),
-                episode.timing.program_end,
-            )
-        })
+        let contacts = episode.contacts.as_ref()?;
+        let loaded;
+        let strikes = match &self.scene {
+            Some(scene) if scene.task == episode.task => &scene.strikes,
+            _ => match StrikeBodies::of(&self.config.assets, episode.task) {
+                Ok(strikes) => {
+                    loaded = strikes;
+                    &loaded
+                }
+                Err(e) => {
+                    tracing::warn!("no contact summary: {e}");
+                    return None;
+                }
+            },
+        };
+        Some(contacts.summary(|name| strikes.contains(name), episode.timing.program_end))
     }
 
     /// Places the arm at the task's home pose (the reset moves themselves are not simulated:

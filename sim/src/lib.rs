@@ -15,6 +15,7 @@ pub use assets::Assets;
 pub use backend::{SimBackend, SimConfig};
 pub use scene::Physics;
 pub use sound::SoundModel;
+pub use sound::params::StrikeBodies;
 
 use thiserror::Error;
 

@@ -4,7 +4,7 @@
 
 use crate::SimError;
 use crate::assets::Assets;
-use aurl_gym::{JOINT_NAMES, TaskId, TaskSpec, UR10_CB3};
+use aurl_gym::{JOINT_NAMES, TaskSpec, UR10_CB3};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_editing::{MjtLimited, PositionConfig};
 use std::sync::Once;
@@ -31,20 +31,6 @@ impl Default for Physics {
             servo_kv: [1_500.0, 1_500.0, 500.0, 60.0, 60.0, 30.0],
             armature: [2.0, 2.0, 1.0, 0.2, 0.2, 0.2],
         }
-    }
-}
-
-/// Whether impacts on body `name` make `task`'s sound: the rattle's shell, the tambourine's
-/// jingles and slots, the swatting board, the box top, the vertical board.
-pub fn is_sounding_body(task: TaskId, name: &str) -> bool {
-    match task {
-        TaskId::Rattling => name == "rattle_shell",
-        TaskId::Shaking => {
-            name.starts_with("tambourine_jingle") || name.starts_with("tambourine_slot")
-        }
-        TaskId::Swatting => name == "swat_board",
-        TaskId::StrikingHorizontal => name == "box_top",
-        TaskId::StrikingVertical => name == "vertical_board",
     }
 }
 

@@ -1,8 +1,8 @@
 //! `aurl model summary`: the networks layer by layer (the reference model's layer names, output
 //! shapes for the task's input, trainable parameters), to hold against the PyTorch reference.
 
-use super::parse_task;
 use anyhow::{Result, bail};
+use aurl_gym::TaskId;
 use aurl_models::Representation;
 use aurl_models::heads::PROJECTION;
 use aurl_models::summary::{self, Row};
@@ -21,8 +21,8 @@ enum ModelCommand {
     /// Layers, output shapes and parameters of the encoder, BYOL's heads and the probe's head.
     Summary {
         /// The task: its microphones are the input's channels, its action the head's outputs.
-        #[arg(long, default_value = "swatting")]
-        task: String,
+        #[arg(long, default_value_t = TaskId::Swatting)]
+        task: TaskId,
         /// The stages' width multiplier (1: the paper's 64/128/256/512).
         #[arg(long, default_value_t = 1.0)]
         width: f64,
@@ -60,7 +60,7 @@ pub fn run(args: ModelArgs) -> Result<()> {
         input,
         representation,
     } = args.command;
-    let spec = parse_task(&task)?;
+    let spec = task.spec();
     if !(width.is_finite() && width > 0.0 && width <= 4.0) {
         bail!("--width {width}: more than 0, at most 4");
     }

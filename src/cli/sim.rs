@@ -4,7 +4,7 @@ use super::EpisodeArgs;
 use anyhow::Result;
 use aurl_gym::{Audio, ContactSummary, Episode, RobotBackend, TaskSpec, trajectory};
 use aurl_sim::SimBackend;
-use aurl_sim::scene::is_sounding_body;
+use aurl_sim::StrikeBodies;
 use clap::Args;
 use serde::Serialize;
 use std::time::Instant;
@@ -82,9 +82,10 @@ pub struct EpisodeReport {
 }
 
 impl EpisodeReport {
-    pub fn new(spec: &TaskSpec, episode: &Episode, wall_ms: f64) -> Self {
+    /// The report of `episode`, counting as strikes the impacts on `strikes`.
+    pub fn new(spec: &TaskSpec, episode: &Episode, strikes: &StrikeBodies, wall_ms: f64) -> Self {
         let contacts = episode.contacts.clone().unwrap_or_default();
-        let sounding = |name: &str| is_sounding_body(spec.id, name);
+        let sounding = |name: &str| strikes.contains(name);
         let strikes = contacts
             .strikes(sounding)
             .map(|i| Strike {
@@ -187,7 +188,9 @@ pub fn simulate(
     let start = Instant::now();
     backend.reset(spec, seed)?;
     let episode = backend.execute(&trajectory)?;
-    let report = EpisodeReport::new(spec, &episode, start.elapsed().as_secs_f64() * 1e3);
+    let wall_ms = start.elapsed().as_secs_f64() * 1e3;
+    let strikes = backend.strikes().expect("a scene was loaded by the reset");
+    let report = EpisodeReport::new(spec, &episode, strikes, wall_ms);
     Ok((episode, report))
 }
 

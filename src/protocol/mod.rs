@@ -16,6 +16,7 @@ pub use workload::Work;
 
 use crate::cli::plot::{ScalingSeries, plot_pretraining_curve, plot_scaling, plot_training_curve};
 use anyhow::{Context, Result};
+use aurl_gym::TaskId;
 use aurl_learn::collect::{Plan, collect};
 use aurl_learn::dataset::{Shard, split};
 use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
@@ -84,7 +85,7 @@ impl Protocol {
         match scale {
             Scale::Demo => Protocol {
                 scale,
-                tasks: vec!["shaking".into()],
+                tasks: vec![TaskId::Shaking.name().into()],
                 actions: 200,
                 repeats: 2,
                 collect_seed: 1,

@@ -1,7 +1,7 @@
 //! Helpers shared by the end-to-end tests.
 
-use aurl_gym::{Episode, RobotBackend, TaskSpec, trajectory};
-use aurl_sim::SimBackend;
+use aurl_gym::{Episode, Impact, RobotBackend, TaskSpec, trajectory};
+use aurl_sim::{Assets, SimBackend, StrikeBodies};
 
 /// Resets for `seed` and executes `action`, panicking with the task, action and seed on error.
 pub fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Episode {
@@ -12,4 +12,16 @@ pub fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64)
     backend
         .execute(&t)
         .unwrap_or_else(|e| panic!("{} {action:?} seed {seed}: {e}", spec.name))
+}
+
+/// The episode's strikes: its impacts on the bodies that the task's embedded sound file names.
+pub fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<Impact> {
+    let strikes = StrikeBodies::of(&Assets::Embedded, spec.id).expect("the sound files parse");
+    episode
+        .contacts
+        .as_ref()
+        .expect("simulated episodes carry contact events")
+        .strikes(|name| strikes.contains(name))
+        .copied()
+        .collect()
 }

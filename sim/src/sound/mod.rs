@@ -33,7 +33,7 @@ use aurl_gym::{Audio, ContactEvents, JointLog, TaskId};
 use excitation::{SurfaceProfile, half_sine_impulses, hertz_duration, reduced};
 use modal::{Drive, ModalBank, Mode, bending_group_speed, plate_kappa, plate_modes};
 use mujoco_rs::prelude::*;
-use params::{Material, SoundParams, StructureKind, TaskSound, matches};
+use params::{Material, SoundParams, StrikeBodies, StructureKind, TaskSound, matches};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson};
@@ -83,6 +83,13 @@ impl SoundParams {
             materials,
             task,
         })
+    }
+}
+
+impl StrikeBodies {
+    /// The strikes of `task`, from its sound file.
+    pub fn of(assets: &Assets, task: TaskId) -> Result<Self, SimError> {
+        Ok(SoundParams::load(assets, task)?.task.strikes)
     }
 }
 

@@ -203,6 +203,7 @@ pub struct Microphone {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSound {
+    pub strikes: StrikeBodies,
     #[serde(default)]
     pub sensor: SensorOverride,
     #[serde(rename = "structure")]
@@ -214,6 +215,20 @@ pub struct TaskSound {
     pub robot: Option<RobotSound>,
     #[serde(rename = "microphone")]
     pub microphones: Vec<Microphone>,
+}
+
+/// The bodies whose impacts are a task's strikes (exact names, or prefixes ending in `*`): what
+/// the episode's contact summary counts (`ContactEvents::summary`). The task's sound file holds
+/// the one list of them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct StrikeBodies(pub Vec<String>);
+
+impl StrikeBodies {
+    /// Whether impacts on body `name` are strikes.
+    pub fn contains(&self, name: &str) -> bool {
+        self.0.iter().any(|p| matches(p, name))
+    }
 }
 
 /// Everything the sound model of one task needs, resolved: the task's file with the shared

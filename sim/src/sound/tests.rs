@@ -23,6 +23,7 @@ fn scene() -> MjModel {
 fn params() -> SoundParams {
     let mut p = SoundParams::load(&Assets::Embedded, TaskId::Swatting).unwrap();
     p.task = TaskSound {
+        strikes: StrikeBodies(vec!["plate".into()]),
         sensor: Default::default(),
         structures: vec![StructureParams {
             name: "board".into(),
