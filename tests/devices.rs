@@ -38,10 +38,9 @@
 
 mod cli;
 
-use aurl_learn::train::byol::symmetric_loss;
 use aurl_learn::train::ema::Decay;
-use aurl_learn::train::pretrain::Pretrainer;
-use aurl_learn::train::{LarsConfig, WarmupCosine};
+use aurl_learn::train::method::Objective;
+use aurl_learn::train::method::byol::Byol;
 use aurl_models::{ByolConfig, EncoderConfig, Representation};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
@@ -86,21 +85,8 @@ fn views(device: &Device) -> (Tensor<4>, Tensor<4>) {
     (view(), view())
 }
 
-fn pretrainer(device: &Device) -> Pretrainer {
-    let schedule = WarmupCosine {
-        peak: 0.2,
-        warmup_steps: 0,
-        total_steps: 10,
-    };
-    Pretrainer::new(
-        &config(),
-        &LarsConfig::new(),
-        schedule,
-        Decay::constant(0.99),
-        device,
-        11,
-    )
-    .unwrap()
+fn byol(device: &Device) -> Byol {
+    Byol::new(&config(), Decay::constant(0.99), device, 11).unwrap()
 }
 
 /// Every float parameter of a module by its path, with its values, or its gradient in
@@ -152,18 +138,13 @@ fn by_path<M: Module>(module: &M, grads: Option<&GradientsParams>) -> BTreeMap<S
 /// `device`.
 type Values = BTreeMap<String, Vec<f32>>;
 fn loss_and_gradients(device: &Device) -> (Values, f64, Values) {
-    let trainer = pretrainer(device);
-    let weights = by_path(&trainer.online, None);
+    let byol = byol(device);
+    let weights = by_path(&byol.online, None);
     let (a, b) = views(device);
-    let loss = symmetric_loss(
-        trainer.online.forward(a.clone()),
-        trainer.online.forward(b.clone()),
-        trainer.target.forward(a),
-        trainer.target.forward(b),
-    );
+    let loss = byol.loss(a, b);
     let value = f64::from(loss.clone().into_scalar::<f32>());
-    let grads = GradientsParams::from_grads(loss.backward(), &trainer.online);
-    (weights, value, by_path(&trainer.online, Some(&grads)))
+    let grads = GradientsParams::from_grads(loss.backward(), &byol.online);
+    (weights, value, by_path(&byol.online, Some(&grads)))
 }
 
 fn norm(v: &[f32]) -> f64 {

@@ -635,3 +635,61 @@ fn small_probe(encoder: &[&str], data: &Path, out: &Path, epochs: usize) -> std:
     ]);
     aurl(&args)
 }
+
+/// `--method simsiam`: the run says so in its configuration, writes no target decay and no
+/// target network, goes on under its own method (another method on the same directory is
+/// refused, naming the field), and its encoder is probed like BYOL's.
+#[test]
+fn a_simsiam_run_keeps_its_method_and_its_encoder_is_probed() {
+    let data = dataset("simsiam");
+    let run = scratch("learning", "simsiam-run");
+    let mut args = pretrain_args(&data, &run, 2);
+    args.extend(["--method".to_string(), "simsiam".to_string()]);
+    let out = aurl(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(config.contains("method = \"simsiam\""), "{config}");
+    let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    for line in metrics.lines() {
+        let m: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert!(m["ema_decay"].is_null(), "{line}");
+        assert!(m["loss"].as_f64().unwrap() >= -1.0, "{line}");
+    }
+    let last = *checkpoint_steps(&run).last().unwrap();
+    let model = run
+        .join("checkpoints")
+        .join(format!("step-{last:08}"))
+        .join("model.safetensors");
+    let bytes = std::fs::read(&model).unwrap();
+    let names = safetensors::SafeTensors::deserialize(&bytes)
+        .unwrap()
+        .names()
+        .len();
+    let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let online = file
+        .names()
+        .iter()
+        .filter(|n| n.starts_with("online_"))
+        .count();
+    assert!(
+        names > 0 && online == names,
+        "{names} tensors, {online} online"
+    );
+
+    let r = run.display().to_string();
+    let out = aurl(["pretrain", "--run", &r]);
+    assert!(out.status.success(), "{}", text(&out));
+    let out = aurl(["pretrain", "--run", &r, "--method", "byol"]);
+    assert_fails_naming(
+        &out,
+        "another method",
+        &["method (\"simsiam\" against \"byol\")"],
+    );
+
+    let probe = scratch("learning", "simsiam-probe");
+    let out = small_probe(&["--run", &r], &data, &probe, 2);
+    assert!(out.status.success(), "{}", text(&out));
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(probe.join("result.json")).unwrap()).unwrap();
+    assert!(result["mse"].as_f64().unwrap().is_finite(), "{result}");
+}

@@ -37,3 +37,13 @@ pub use wav::{
     WavError, WavFormat, WavInfo, decode_wav, encode_wav, probe_wav, read_wav, read_wav_with,
     wav_file_bytes, write_atomic, write_wav,
 };
+
+/// The value of a unit-variant enum named `name`, by the names its serde attributes give: the
+/// one spelling of those names, shared by configuration files and the command line. The error
+/// names the value and the choices (serde's "unknown variant `x`, expected one of ...").
+pub fn parse_name<T: serde::de::DeserializeOwned>(name: &str) -> Result<T, String> {
+    use serde::de::IntoDeserializer;
+    let name: serde::de::value::StrDeserializer<'_, serde::de::value::Error> =
+        name.into_deserializer();
+    T::deserialize(name).map_err(|e| e.to_string())
+}

@@ -2,8 +2,8 @@
 //! moves parameters only; no gradient reaches the target; the target's BatchNorm statistics
 //! are its own; and the target normalises with its batch's statistics, as in training.
 
-use aurl_learn::train::byol::{regression_loss, symmetric_loss};
 use aurl_learn::train::ema::{self, EmaError, named_parameters};
+use aurl_learn::train::method::byol::{regression_loss, symmetric_loss};
 use aurl_models::ByolConfig;
 
 mod common;

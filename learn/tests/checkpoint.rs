@@ -33,7 +33,7 @@ fn saved(c: &ByolConfig, name: &str) -> PathBuf {
     checkpoint::save(
         &path,
         &c.init_online(&device),
-        &c.init_target(&device),
+        Some(&c.init_target(&device)),
         HashMap::new(),
     )
     .unwrap();
@@ -68,13 +68,13 @@ fn a_checkpoint_round_trips_bit_for_bit() {
     let _ = target.forward(x);
     let first = scratch("first.safetensors");
     let meta = HashMap::from([("run".to_string(), "test".to_string())]);
-    checkpoint::save(&first, &online, &target, meta.clone()).unwrap();
+    checkpoint::save(&first, &online, Some(&target), meta.clone()).unwrap();
 
     let (online2, target2, read_meta) =
         checkpoint::load(&first, c.init_online(&device), c.init_target(&device)).unwrap();
     assert_eq!(read_meta.get("run").map(String::as_str), Some("test"));
     let second = scratch("second.safetensors");
-    checkpoint::save(&second, &online2, &target2, meta).unwrap();
+    checkpoint::save(&second, &online2, Some(&target2), meta).unwrap();
 
     let (a, b) = (
         std::fs::read(&first).unwrap(),

@@ -117,10 +117,14 @@ fn representation(encoder: &ResNetish18, which: Representation, x: Tensor<4>) ->
 impl Online {
     /// The prediction of the target's projection of the other view, (batch, 256).
     pub fn forward(&self, x: Tensor<4>) -> Tensor<2> {
-        let z = self
-            .projector
-            .forward(representation(&self.encoder, self.representation, x));
-        self.predictor.forward(z)
+        self.predictor.forward(self.project(x))
+    }
+
+    /// The online projection, before the predictor, (batch, 256): what SimSiam regresses on,
+    /// detached, in place of a target network's.
+    pub fn project(&self, x: Tensor<4>) -> Tensor<2> {
+        self.projector
+            .forward(representation(&self.encoder, self.representation, x))
     }
 }
 

@@ -14,6 +14,7 @@ use super::device::DeviceArgs;
 use anyhow::{Result, bail};
 use aurl_learn::train::ema::Decay;
 use aurl_learn::train::lars::LarsConfig;
+use aurl_learn::train::method::SslMethod;
 use aurl_learn::train::pretrain::Pretrainer;
 use aurl_learn::train::schedule::WarmupCosine;
 use aurl_models::{ByolConfig, EncoderConfig, Representation};
@@ -103,6 +104,7 @@ pub fn run(args: BenchmarkArgs) -> Result<()> {
     let total = args.warmup_steps + args.steps;
     let schedule = WarmupCosine::paper(args.batch, 1, total.max(2));
     let mut trainer = Pretrainer::new(
+        SslMethod::Byol,
         &config,
         &LarsConfig::new(),
         schedule,

@@ -1,4 +1,4 @@
-//! `aurl pretrain`: BYOL on one task's dataset (or, variant `all`, several) into a run
+//! `aurl pretrain`: a self-supervised method (BYOL, the paper's, or SimSiam) on one task's dataset (or, variant `all`, several) into a run
 //! directory; the same command (or `aurl pretrain --run DIR` alone) resumes it.
 
 use super::command_line::{CommandLine, kebab};
@@ -7,6 +7,7 @@ use super::plot::plot_pretraining_curve;
 use anyhow::{Context, Result};
 use aurl_learn::features::PRESETS;
 use aurl_learn::train::ema::DecaySchedule;
+use aurl_learn::train::method::SslMethod;
 use aurl_learn::train::run::config::{CropSize, PAPER_WARMUP_EPOCHS, default_warmup_epochs};
 use aurl_learn::train::run::pretrain::PretrainRun;
 use aurl_learn::train::run::{PretrainConfig, RunDir};
@@ -24,6 +25,10 @@ pub struct PretrainArgs {
     /// A dataset directory; several for `--variant all`. Default: the run's.
     #[arg(long = "dataset")]
     datasets: Vec<PathBuf>,
+    /// The self-supervised method: `byol` (the paper's) or `simsiam` (BYOL without the
+    /// target network; beyond the paper). Default: byol, or the run's.
+    #[arg(long)]
+    method: Option<SslMethod>,
     /// `aurl` (two crops of a clip), `act` (two recordings of an action), `aa` (both), `all`
     /// (`aurl` over several tasks). Default: aurl, or the run's.
     #[arg(long)]
@@ -100,6 +105,7 @@ impl PretrainArgs {
                 *slot = v;
             }
         }
+        set(&mut c.method, self.method);
         set(&mut c.augment.variant, self.variant);
         set(&mut c.optim.epochs, self.epochs);
         set(&mut c.optim.batch, self.batch);
@@ -155,7 +161,8 @@ pub fn command_line(config: &PretrainConfig, run: &Path) -> CommandLine {
     for d in &c.data.datasets {
         line = line.path("dataset", d);
     }
-    line.arg("variant", kebab(&c.augment.variant))
+    line.changed("method", c.method.name(), p.method.name())
+        .arg("variant", kebab(&c.augment.variant))
         .changed("preset", &c.data.preset, &p.data.preset)
         .changed("epochs", c.optim.epochs, p.optim.epochs)
         .changed("batch", c.optim.batch, p.optim.batch)

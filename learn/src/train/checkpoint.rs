@@ -170,19 +170,21 @@ pub fn regressor_name(path: &str) -> String {
     })
 }
 
-/// Writes both BYOL networks to `path` (atomically), with `metadata` (the run's
-/// configuration).
+/// Writes the online network, and BYOL's target where the method has one, to `path`
+/// (atomically), with `metadata` (the run's configuration).
 pub fn save(
     path: &Path,
     online: &Online,
-    target: &Target,
+    target: Option<&Target>,
     metadata: HashMap<String, String>,
 ) -> Result<(), CheckpointError> {
     // burn applies a BatchNorm's latest running-statistics update lazily, at the next update
     // or when the module changes mode; `valid` applies it, so that the file holds the
     // statistics as they are now.
     let mut tensors = tensors_of(&online.valid(), &|p| reference_name(p, false));
-    tensors.extend(tensors_of(&target.valid(), &|p| reference_name(p, true)));
+    if let Some(target) = target {
+        tensors.extend(tensors_of(&target.valid(), &|p| reference_name(p, true)));
+    }
     write(path, tensors, metadata)
 }
 
@@ -202,19 +204,8 @@ pub fn load_regressor(
 ) -> Result<(Regressor, HashMap<String, String>), CheckpointError> {
     let (bytes, where_) = read(path)?;
     let (file, metadata, ids) = parse(&bytes, &where_)?;
-    let mut load = Load {
-        ids,
-        name_of: &regressor_name,
-        path: Vec::new(),
-        file: &file,
-        where_,
-        error: None,
-    };
-    let model = model.map(&mut load);
-    match load.error {
-        Some(e) => Err(e),
-        None => Ok((model, metadata)),
-    }
+    let model = load_into(model, &regressor_name, &file, &ids, &where_)?;
+    Ok((model, metadata))
 }
 
 fn write(
@@ -258,7 +249,7 @@ fn write(
 
 struct Load<'a> {
     /// Parameter ids by reference name, as saved.
-    ids: HashMap<String, u64>,
+    ids: &'a HashMap<String, u64>,
     /// The file's name of a tensor at a burn path.
     name_of: &'a dyn Fn(&str) -> String,
     path: Vec<String>,
@@ -377,23 +368,42 @@ pub fn load(
 ) -> Result<(Online, Target, HashMap<String, String>), CheckpointError> {
     let (bytes, where_) = read(path)?;
     let (file, metadata, ids) = parse(&bytes, &where_)?;
-    let online_name = |p: &str| reference_name(p, false);
-    let target_name = |p: &str| reference_name(p, true);
+    let online = load_into(online, &|p| reference_name(p, false), &file, &ids, &where_)?;
+    let target = load_into(target, &|p| reference_name(p, true), &file, &ids, &where_)?;
+    Ok((online, target, metadata))
+}
+
+/// Reads the online network alone from `path`: the whole network of a method without a target
+/// (SimSiam), or the encoder an evaluation reads from any method's checkpoint. The target's
+/// tensors, where there are some, stay in the file.
+pub fn load_online(
+    path: &Path,
+    online: Online,
+) -> Result<(Online, HashMap<String, String>), CheckpointError> {
+    let (bytes, where_) = read(path)?;
+    let (file, metadata, ids) = parse(&bytes, &where_)?;
+    let online = load_into(online, &|p| reference_name(p, false), &file, &ids, &where_)?;
+    Ok((online, metadata))
+}
+
+/// `module` with every tensor replaced by the file's of the name `name_of` gives its path.
+fn load_into<M: Module>(
+    module: M,
+    name_of: &dyn Fn(&str) -> String,
+    file: &SafeTensors,
+    ids: &HashMap<String, u64>,
+    where_: &str,
+) -> Result<M, CheckpointError> {
     let mut load = Load {
         ids,
-        name_of: &online_name,
+        name_of,
         path: Vec::new(),
-        file: &file,
-        where_,
+        file,
+        where_: where_.to_string(),
         error: None,
     };
-    let online = online.map(&mut load);
-    load.name_of = &target_name;
-    let target = target.map(&mut load);
-    match load.error {
-        Some(e) => Err(e),
-        None => Ok((online, target, metadata)),
-    }
+    let module = module.map(&mut load);
+    load.error.map_or(Ok(module), Err)
 }
 
 #[cfg(test)]

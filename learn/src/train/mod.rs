@@ -1,7 +1,7 @@
-//! The training side: what learns from the data side's tensors. So far BYOL's loss
-//! ([`byol`]) and target update ([`ema`]), the optimiser it pretrains with ([`lars`]) and its
-//! learning-rate schedule ([`schedule`]), and one pretraining step of all of them
-//! ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
+//! The training side: what learns from the data side's tensors. The self-supervised methods
+//! ([`method`]: BYOL, SimSiam) and BYOL's target update ([`ema`]), the optimiser they
+//! pretrain with ([`lars`]) and its learning-rate schedule ([`schedule`]), and one pretraining
+//! step of all of them ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
 //! ([`baselines`]); BYOL's random resized crop ([`crop`]); checkpoints under the reference
 //! model's tensor names ([`checkpoint`]); the linear probe on frozen features ([`probe`]); the
 //! two views of each sample by the paper's variants, as batches ([`views`]).
@@ -9,12 +9,12 @@
 pub mod actions;
 pub mod baselines;
 pub mod batchnorm;
-pub mod byol;
 pub mod checkpoint;
 pub mod crop;
 pub mod digest;
 pub mod ema;
 pub mod lars;
+pub mod method;
 pub mod pretrain;
 pub mod probe;
 pub mod run;

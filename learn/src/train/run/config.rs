@@ -6,6 +6,7 @@
 use super::super::crop::CropConfig;
 use super::super::ema::{Decay, DecaySchedule};
 use super::super::lars::LarsConfig;
+use super::super::method::SslMethod;
 use super::super::schedule::WarmupCosine;
 use super::super::views::{Boxes, Variant};
 use aurl_models::{ByolConfig, EncoderConfig, Representation};
@@ -93,6 +94,10 @@ pub struct PretrainConfig {
     pub seed: u64,
     /// A checkpoint every this many steps (and at the end).
     pub checkpoint_every: usize,
+    /// The self-supervised method (`byol`, the paper's, where a file written before methods
+    /// were named has none).
+    #[serde(default)]
+    pub method: SslMethod,
     pub data: DataConfig,
     pub model: ModelConfig,
     pub optim: OptimConfig,
@@ -119,6 +124,7 @@ impl PretrainConfig {
         PretrainConfig {
             seed: 0,
             checkpoint_every: 100,
+            method: SslMethod::Byol,
             data: DataConfig {
                 datasets,
                 preset: "paper".into(),
@@ -262,6 +268,12 @@ impl PretrainConfig {
     pub fn from_toml(text: &str) -> Result<Self, String> {
         toml::from_str(text).map_err(|e| e.to_string())
     }
+
+    /// `text` with every default spelled out, as today's code writes it (a file written before
+    /// a field existed gains it), or as it is where it does not parse.
+    pub fn canonical(text: &str) -> String {
+        Self::from_toml(text).map_or_else(|_| text.to_string(), |c| c.to_toml())
+    }
 }
 
 /// The dotted keys where two configurations differ, as their TOML spells them.
@@ -329,6 +341,7 @@ mod tests {
             "batch = 1024",
             "ema_decay = 0.99",
             "variant = \"aurl\"",
+            "method = \"byol\"",
         ] {
             assert!(text.contains(key), "{key} in\n{text}");
         }
@@ -340,6 +353,26 @@ mod tests {
         assert_eq!(d.len(), 2, "{d:?}");
         assert!(d[0].starts_with("model.width (1.0 against 0.25)"), "{d:?}");
         assert!(d[1].starts_with("optim.epochs"), "{d:?}");
+    }
+
+    /// A file written before methods were named is BYOL's, and spelled out it is the
+    /// configuration of today's BYOL run.
+    #[test]
+    fn a_configuration_without_a_method_is_byol_s() {
+        let c = PretrainConfig::paper(vec!["d".into()], Variant::Aurl);
+        let text = c.to_toml();
+        let old: String = text
+            .lines()
+            .filter(|l| !l.starts_with("method = "))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(old, text);
+        assert_eq!(PretrainConfig::from_toml(&old).unwrap(), c);
+        assert_eq!(PretrainConfig::canonical(&old), text);
+        let mut simsiam = c.clone();
+        simsiam.method = SslMethod::SimSiam;
+        let d = differences(&PretrainConfig::canonical(&old), &simsiam.to_toml());
+        assert_eq!(d, ["method (\"byol\" against \"simsiam\")"], "{d:?}");
     }
 
     #[test]

@@ -333,13 +333,13 @@ pub fn pretrained_encoder(
     // The microphones the encoder was built for: its first convolution's inputs.
     let file = folder.join(MODEL_FILE);
     let channels = checkpoint_channels(&file)?;
-    let byol = config.byol(channels);
-    let (online, _, _) =
-        checkpoint::load(&file, byol.init_online(device), byol.init_target(device))?;
+    // The online network holds the encoder in every method's checkpoint.
+    let networks = config.byol(channels);
+    let (online, _) = checkpoint::load_online(&file, networks.init_online(device))?;
     Ok((online.encoder, config, file, state.step))
 }
 
-/// The input channels of a BYOL checkpoint's encoder.
+/// The input channels of a pretraining checkpoint's encoder.
 fn checkpoint_channels(path: &Path) -> Result<usize, RunError> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     let file = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| RunError::Format {
@@ -349,14 +349,9 @@ fn checkpoint_channels(path: &Path) -> Result<usize, RunError> {
     let name = "online_encoder.net.conv1.weight";
     let shape = file
         .tensor(name)
-        .map_err(|_| {
-            RunError::Pretrain(
-                CheckpointError::Missing {
-                    path: path.display().to_string(),
-                    name: name.into(),
-                }
-                .into(),
-            )
+        .map_err(|_| CheckpointError::Missing {
+            path: path.display().to_string(),
+            name: name.into(),
         })?
         .shape()
         .to_vec();

@@ -276,9 +276,19 @@ impl RunDir {
 
     /// Writes `config` as the run's, or checks it against the one there.
     pub fn claim_config(&self, config: &str) -> Result<(), RunError> {
+        self.claim_config_as(config, &|there| there.to_string())
+    }
+
+    /// [`RunDir::claim_config`], comparing `config` with `canonical` of the file there (which
+    /// spells out the defaults a file written by older code leaves out).
+    pub fn claim_config_as(
+        &self,
+        config: &str,
+        canonical: &dyn Fn(&str) -> String,
+    ) -> Result<(), RunError> {
         let path = self.config();
         if path.exists() {
-            let there = std::fs::read_to_string(&path).map_err(io(&path))?;
+            let there = canonical(&std::fs::read_to_string(&path).map_err(io(&path))?);
             let differences = config::differences(&there, config);
             if !differences.is_empty() {
                 return Err(RunError::OtherConfig {

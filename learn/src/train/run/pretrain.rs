@@ -1,4 +1,5 @@
-//! `aurl pretrain`: BYOL over a run directory. Opening a run checks its configuration and
+//! `aurl pretrain`: a self-supervised method (BYOL unless the configuration names another)
+//! over a run directory. Opening a run checks its configuration and
 //! data against what the directory already holds; training goes on from the newest
 //! checkpoint, so that the same command after a kill continues the same run. On one thread
 //! the continued run's losses equal an uninterrupted one's, bit for bit (the test kills a
@@ -28,7 +29,8 @@ pub struct StepMetrics {
     pub epoch: usize,
     pub loss: f32,
     pub lr: f64,
-    pub ema_decay: f64,
+    /// The target's decay (null for a method without a target).
+    pub ema_decay: Option<f64>,
     pub samples_per_s: f64,
     /// Since this process started training.
     pub elapsed_s: f64,
@@ -146,7 +148,8 @@ impl PretrainRun {
             run.config.augment.variant,
             &mut view_rng(0, 0, EPOCH_STREAM, 0),
         )?;
-        run.dir.claim_config(&run.config.to_toml())?;
+        run.dir
+            .claim_config_as(&run.config.to_toml(), &PretrainConfig::canonical)?;
         run.dir.claim_datasets(&run.datasets)?;
         Ok(run)
     }
@@ -197,7 +200,7 @@ impl PretrainRun {
         let stats = pool.stats();
         let bands = pool.shape(0)[1];
         let crop = c.crop(bands, pool.min_frames());
-        let byol = c.byol(pool.channels());
+        let networks = c.byol(pool.channels());
         let (schedule, decay) = (c.schedule(steps_per_epoch), c.decay(steps_per_epoch));
         let metadata = HashMap::from([("aurl.config".to_string(), c.to_toml())]);
 
@@ -205,11 +208,12 @@ impl PretrainRun {
         for damage in &passed_over {
             tracing::warn!("{damage}");
         }
+        let lars = c.lars();
         let mut trainer = match &latest {
-            Some((path, state)) => {
-                Pretrainer::restore(&byol, &c.lars(), schedule, decay, device, path, state.step)?
-            }
-            None => Pretrainer::new(&byol, &c.lars(), schedule, decay, device, c.seed)?,
+            Some((path, state)) => Pretrainer::restore(
+                c.method, &networks, &lars, schedule, decay, device, path, state.step,
+            )?,
+            None => Pretrainer::new(c.method, &networks, &lars, schedule, decay, device, c.seed)?,
         };
         let resumed_from = trainer.steps_done();
         let kept: Vec<StepMetrics> = self
