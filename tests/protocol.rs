@@ -14,12 +14,13 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// A protocol small enough for a test: one task, 30 actions x 2 repeats, two seeds, a
-/// width-0.0625 encoder for two epochs.
+/// width-0.0625 encoder for two epochs; BYOL's variants aurl and aa, and SimSiam beyond the
+/// paper.
 fn protocol(probe_epochs: usize) -> serde_json::Value {
     serde_json::json!({
         "scale": "demo", "tasks": ["shaking"], "actions": 30, "repeats": 2,
         "collect_seed": 1, "test_actions": 8, "split_seed": 42, "preset": "reference-code",
-        "seeds": [0, 1], "variants": ["aurl", "aa"], "width": 0.0625,
+        "seeds": [0, 1], "variants": ["aurl", "aa"], "beyond": ["simsiam"], "width": 0.0625,
         "pretrain_epochs": 3, "pretrain_batch": 16, "warmup_epochs": 0,
         "probe_epochs": probe_epochs, "probe_batch": 16, "probe_lr": 0.001,
         "supervised_epochs": 2, "supervised_batch": 16, "supervised_lr": 0.001,
@@ -135,12 +136,27 @@ fn the_protocol_resumes_after_sigkill_reruns_only_what_changed_and_its_tables_re
     let out = aurl(args(&file, &whole));
     assert!(out.status.success(), "{}", text(&out));
     assert_eq!(ran(&text(&out)), 0, "{}", text(&out));
-    // The probe's epochs changed: the probes of both variants at both seeds, AuRL's scaling
-    // point at both seeds, and the rollouts at both seeds; nothing upstream.
+    // The probe's epochs changed: the probes of both variants and of SimSiam at both seeds,
+    // AuRL's scaling point at both seeds, and the rollouts at both seeds; nothing upstream.
     std::fs::write(&file, protocol(21).to_string()).unwrap();
     let out = aurl(args(&file, &whole));
     assert!(out.status.success(), "{}", text(&out));
-    assert_eq!(ran(&text(&out)), 2 * 2 + 2 + 2, "{}", text(&out));
+    assert_eq!(ran(&text(&out)), 3 * 2 + 2 + 2, "{}", text(&out));
+    // SimSiam's row is Table 1's, labelled beyond the paper, from its own pretraining; Table 2
+    // keeps the paper's methods.
+    let table_1 = read(&whole.join("tables/table-1.csv"));
+    assert!(table_1.contains("SimSiam (beyond the paper)"), "{table_1}");
+    assert!(!read(&whole.join("tables/table-2.csv")).contains("SimSiam"));
+    let probe = read(&whole.join("shaking/eval-simsiam-s0/config.toml"));
+    assert!(
+        probe.contains("shaking/pretrain-simsiam-aurl-s0"),
+        "{probe}"
+    );
+    let pretraining = read(&whole.join("shaking/pretrain-simsiam-aurl-s0/config.toml"));
+    assert!(
+        pretraining.contains("method = \"simsiam\""),
+        "{pretraining}"
+    );
 
     // The tables, recomputed by other code from the files they name.
     if let Some(python) = python::python_with_numpy_and_soundfile() {
@@ -414,6 +430,16 @@ fn every_protocol_setting_at_its_bounds_is_refused_alike_by_the_plan_and_a_run()
         (vec![("/seeds", json!([u64::MAX]))], None),
         (vec![("/variants", json!([]))], None),
         (vec![("/variants", json!(["act"]))], None),
+        (vec![("/beyond", json!([]))], None),
+        (
+            vec![("/beyond", json!(["simsiam", "simsiam"]))],
+            Some("beyond = [\"simsiam\", \"simsiam\"]"),
+        ),
+        (
+            vec![("/beyond", json!(["byol"]))],
+            Some("beyond = [\"byol\"]: byol is the paper's method"),
+        ),
+        (vec![("/beyond", json!(["vicreg"]))], Some("not a protocol")),
         (
             vec![("/variants", json!(["aurl", "aurl"]))],
             Some("variants = [\"aurl\", \"aurl\"]"),
@@ -607,6 +633,7 @@ fn every_variant_runs_over_a_one_and_a_two_microphone_task() {
     let mut p = protocol(20);
     p["tasks"] = serde_json::json!(["shaking", "swatting"]);
     p["variants"] = serde_json::json!(["aurl", "act", "aa", "all"]);
+    p["beyond"] = serde_json::json!([]);
     p["seeds"] = serde_json::json!([0]);
     let file = root.join("protocol.json");
     std::fs::write(&file, p.to_string()).unwrap();

@@ -47,3 +47,27 @@ pub fn parse_name<T: serde::de::DeserializeOwned>(name: &str) -> Result<T, Strin
         name.into_deserializer();
     T::deserialize(name).map_err(|e| e.to_string())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::WavFormat;
+
+    /// Names and aliases parse by serde's spelling; a wrong one is refused naming itself and
+    /// the choices.
+    #[test]
+    fn names_parse_by_serde_s_spelling_and_a_wrong_one_names_the_choices() {
+        for (name, format) in [
+            ("pcm16", WavFormat::Pcm16),
+            ("i16", WavFormat::Pcm16),
+            ("f32", WavFormat::F32),
+            ("float", WavFormat::F32),
+        ] {
+            assert_eq!(name.parse::<WavFormat>(), Ok(format), "{name}");
+        }
+        let err = "pcm24".parse::<WavFormat>().unwrap_err();
+        assert!(
+            err.contains("pcm24") && err.contains("pcm16") && err.contains("f32"),
+            "{err}"
+        );
+    }
+}

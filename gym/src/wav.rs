@@ -18,8 +18,10 @@ use thiserror::Error;
 pub enum WavFormat {
     /// 16-bit PCM, as the real robot's sound card records (the dataset format).
     #[default]
+    #[serde(alias = "i16")]
     Pcm16,
     /// 32-bit float, for the unquantised signal.
+    #[serde(alias = "float")]
     F32,
 }
 
@@ -33,15 +35,12 @@ impl WavFormat {
     }
 }
 
+/// By serde's names (`pcm16`, alias `i16`; `f32`, alias `float`).
 impl std::str::FromStr for WavFormat {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "pcm16" | "i16" => Ok(Self::Pcm16),
-            "f32" | "float" => Ok(Self::F32),
-            other => Err(format!("unknown WAV format {other:?} (pcm16 or f32)")),
-        }
+        crate::parse_name(s)
     }
 }
 

@@ -25,15 +25,15 @@ pub enum Representation {
     Latent,
 }
 
+/// By serde's names (`pooled`, `latent`), as a run's `config.toml` spells them.
 impl std::str::FromStr for Representation {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "pooled" => Ok(Representation::Pooled),
-            "latent" => Ok(Representation::Latent),
-            other => Err(format!("{other:?} is neither pooled nor latent")),
-        }
+        use serde::de::IntoDeserializer;
+        let s: serde::de::value::StrDeserializer<'_, serde::de::value::Error> =
+            s.into_deserializer();
+        Representation::deserialize(s).map_err(|e| e.to_string())
     }
 }
 

@@ -10,6 +10,7 @@ use super::{Protocol, pretrain_config, variant_name};
 use anyhow::{Result, anyhow, bail};
 use aurl_learn::dataset::limits;
 use aurl_learn::features::PRESETS;
+use aurl_learn::train::method::SslMethod;
 use aurl_learn::train::views::Variant;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -89,6 +90,17 @@ impl Protocol {
                 .map(|&v| variant_name(v))
                 .collect::<Vec<_>>(),
         )?;
+        once(
+            "beyond",
+            &p.beyond.iter().map(|m| m.name()).collect::<Vec<_>>(),
+        )?;
+        if let Some(paper_s) = p.beyond.iter().find(|m| m.is_paper_s()) {
+            bail!(
+                "beyond = {:?}: {} is the paper's method, which `variants` runs",
+                p.beyond.iter().map(|m| m.name()).collect::<Vec<_>>(),
+                paper_s.name()
+            );
+        }
 
         // Collection and split: what the rollouts need of the repeats, then `aurl collect`'s
         // bounds.
@@ -136,7 +148,7 @@ impl Protocol {
             } else {
                 vec![PathBuf::from(&p.tasks[0])]
             };
-            let config = pretrain_config(&p, datasets, variant, p.seeds[0]);
+            let config = pretrain_config(&p, datasets, SslMethod::Byol, variant, p.seeds[0]);
             config
                 .check()
                 .map_err(|why| p.pretrain_refusal(variant, &why))?;

@@ -22,6 +22,7 @@ use aurl_learn::dataset::{Shard, split};
 use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
 use aurl_learn::eval::search::{SearchConfig, SearchPlan, search};
 use aurl_learn::eval::tables::{Entry, PAPER_TASKS, Table, table_1, table_2};
+use aurl_learn::train::method::SslMethod;
 use aurl_learn::train::run::RunDir;
 use aurl_learn::train::run::config::{CropSize, PretrainConfig};
 use aurl_learn::train::run::evaluate::{EvalConfig, Method, evaluate};
@@ -63,6 +64,11 @@ pub struct Protocol {
     pub seeds: Vec<u64>,
     /// BYOL variants pretrained per task (`all`: once, over every task).
     pub variants: Vec<Variant>,
+    /// Self-supervised methods beyond the paper's BYOL (`simsiam`), each pretrained on every
+    /// task and seed as AuRL is (variant `aurl`, the same settings) and probed: Table 1 rows
+    /// labelled as beyond the paper. Absent in protocol files written before it: none.
+    #[serde(default)]
+    pub beyond: Vec<SslMethod>,
     pub width: f64,
     pub pretrain_epochs: usize,
     pub pretrain_batch: usize,
@@ -94,6 +100,7 @@ impl Protocol {
                 preset: "reference-code".into(),
                 seeds: vec![0, 1, 2],
                 variants: vec![Variant::Aurl, Variant::Aa],
+                beyond: vec![SslMethod::SimSiam],
                 width: 0.125,
                 pretrain_epochs: 40,
                 pretrain_batch: 64,
@@ -124,6 +131,9 @@ impl Protocol {
                 preset: "paper".into(),
                 seeds: vec![0, 1, 2],
                 variants: vec![Variant::Aurl, Variant::Act, Variant::Aa, Variant::All],
+                // The paper's scale runs the paper's methods: another method there is a GPU's
+                // days more, asked for with `beyond = ["simsiam"]` in a protocol file.
+                beyond: vec![],
                 width: 1.0,
                 pretrain_epochs: 1000,
                 pretrain_batch: 1024,
@@ -147,7 +157,8 @@ impl Protocol {
     }
 }
 
-/// The rows of Table 1, in the paper's order: label, and how each is made.
+/// The rows of Table 1, in the paper's order (then those beyond the paper): label, and how
+/// each is made.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Row {
     Random,
@@ -155,24 +166,40 @@ enum Row {
     Sup,
     SupAug,
     Aurl(Variant),
+    /// Another self-supervised method, pretrained as AuRL is and probed.
+    Beyond(SslMethod),
 }
 
 impl Row {
-    fn label(self) -> &'static str {
+    fn label(self) -> String {
         match self {
-            Row::Random => "Random",
-            Row::Oracle => "Oracle",
-            Row::Sup => "Sup",
-            Row::SupAug => "Sup+Aug",
-            Row::Aurl(Variant::Aurl) => "AuRL",
-            Row::Aurl(Variant::Act) => "AuRL+Act",
-            Row::Aurl(Variant::Aa) => "AuRL+AA",
-            Row::Aurl(Variant::All) => "AuRL+All",
+            Row::Random => "Random".into(),
+            Row::Oracle => "Oracle".into(),
+            Row::Sup => "Sup".into(),
+            Row::SupAug => "Sup+Aug".into(),
+            Row::Aurl(Variant::Aurl) => "AuRL".into(),
+            Row::Aurl(Variant::Act) => "AuRL+Act".into(),
+            Row::Aurl(Variant::Aa) => "AuRL+AA".into(),
+            Row::Aurl(Variant::All) => "AuRL+All".into(),
+            Row::Beyond(method) => format!("{} (beyond the paper)", method.label()),
         }
     }
 
+    /// The row's name in stage directories and rollout files.
     fn slug(self) -> String {
-        self.label().to_lowercase().replace('+', "-")
+        match self {
+            Row::Beyond(method) => method.name().to_string(),
+            _ => self.label().to_lowercase().replace('+', "-"),
+        }
+    }
+
+    /// The method and variant of its pretraining, for the rows that probe one.
+    fn pretrained(self) -> Option<(SslMethod, Variant)> {
+        match self {
+            Row::Aurl(v) => Some((SslMethod::Byol, v)),
+            Row::Beyond(method) => Some((method, Variant::Aurl)),
+            _ => None,
+        }
     }
 
     /// The data-scaling figure's methods, evaluated at each of its sizes too.
@@ -182,7 +209,10 @@ impl Row {
 
     /// Table 2's methods (the paper's), of those that ran.
     fn rolled_out(self) -> bool {
-        !matches!(self, Row::Aurl(Variant::Act | Variant::All))
+        !matches!(
+            self,
+            Row::Aurl(Variant::Act | Variant::All) | Row::Beyond(_)
+        )
     }
 }
 
@@ -252,11 +282,23 @@ fn sim_backend() -> impl Fn() -> Result<SimBackend, aurl_sim::SimError> {
 }
 
 impl Protocol {
-    /// Table 1's rows for this protocol's variants, in the paper's order.
+    /// Table 1's rows for this protocol's variants, in the paper's order, then the methods
+    /// beyond the paper.
     fn rows(&self) -> Vec<Row> {
         [Row::Random, Row::Oracle, Row::Sup, Row::SupAug]
             .into_iter()
             .chain(self.variants.iter().map(|&v| Row::Aurl(v)))
+            .chain(self.beyond.iter().map(|&m| Row::Beyond(m)))
+            .collect()
+    }
+
+    /// Every pretraining's method and variant: BYOL's variants, then each method beyond the
+    /// paper as AuRL.
+    fn pretrainings(&self) -> Vec<(SslMethod, Variant)> {
+        self.variants
+            .iter()
+            .map(|&v| (SslMethod::Byol, v))
+            .chain(self.beyond.iter().map(|&m| (m, Variant::Aurl)))
             .collect()
     }
 }
@@ -323,10 +365,11 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
         data.insert(task.clone(), stage);
     }
 
-    // Pretraining: per task and seed each variant; `all` once per seed over every task.
-    let mut pretrained: BTreeMap<(String, Variant, u64), Stage> = BTreeMap::new();
+    // Pretraining: per task and seed each variant (and each method beyond the paper); `all`
+    // once per seed over every task.
+    let mut pretrained: Pretrained = BTreeMap::new();
     for &seed in &protocol.seeds {
-        for &variant in &protocol.variants {
+        for (method, variant) in protocol.pretrainings() {
             let targets: Vec<Option<&String>> = if variant == Variant::All {
                 vec![None]
             } else {
@@ -335,14 +378,17 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             for target in targets {
                 let (name, upstream): (String, Vec<&Stage>) = match target {
                     Some(task) => (
-                        format!("{task}/pretrain-{}-s{seed}", variant_name(variant)),
+                        format!(
+                            "{task}/pretrain-{}-s{seed}",
+                            pretraining_name(method, variant)
+                        ),
                         vec![&data[task]],
                     ),
                     None => (format!("all/pretrain-all-s{seed}"), data.values().collect()),
                 };
                 progress.stage(&name);
                 let datasets: Vec<PathBuf> = upstream.iter().map(|s| s.dir.clone()).collect();
-                let config = pretrain_config(protocol, datasets, variant, seed);
+                let config = pretrain_config(protocol, datasets, method, variant, seed);
                 let key = (config.to_toml(), RESULTS_REVISION);
                 let commands = vec![
                     crate::cli::pretrain::command_line(&config, &stages.dir(&name)).to_string(),
@@ -357,7 +403,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                             &format!("step {}/{}, loss {:.4}", p.step, p.total_steps, p.loss),
                         );
                     });
-                    plot_pretraining_curve(&run_dir, &format!("BYOL loss: {name}"))?;
+                    plot_pretraining_curve(&run_dir, &format!("{} loss: {name}", method.label()))?;
                     result?;
                     Ok(())
                 })?;
@@ -367,7 +413,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                     None => protocol.tasks.clone(),
                 };
                 for task in tasks_of {
-                    pretrained.insert((task, variant, seed), stage.clone());
+                    pretrained.insert((task, method, variant, seed), stage.clone());
                 }
             }
         }
@@ -414,7 +460,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                     })?;
                     progress.done();
                     let file = stage.dir.join("predictions.csv");
-                    let label = row.label().to_string();
+                    let label = row.label();
                     match size {
                         None => {
                             entries_1.push(Entry {
@@ -478,8 +524,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                 .iter()
                 .filter(|r| r.rolled_out())
                 .map(|r| {
-                    let label = r.label().to_string();
-                    let stage = &evaluated[&(task.clone(), label.clone(), seed)];
+                    let stage = &evaluated[&(task.clone(), r.label(), seed)];
                     (r.slug(), stage)
                 })
                 .collect();
@@ -523,7 +568,7 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
             for r in rows.iter().filter(|r| r.rolled_out()) {
                 entries_2.push(Entry {
                     task: task.clone(),
-                    method: r.label().into(),
+                    method: r.label(),
                     seed,
                     file: file.clone(),
                     rollout_method: Some(r.slug()),
@@ -587,10 +632,10 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
                 .insert(label.clone(), stage.dir.clone());
         }
     }
-    for ((task, variant, seed), stage) in &pretrained {
+    for ((task, method, variant, seed), stage) in &pretrained {
         if *seed == first {
             runs.entry(task.clone()).or_default().insert(
-                format!("pretrain-{}", variant_name(*variant)),
+                format!("pretrain-{}", pretraining_name(*method, *variant)),
                 stage.dir.clone(),
             );
         }
@@ -610,14 +655,17 @@ pub fn run(protocol: &Protocol, root: &Path, device: &Device, jobs: usize) -> Re
     })
 }
 
-/// The pretraining of `variant` at `seed` on `datasets`, at the protocol's settings.
+/// The pretraining of `method` and `variant` at `seed` on `datasets`, at the protocol's
+/// settings.
 fn pretrain_config(
     protocol: &Protocol,
     datasets: Vec<PathBuf>,
+    method: SslMethod,
     variant: Variant,
     seed: u64,
 ) -> PretrainConfig {
     let mut config = PretrainConfig::paper(datasets, variant);
+    config.method = method;
     config.seed = seed;
     config.data.preset = protocol.preset.clone();
     config.model.width = protocol.width;
@@ -626,6 +674,18 @@ fn pretrain_config(
     config.optim.warmup_epochs = protocol.warmup_epochs;
     config
 }
+
+/// The pretrainings' stage names by method and variant: BYOL's by variant alone, as the paper
+/// names them; another method's by both.
+fn pretraining_name(method: SslMethod, variant: Variant) -> String {
+    match method {
+        SslMethod::Byol => variant_name(variant).to_string(),
+        other => format!("{}-{}", other.name(), variant_name(variant)),
+    }
+}
+
+/// The pretraining stages by task, method, variant and seed.
+type Pretrained = BTreeMap<(String, SslMethod, Variant, u64), Stage>;
 
 fn variant_name(v: Variant) -> &'static str {
     match v {
@@ -642,20 +702,20 @@ fn eval_config<'a>(
     protocol: &Protocol,
     row: Row,
     data: &'a Stage,
-    pretrained: &'a BTreeMap<(String, Variant, u64), Stage>,
+    pretrained: &'a Pretrained,
     task: &str,
     seed: u64,
     size: Option<usize>,
 ) -> (EvalConfig, Vec<&'a Stage>) {
-    let (method, run) = match row {
-        Row::Random => (Method::Random, None),
-        Row::Oracle => (Method::Oracle, None),
-        Row::Sup => (Method::Supervised, None),
-        Row::SupAug => (Method::SupAug, None),
-        Row::Aurl(v) => (
-            Method::Probe,
-            Some(&pretrained[&(task.to_string(), v, seed)]),
-        ),
+    let run = row
+        .pretrained()
+        .map(|(ssl, variant)| &pretrained[&(task.to_string(), ssl, variant, seed)]);
+    let method = match row {
+        Row::Random => Method::Random,
+        Row::Oracle => Method::Oracle,
+        Row::Sup => Method::Supervised,
+        Row::SupAug => Method::SupAug,
+        Row::Aurl(_) | Row::Beyond(_) => Method::Probe,
     };
     let (epochs, batch, lr) = match method {
         Method::Probe => (
@@ -791,13 +851,13 @@ mod tests {
         for scale in [Scale::Demo, Scale::Paper] {
             let protocol = Protocol::of(scale).checked().unwrap();
             let mut pretrained = BTreeMap::new();
-            for &variant in &protocol.variants {
-                let config = pretrain_config(&protocol, vec![data.dir.clone()], variant, 2);
-                let run = stage(&format!("pretrain-{}", variant_name(variant)));
+            for (method, variant) in protocol.pretrainings() {
+                let config = pretrain_config(&protocol, vec![data.dir.clone()], method, variant, 2);
+                let run = stage(&format!("pretrain-{}", pretraining_name(method, variant)));
                 let line = crate::cli::pretrain::command_line(&config, &run.dir);
                 let args: PretrainArgs = parse(&line, 1);
                 assert_eq!(args.config().unwrap(), config, "{line}");
-                pretrained.insert(("shaking".to_string(), variant, 2), run);
+                pretrained.insert(("shaking".to_string(), method, variant, 2), run);
             }
             for row in protocol.rows() {
                 for size in [None, Some(protocol.scaling_sizes[0])] {

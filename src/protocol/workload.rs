@@ -52,7 +52,7 @@ impl Protocol {
             training_clips,
         };
         let mut out = vec![work("collect and split".into(), tasks, tasks * clips, 0)];
-        for &v in &self.variants {
+        for (method, v) in self.pretrainings() {
             // `all` runs once per seed over every task.
             let stages = match v {
                 Variant::All => seeds,
@@ -61,7 +61,7 @@ impl Protocol {
             let per_run = self.pretrain_clips(v);
             let per_epoch = per_run / self.pretrain_batch * self.pretrain_batch;
             out.push(work(
-                format!("pretrain {}", super::variant_name(v)),
+                format!("pretrain {}", super::pretraining_name(method, v)),
                 stages,
                 0,
                 product(&[stages, per_epoch, self.pretrain_epochs]),
@@ -74,7 +74,7 @@ impl Protocol {
         for row in self.rows() {
             let epochs = match row {
                 Row::Random | Row::Oracle => 0,
-                Row::Aurl(_) => self.probe_epochs,
+                Row::Aurl(_) | Row::Beyond(_) => self.probe_epochs,
                 Row::Sup | Row::SupAug => self.supervised_epochs,
             };
             let scaled = row.scaled();

@@ -97,14 +97,11 @@ pub enum DecaySchedule {
     Cosine,
 }
 
+/// By serde's names (`constant`, `cosine`), as `config.toml` spells them.
 impl std::str::FromStr for DecaySchedule {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "constant" => Ok(DecaySchedule::Constant),
-            "cosine" => Ok(DecaySchedule::Cosine),
-            other => Err(format!("{other:?} is neither constant nor cosine")),
-        }
+        aurl_gym::parse_name(s)
     }
 }
 

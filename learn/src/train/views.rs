@@ -49,16 +49,11 @@ impl Variant {
     }
 }
 
+/// By serde's names (`aurl`, `act`, `aa`, `all`), as `config.toml` spells them.
 impl std::str::FromStr for Variant {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "aurl" => Ok(Variant::Aurl),
-            "act" => Ok(Variant::Act),
-            "aa" => Ok(Variant::Aa),
-            "all" => Ok(Variant::All),
-            other => Err(format!("{other:?} is none of aurl, act, aa, all")),
-        }
+        aurl_gym::parse_name(s)
     }
 }
 

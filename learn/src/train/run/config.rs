@@ -24,14 +24,11 @@ pub enum CropSize {
     SameSize,
 }
 
+/// By serde's names (`reference`, `same-size`), as `config.toml` spells them.
 impl std::str::FromStr for CropSize {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "reference" => Ok(CropSize::Reference),
-            "same-size" => Ok(CropSize::SameSize),
-            other => Err(format!("{other:?} is neither reference nor same-size")),
-        }
+        aurl_gym::parse_name(s)
     }
 }
 
