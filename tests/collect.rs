@@ -268,3 +268,58 @@ fn merged_shards_equal_the_whole_collection() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// The simulator's bytes are what the committed golden records say (`tests/fixtures/golden/`,
+/// made by its `make.sh`): per task, 2 actions x 2 repeats at seed 2026, every episode's WAV
+/// checksum, timing and contact summary, and the backend's settings. A refactor of the
+/// simulator or its sound model that is meant to change nothing must keep them; one that is
+/// meant to change them remakes them with `make.sh` and says why.
+#[test]
+fn the_simulator_makes_the_golden_datasets_bytes() {
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/golden");
+    let read = |path: &Path| {
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    };
+    for task in aurl_gym::TaskId::ALL {
+        let out = scratch(&format!("golden-{task}"));
+        let status = Command::new(AURL)
+            .args([
+                "collect",
+                "--task",
+                task.name(),
+                "--actions",
+                "2",
+                "--repeats",
+                "2",
+            ])
+            .args(["--seed", "2026", "--jobs", "2", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(status.status.success(), "{task}: {status:?}");
+        let rows = |text: &str| -> Vec<serde_json::Value> {
+            text.lines()
+                .map(|l| serde_json::from_str(l).unwrap())
+                .collect()
+        };
+        let made = rows(&read(&out.join("manifest.jsonl")));
+        let want = rows(&read(&golden.join(format!("{task}.manifest.jsonl"))));
+        assert_eq!(made.len(), want.len(), "{task}: episodes");
+        for (m, w) in made.iter().zip(&want) {
+            assert_eq!(
+                m, w,
+                "{task}, episode {}: the simulated bytes changed",
+                w["episode"]
+            );
+        }
+        let metadata: serde_json::Value =
+            serde_json::from_str(&read(&out.join("dataset.json"))).unwrap();
+        let settings: serde_json::Value =
+            serde_json::from_str(&read(&golden.join(format!("{task}.backend.json")))).unwrap();
+        assert_eq!(
+            metadata["backend_settings"], settings,
+            "{task}: the backend's settings"
+        );
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
