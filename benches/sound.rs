@@ -5,7 +5,8 @@
 //!     cargo bench --bench sound
 
 use aurl_gym::{Episode, RobotBackend, SAMPLE_RATE, TaskId, trajectory};
-use aurl_sim::{SimBackend, SimConfig, SoundModel};
+use aurl_sim::{SimBackend, SimConfig};
+use aurl_sound::SoundModel;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
@@ -47,7 +48,8 @@ fn synthesize(c: &mut Criterion) {
 /// along the board), and the same 16 strikes with the board's modes cut at 1-8 kHz.
 fn scaling(c: &mut Criterion) {
     use aurl_gym::{ContactEvents, Impact};
-    use aurl_sim::sound::params::{SoundParams, StructureKind};
+    use aurl_sound::SoundParams;
+    use aurl_sound::params::StructureKind;
     let task = TaskId::StrikingVertical;
     let (backend, episode) = episode(task);
     let contacts = episode.contacts.as_ref().unwrap();
@@ -98,7 +100,12 @@ fn scaling(c: &mut Criterion) {
         {
             *max_frequency_hz = max;
         }
-        let cut = SoundModel::new(model, params, f64::from(SAMPLE_RATE)).unwrap();
+        let cut = SoundModel::new(
+            &aurl_sim::scene::sound_scene(model),
+            params,
+            f64::from(SAMPLE_RATE),
+        )
+        .unwrap();
         let modes = cut.mode_counts()[0].1;
         group.bench_function(format!("16 strikes, modes to {max} Hz ({modes})"), |b| {
             b.iter(|| black_box(cut.render(&events, &episode.joints, samples, 9).unwrap()))

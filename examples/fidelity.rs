@@ -18,7 +18,8 @@ use aurl_gym::{Episode, Impact, RobotBackend, TaskId, TaskSpec, trajectory};
 use aurl_learn::features::{Extractor, Preset};
 use aurl_learn::similarity::{RepeatStats, audio_distance};
 use aurl_sim::assets::Assets;
-use aurl_sim::{SimBackend, SimConfig, StrikeBodies};
+use aurl_sim::{SimBackend, SimConfig};
+use aurl_sound::StrikeBodies;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -30,7 +31,8 @@ fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> 
 }
 
 fn strikes(spec: &TaskSpec, e: &Episode) -> Vec<Impact> {
-    let strikes = StrikeBodies::of(&Assets::Embedded, spec.id).expect("the sound files parse");
+    let strikes = StrikeBodies::of(|p| Assets::Embedded.read_text(p), spec.id)
+        .expect("the sound files parse");
     e.contacts
         .as_ref()
         .expect("simulated")

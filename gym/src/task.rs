@@ -154,6 +154,12 @@ impl TaskId {
         format!("cells/{}.xml", self.name())
     }
 
+    /// Its sound parameters, relative to the asset directory (with `sound/sensor.toml` and
+    /// `sound/materials.toml`).
+    pub fn sound_file(self) -> String {
+        format!("sound/{}.toml", self.name())
+    }
+
     pub fn reference_name(self) -> &'static str {
         match self {
             TaskId::Rattling => "rattle",

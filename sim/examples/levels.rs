@@ -6,8 +6,8 @@
 //!     cargo run --release -p aurl-sim --example levels -- [EPISODES_PER_TASK]
 
 use aurl_gym::{RobotBackend, SAMPLE_RATE, TaskId, trajectory};
-use aurl_sim::sound::params::SoundParams;
-use aurl_sim::{SimBackend, SimConfig, SoundModel};
+use aurl_sim::{SimBackend, SimConfig, scene};
+use aurl_sound::{SoundModel, SoundParams};
 use rand::SeedableRng;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -31,8 +31,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let sound = match &sound {
                 Some(s) => s,
                 None => sound.insert(SoundModel::new(
-                    backend.model().expect("reset loads the scene"),
-                    SoundParams::load(&backend.config().assets, task)?,
+                    &scene::sound_scene(backend.model().expect("reset loads the scene")),
+                    SoundParams::load(|p| backend.config().assets.read_text(p), task)?,
                     f64::from(SAMPLE_RATE),
                 )?),
             };

@@ -44,22 +44,30 @@ const EMBEDDED: &[(&str, &str)] = embedded![
 impl Assets {
     /// The text of `relative` (e.g. `tools/rattle.xml`).
     pub fn read(&self, relative: &str) -> Result<String, SimError> {
+        self.read_text(relative).map_err(|error| SimError::Asset {
+            path: match self {
+                Assets::Embedded => relative.into(),
+                Assets::Dir(dir) => dir.join(relative),
+            },
+            error,
+        })
+    }
+
+    /// [`Assets::read`] with the reader's own error, for the readers that name the file
+    /// themselves (the sound parameters', the collision check's).
+    pub fn read_text(&self, relative: &str) -> std::io::Result<String> {
         match self {
             Assets::Embedded => EMBEDDED
                 .iter()
                 .find(|(p, _)| *p == relative)
                 .map(|(_, text)| text.to_string())
-                .ok_or_else(|| SimError::Asset {
-                    path: relative.into(),
-                    reason: "not among the embedded assets".into(),
+                .ok_or_else(|| {
+                    std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        "not among the embedded assets",
+                    )
                 }),
-            Assets::Dir(dir) => {
-                let path = dir.join(relative);
-                std::fs::read_to_string(&path).map_err(|e| SimError::Asset {
-                    path: path.display().to_string(),
-                    reason: e.to_string(),
-                })
-            }
+            Assets::Dir(dir) => std::fs::read_to_string(dir.join(relative)),
         }
     }
 
@@ -77,7 +85,7 @@ impl Assets {
 
     /// The task's sound parameters (with `sound/sensor.toml` and `sound/materials.toml`).
     pub fn sound_path(task: TaskId) -> String {
-        format!("sound/{}.toml", task.name())
+        task.sound_file()
     }
 }
 

@@ -10,13 +10,12 @@ use crate::SimError;
 use crate::assets::Assets;
 use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
-use crate::sound::SoundModel;
-use crate::sound::params::{SoundParams, StrikeBodies};
 use aurl_gym::ur::{ForceMonitor, Segment, UR_DEFAULT_FORCE_LIMIT, UrController, program};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, SAMPLE_RATE, TaskId,
     TaskSpec, Timing, Tool, Trajectory, UR10_CB3,
 };
+use aurl_sound::{SoundModel, SoundParams, StrikeBodies, fnv1a64};
 use mujoco_rs::prelude::*;
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -248,10 +247,11 @@ impl SimBackend {
         }
         let data = MjData::new(model.clone());
         let recorder = ContactRecorder::new(&model);
-        let params = SoundParams::load(&config.assets, task.id)?;
+        let params = SoundParams::load(|p| config.assets.read_text(p), task.id)?;
         let strikes = params.task.strikes.clone();
         let sound = if config.sound {
-            Some(SoundModel::new(&model, params, f64::from(SAMPLE_RATE))?)
+            let scene = scene::sound_scene(&model);
+            Some(SoundModel::new(&scene, params, f64::from(SAMPLE_RATE))?)
         } else {
             None
         };
@@ -356,10 +356,10 @@ impl RobotBackend for SimBackend {
     /// from the configuration and the assets: no scene is loaded for it.
     fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, SimError> {
         let sound = if self.config.sound {
-            let params = SoundParams::load(&self.config.assets, task.id)?;
+            let params = SoundParams::load(|p| self.config.assets.read_text(p), task.id)?;
             let text = serde_json::to_string(&params).unwrap_or_default();
             Some(serde_json::json!({
-                "params_fnv1a64": format!("{:016x}", crate::sound::fnv1a64(&text)),
+                "params_fnv1a64": format!("{:016x}", fnv1a64(&text)),
                 "params": params,
             }))
         } else {
@@ -378,7 +378,7 @@ impl RobotBackend for SimBackend {
         }
         Ok(serde_json::json!({
             "mujoco": mujoco_rs::mujoco_version(),
-            "scene_fnv1a64": format!("{:016x}", crate::sound::fnv1a64(&text)),
+            "scene_fnv1a64": format!("{:016x}", fnv1a64(&text)),
             "physics": {
                 "timestep_s": self.config.physics.timestep,
                 "servo_kp": self.config.physics.servo_kp,
@@ -401,7 +401,7 @@ impl RobotBackend for SimBackend {
         let loaded;
         let strikes = match &self.scene {
             Some(scene) if scene.task == episode.task => &scene.strikes,
-            _ => match StrikeBodies::of(&self.config.assets, episode.task) {
+            _ => match StrikeBodies::of(|p| self.config.assets.read_text(p), episode.task) {
                 Ok(strikes) => {
                     loaded = strikes;
                     &loaded

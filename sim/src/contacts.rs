@@ -12,6 +12,7 @@
 //! Whatever remains of a run of at least [`SUSTAINED_MIN_STEPS`] steps is a sustained contact.
 
 use aurl_gym::{ContactEvents, ContactSample, Impact, SustainedContact};
+use aurl_sound::to_body_frame;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Vector3};
@@ -34,14 +35,6 @@ pub const SUSTAINED_MIN_STEPS: usize = 5;
 pub const MAX_GAP_STEPS: u64 = 2;
 
 type PairKey = (u16, u16);
-
-/// A world point in the frame of a body at pose (position, MuJoCo's row-major rotation matrix,
-/// which maps body to world): R^T (p - x).
-pub fn to_body_frame(pose: &([f64; 3], [f64; 9]), world: [f64; 3]) -> [f64; 3] {
-    let (x, m) = pose;
-    let d = [0, 1, 2].map(|k| world[k] - x[k]);
-    [0, 1, 2].map(|c| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2])
-}
 
 /// A geom pair's contact points in one step, summed.
 #[derive(Clone, Copy, Debug)]

@@ -3,26 +3,36 @@
 //! The UR10 (URDF) carries the task's tool (MJCF) in the task's work cell; the UR controller model
 //! (`aurl_gym::ur`) turns the motion primitives' `speedj` rows into joint references at 125 Hz;
 //! MuJoCo steps the scene; every contact is recorded and grouped into impacts and sustained
-//! contacts, and the sound model ([`sound`]) turns them into contact-microphone audio.
+//! contacts, and the engine-neutral sound model (`aurl-sound`) turns them into
+//! contact-microphone audio, from the scene's description that [`scene::sound_scene`] makes of
+//! the compiled model.
 
 pub mod assets;
 pub mod backend;
 pub mod contacts;
 pub mod scene;
-pub mod sound;
 
 pub use assets::Assets;
 pub use backend::{SimBackend, SimConfig};
 pub use scene::Physics;
-pub use sound::SoundModel;
-pub use sound::params::StrikeBodies;
 
+use aurl_sound::SoundError;
+use mujoco_rs::error::MjEditError;
+use std::path::PathBuf;
 use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum SimError {
-    #[error("asset {path}: {reason}")]
-    Asset { path: String, reason: String },
+    /// An asset that could not be read: `path` is the file's (relative to the asset directory
+    /// for the embedded ones).
+    #[error("asset {}: {error}", path.display())]
+    Asset {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    /// A description MuJoCo refused: `what` names the file or the step.
+    #[error("{what}: {error}")]
+    Mujoco { what: String, error: MjEditError },
     #[error("scene: {0}")]
     Scene(String),
     #[error("the simulation became unstable at t = {time:.4} s: {what}")]
@@ -31,10 +41,8 @@ pub enum SimError {
     NotReset { task: String },
     #[error("the trajectory is for task {trajectory}, the scene was reset for {scene}")]
     WrongTask { trajectory: String, scene: String },
-    #[error("sound model: {0}")]
-    Sound(String),
-    #[error("MuJoCo: {0}")]
-    Mujoco(String),
+    #[error(transparent)]
+    Sound(#[from] SoundError),
 }
 
 /// The simulator's errors are the software's, never a robot's fault: a protective stop is

@@ -5,6 +5,7 @@
 use crate::SimError;
 use crate::assets::Assets;
 use aurl_gym::{JOINT_NAMES, TaskSpec, UR10_CB3};
+use aurl_sound::{SceneBody, SceneSite, SoundScene};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_editing::{MjtLimited, PositionConfig};
 use std::sync::Once;
@@ -68,13 +69,19 @@ fn route_mujoco_logs() {
 pub fn build(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<MjModel, SimError> {
     assemble(task, assets, physics)?
         .compile()
-        .map_err(|e| SimError::Scene(format!("compiling the {} scene: {e}", task.name)))
+        .map_err(|error| SimError::Mujoco {
+            what: format!("compiling the {} scene", task.name),
+            error,
+        })
 }
 
 /// The scene of `task` as an editable spec (compile it, or save it as MJCF to inspect it).
 pub fn assemble(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<MjSpec, SimError> {
     route_mujoco_logs();
-    let spec_error = |what: &str, e: MjEditError| SimError::Scene(format!("{what}: {e}"));
+    let spec_error = |what: &str, error: MjEditError| SimError::Mujoco {
+        what: what.to_string(),
+        error,
+    };
     let cell_path = Assets::cell_path(task.id);
     let tool_path = Assets::tool_path(task.tool);
     let mut cell = MjSpec::from_xml_string(&assets.read(&cell_path)?)
@@ -148,4 +155,87 @@ pub fn assemble(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<M
         velocity.set_to_velocity(physics.servo_kv[j]);
     }
     Ok(cell)
+}
+
+/// The compiled scene as the sound model sees it (`aurl_sound::SoundScene`): every body by its
+/// MuJoCo name and index, fixed where it is welded to the world, and every site, both at the
+/// model's reference state (`qpos0`). MuJoCo's `xmat` is the row-major body-to-world rotation
+/// the description asks for, and its contact positions are world positions, so the recorder's
+/// events need no conversion.
+pub fn sound_scene(model: &MjModel) -> SoundScene {
+    let mut data = MjData::new(model);
+    data.forward();
+    let name = |kind, i| model.id_to_name(kind, i).unwrap_or_default().to_string();
+    SoundScene {
+        bodies: (0..model.nbody() as usize)
+            .map(|b| SceneBody {
+                name: name(MjtObjBase::mjOBJ_BODY, b),
+                fixed: model.body_weldid()[b] == 0,
+                position: data.xpos()[b],
+                rotation: data.xmat()[b],
+            })
+            .collect(),
+        sites: (0..model.nsite() as usize)
+            .map(|s| SceneSite {
+                name: name(MjtObjBase::mjOBJ_SITE, s),
+                body: model.site_bodyid()[s] as usize,
+                position: data.site_xpos()[s],
+            })
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// The URDF agrees with the controller: at random joint angles, MuJoCo's flange (`tool0`) in
+    /// the URDF's `base` frame is where UR's DH kinematics put it, in position and orientation, so
+    /// that the poses RTDE reports and the model's are the same poses.
+    #[test]
+    fn the_urdf_s_flange_is_where_the_controller_computes_it() {
+        use aurl_gym::ur::{UR10_DH, flange_pose};
+        use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+        let spec = aurl_gym::TaskId::Swatting.spec();
+        let model = build(&spec, &Assets::Embedded, &Default::default()).unwrap();
+        let mut data = MjData::new(&model);
+        let id = |kind, name: &str| model.name_to_id(kind, name).unwrap();
+        let (base, flange) = (
+            id(MjtObjBase::mjOBJ_BODY, "base"),
+            id(MjtObjBase::mjOBJ_BODY, "tool0"),
+        );
+        let pose = |data: &MjData<&MjModel>, body: usize| {
+            let m = data.xmat()[body];
+            let r = Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(&m));
+            (
+                Vector3::from(data.xpos()[body]),
+                UnitQuaternion::from_rotation_matrix(&r),
+            )
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..20 {
+            let q: [f64; 6] =
+                std::array::from_fn(|_| rand::RngExt::random_range(&mut rng, -3.0..3.0));
+            for (j, name) in aurl_gym::JOINT_NAMES.iter().enumerate() {
+                let adr = model.jnt_qposadr()[id(MjtObjBase::mjOBJ_JOINT, name)] as usize;
+                data.qpos_mut()[adr] = q[j];
+            }
+            data.forward();
+            let ((pb, rb), (pf, rf)) = (pose(&data, base), pose(&data, flange));
+            let (position, rotation) = (rb.inverse() * (pf - pb), rb.inverse() * rf);
+            let dh = flange_pose(&UR10_DH, &q);
+            assert!(
+                (position - dh.translation.vector).norm() < 1e-6,
+                "q {q:?}: the URDF puts the flange at {position:?}, the DH kinematics at {:?}",
+                dh.translation.vector
+            );
+            assert!(
+                rotation.angle_to(&dh.rotation) < 1e-6,
+                "q {q:?}: the flange is turned {:.6} rad from the DH frame",
+                rotation.angle_to(&dh.rotation)
+            );
+        }
+    }
 }

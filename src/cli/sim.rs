@@ -4,7 +4,7 @@ use super::EpisodeArgs;
 use anyhow::Result;
 use aurl_gym::{Audio, ContactSummary, Episode, RobotBackend, TaskSpec, trajectory};
 use aurl_sim::SimBackend;
-use aurl_sim::StrikeBodies;
+use aurl_sound::StrikeBodies;
 use clap::Args;
 use serde::Serialize;
 use std::time::Instant;

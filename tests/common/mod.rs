@@ -1,7 +1,8 @@
 //! Helpers shared by the end-to-end tests.
 
 use aurl_gym::{Episode, Impact, RobotBackend, TaskSpec, trajectory};
-use aurl_sim::{Assets, SimBackend, StrikeBodies};
+use aurl_sim::{Assets, SimBackend};
+use aurl_sound::StrikeBodies;
 
 /// Resets for `seed` and executes `action`, panicking with the task, action and seed on error.
 pub fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> Episode {
@@ -16,7 +17,8 @@ pub fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64)
 
 /// The episode's strikes: its impacts on the bodies that the task's embedded sound file names.
 pub fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<Impact> {
-    let strikes = StrikeBodies::of(&Assets::Embedded, spec.id).expect("the sound files parse");
+    let strikes = StrikeBodies::of(|p| Assets::Embedded.read_text(p), spec.id)
+        .expect("the sound files parse");
     episode
         .contacts
         .as_ref()

@@ -7,21 +7,42 @@ use params::{Friction, Microphone as MicParams, Sensor, Striker, Structure as St
 const FS: f64 = 44100.0;
 const SAMPLES: usize = 44100;
 
-/// A 0.45 x 0.60 m plywood board (the swatting board) with microphones 0.28 m either side of
-/// its centre along y, and a loose ball.
-fn scene() -> MjModel {
-    MjModel::from_xml_string(
-        r#"<mujoco><worldbody>
-        <body name="plate"><geom type="box" size="0.225 0.30 0.006"/>
-          <site name="mic_a" pos="0 0.28 0.006"/><site name="mic_b" pos="0 -0.28 0.006"/></body>
-        <body name="ball" pos="0 0 0.2"><freejoint/><geom type="sphere" size="0.035" mass="0.04"/></body>
-        </worldbody></mujoco>"#,
+/// A 0.45 x 0.60 m plywood board (the swatting board) fixed at the world's origin, with
+/// microphones 0.28 m either side of its centre along y on its top, and a loose ball above it.
+fn scene() -> SoundScene {
+    const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let body = |name: &str, fixed, position| SceneBody {
+        name: name.into(),
+        fixed,
+        position,
+        rotation: IDENTITY,
+    };
+    let site = |name: &str, y| SceneSite {
+        name: name.into(),
+        body: 1,
+        position: [0.0, y, 0.006],
+    };
+    SoundScene {
+        bodies: vec![
+            body("world", true, [0.0; 3]),
+            body("plate", true, [0.0; 3]),
+            body("ball", false, [0.0, 0.0, 0.2]),
+        ],
+        sites: vec![site("mic_a", 0.28), site("mic_b", -0.28)],
+    }
+}
+
+/// An asset file by its path under `assets/ur10_urdf/`.
+fn asset(path: &str) -> std::io::Result<String> {
+    std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../assets/ur10_urdf")
+            .join(path),
     )
-    .unwrap()
 }
 
 fn params() -> SoundParams {
-    let mut p = SoundParams::load(&Assets::Embedded, TaskId::Swatting).unwrap();
+    let mut p = SoundParams::load(asset, TaskId::Swatting).unwrap();
     p.task = TaskSound {
         strikes: StrikeBodies(vec!["plate".into()]),
         sensor: Default::default(),

@@ -20,25 +20,50 @@
 //!   clipping.
 //!
 //! The parameters are data (`assets/ur10_urdf/sound/`), with units and sources there.
+//!
+//! Nothing here knows a physics engine: a backend describes its scene once ([`SoundScene`]:
+//! bodies, their poses at the reference state, the microphone sites) and hands over its
+//! contacts as `aurl_gym`'s [`ContactEvents`], in the frame conventions [`SoundScene`] states.
+//! The MuJoCo backend (`aurl-sim`) is one such backend.
 
 pub mod excitation;
 pub mod modal;
 pub mod params;
+mod scene;
 pub mod sensor;
 
-use crate::SimError;
-use crate::assets::Assets;
-use crate::contacts::to_body_frame;
+pub use params::{SoundParams, StrikeBodies};
+pub use scene::{SceneBody, SceneSite, SoundScene, to_body_frame};
+
 use aurl_gym::{Audio, ContactEvents, JointLog, TaskId};
 use excitation::{SurfaceProfile, half_sine_impulses, hertz_duration, reduced};
 use modal::{Drive, ModalBank, Mode, bending_group_speed, plate_kappa, plate_modes};
-use mujoco_rs::prelude::*;
-use params::{Material, SoundParams, StrikeBodies, StructureKind, TaskSound, matches};
+use params::{Material, StructureKind, TaskSound, matches};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
+use std::path::PathBuf;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum SoundError {
+    /// A parameter file that could not be read (`error` is the reader's own).
+    #[error("asset {}: {error}", path.display())]
+    Read {
+        path: PathBuf,
+        error: Box<dyn std::error::Error + Send + Sync>,
+    },
+    #[error("asset {}: {error}", path.display())]
+    Format {
+        path: PathBuf,
+        error: toml::de::Error,
+    },
+    /// Parameters, a scene or events the model cannot take, each named.
+    #[error("sound model: {0}")]
+    Invalid(String),
+}
 
 /// The microphone on a wall that joins a plate's edge hears the plate's motion near the joint:
 /// taken this far in from the edge, m (est.). A simply supported plate's edge itself does not
@@ -63,21 +88,32 @@ const SHARED: usize = usize::MAX;
 const ROBOT_BLOCK: usize = 32;
 
 impl SoundParams {
-    /// Reads the task's sound file with the shared sensor and materials.
-    pub fn load(assets: &Assets, task: TaskId) -> Result<Self, SimError> {
-        fn parse<T: serde::de::DeserializeOwned>(
-            assets: &Assets,
-            path: &str,
-        ) -> Result<T, SimError> {
-            toml::from_str(&assets.read(path)?).map_err(|e| SimError::Asset {
+    /// Reads the task's sound file with the shared sensor and materials, each by `read` (a
+    /// path relative to the asset directory, `assets/ur10_urdf/`, to its text).
+    pub fn load<E>(
+        read: impl Fn(&str) -> Result<String, E>,
+        task: TaskId,
+    ) -> Result<Self, SoundError>
+    where
+        E: Into<Box<dyn std::error::Error + Send + Sync>>,
+    {
+        let text = |path: &str| {
+            read(path).map_err(|e| SoundError::Read {
                 path: path.into(),
-                reason: e.to_string(),
+                error: e.into(),
+            })
+        };
+        fn parse<T: serde::de::DeserializeOwned>(path: &str, text: &str) -> Result<T, SoundError> {
+            toml::from_str(text).map_err(|error| SoundError::Format {
+                path: path.into(),
+                error,
             })
         }
-        let sensor: params::Sensor = parse(assets, "sound/sensor.toml")?;
-        let materials: BTreeMap<String, Material> = parse(assets, "sound/materials.toml")?;
-        let task_path = Assets::sound_path(task);
-        let task: TaskSound = parse(assets, &task_path)?;
+        let (sensor_path, materials_path) = ("sound/sensor.toml", "sound/materials.toml");
+        let task_path = task.sound_file();
+        let sensor: params::Sensor = parse(sensor_path, &text(sensor_path)?)?;
+        let materials: BTreeMap<String, Material> = parse(materials_path, &text(materials_path)?)?;
+        let task: TaskSound = parse(&task_path, &text(&task_path)?)?;
         Ok(SoundParams {
             sensor: task.sensor.apply(&sensor),
             materials,
@@ -87,9 +123,12 @@ impl SoundParams {
 }
 
 impl StrikeBodies {
-    /// The strikes of `task`, from its sound file.
-    pub fn of(assets: &Assets, task: TaskId) -> Result<Self, SimError> {
-        Ok(SoundParams::load(assets, task)?.task.strikes)
+    /// The strikes of `task`, from its sound file (`read` as for [`SoundParams::load`]).
+    pub fn of<E>(read: impl Fn(&str) -> Result<String, E>, task: TaskId) -> Result<Self, SoundError>
+    where
+        E: Into<Box<dyn std::error::Error + Send + Sync>>,
+    {
+        Ok(SoundParams::load(read, task)?.task.strikes)
     }
 }
 
@@ -228,11 +267,11 @@ pub struct Rendering {
     pub clipped: Vec<usize>,
 }
 
-fn sound_error(reason: impl Into<String>) -> SimError {
-    SimError::Sound(reason.into())
+fn sound_error(reason: impl Into<String>) -> SoundError {
+    SoundError::Invalid(reason.into())
 }
 
-fn axis_index(name: &str) -> Result<usize, SimError> {
+fn axis_index(name: &str) -> Result<usize, SoundError> {
     match name {
         "x" => Ok(0),
         "y" => Ok(1),
@@ -243,7 +282,7 @@ fn axis_index(name: &str) -> Result<usize, SimError> {
     }
 }
 
-fn positive(name: &str, value: f64) -> Result<f64, SimError> {
+fn positive(name: &str, value: f64) -> Result<f64, SoundError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
@@ -254,23 +293,22 @@ fn positive(name: &str, value: f64) -> Result<f64, SimError> {
 }
 
 impl SoundModel {
-    /// Binds `params` to `model`: every body, site and material they name must exist.
-    pub fn new(model: &MjModel, params: SoundParams, sample_rate: f64) -> Result<Self, SimError> {
-        let nbody = model.nbody() as usize;
-        let body_names: Vec<String> = (0..nbody)
-            .map(|b| {
-                model
-                    .id_to_name(MjtObjBase::mjOBJ_BODY, b)
-                    .unwrap_or_default()
-                    .to_string()
-            })
-            .collect();
-        let is_static: Vec<bool> = model.body_weldid().iter().map(|&w| w == 0).collect();
-        let mut data = MjData::new(model);
-        data.forward();
-        let body_pose: Vec<([f64; 3], [f64; 9])> = (0..nbody)
-            .map(|b| (data.xpos()[b], data.xmat()[b]))
-            .collect();
+    /// Binds `params` to `scene`: every body, site and material they name must exist.
+    pub fn new(
+        scene: &SoundScene,
+        params: SoundParams,
+        sample_rate: f64,
+    ) -> Result<Self, SoundError> {
+        let nbody = scene.bodies.len();
+        let body_names: Vec<String> = scene.bodies.iter().map(|b| b.name.clone()).collect();
+        let is_static: Vec<bool> = scene.bodies.iter().map(|b| b.fixed).collect();
+        let body_pose: Vec<([f64; 3], [f64; 9])> = (0..nbody).map(|b| scene.pose(b)).collect();
+        if let Some(site) = scene.sites.iter().find(|s| s.body >= nbody) {
+            return Err(sound_error(format!(
+                "site {:?} is on body {} of a scene of {nbody}",
+                site.name, site.body
+            )));
+        }
         let material = |name: &str| {
             params
                 .materials
@@ -460,12 +498,12 @@ impl SoundModel {
         let mut mics = Vec::new();
         for m in &params.task.microphones {
             let what = format!("microphone {:?}", m.site);
-            let site = model
-                .name_to_id(MjtObjBase::mjOBJ_SITE, &m.site)
+            let site = scene
+                .site(&m.site)
                 .ok_or_else(|| sound_error(format!("{what}: the scene has no such site")))?;
             let structure = structure_index(&m.structure, &what)?;
             let s = &structures[structure];
-            let local = to_body_frame(&body_pose[s.body], data.site_xpos()[site]);
+            let local = to_body_frame(&body_pose[s.body], site.position);
             let plate_point = s.plate_point(local, EDGE_INSET);
             let shapes = plate_point
                 .map(|(uv, _)| s.plate_shapes(uv))
@@ -474,7 +512,7 @@ impl SoundModel {
             let audible = (0..s.modes.len())
                 .filter(|&i| shapes.get(i).is_none_or(|v| v.abs() > 1e-4 * largest))
                 .collect();
-            let site_body = model.site_bodyid()[site] as usize;
+            let site_body = site.body;
             mics.push(Microphone {
                 site: m.site.clone(),
                 structure,
@@ -636,7 +674,7 @@ impl SoundModel {
         joints: &JointLog,
         samples: usize,
         rng: &mut ChaCha8Rng,
-    ) -> Result<Vec<Vec<f32>>, SimError> {
+    ) -> Result<Vec<Vec<f32>>, SoundError> {
         if events.bodies.len() != self.body_names.len()
             || events
                 .bodies
@@ -1052,7 +1090,7 @@ impl SoundModel {
         joints: &JointLog,
         samples: usize,
         seed: u64,
-    ) -> Result<Rendering, SimError> {
+    ) -> Result<Rendering, SoundError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let velocity = self.mic_velocity(events, joints, samples, &mut rng)?;
         let mut channels = velocity.clone();
@@ -1082,14 +1120,14 @@ impl SoundModel {
     }
 
     /// The sensor's linear part, fresh (zero state).
-    pub fn sensor_chain(&self) -> Result<sensor::SensorChain, SimError> {
+    pub fn sensor_chain(&self) -> Result<sensor::SensorChain, SoundError> {
         sensor::SensorChain::new(&self.params.sensor, self.sample_rate).map_err(sound_error)
     }
 }
 
 /// Refuses events holding a NaN or an infinity, naming the event and the field: they would
 /// otherwise turn the whole recording into NaN.
-fn check_finite(events: &ContactEvents) -> Result<(), SimError> {
+fn check_finite(events: &ContactEvents) -> Result<(), SoundError> {
     for (i, impact) in events.impacts.iter().enumerate() {
         let fields = [
             ("onset", impact.onset),
@@ -1127,7 +1165,7 @@ fn check_finite(events: &ContactEvents) -> Result<(), SimError> {
 /// FNV-1a of a text: the fixed seed of what is part of the scene (a surface's grain, a jingle's
 /// tuning stay the same from episode to episode, drawn from their names), and the hash that
 /// datasets record of parameters and scene files.
-pub(crate) fn fnv1a64(name: &str) -> u64 {
+pub fn fnv1a64(name: &str) -> u64 {
     // FNV-1a: stable across Rust versions and platforms, unlike std's hasher.
     name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
