@@ -207,3 +207,35 @@ fn a_dataset_says_the_rate_its_backend_records() {
     assert_eq!(metadata["backend_settings"]["scripted"], true);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The search checks its own settings: a population of one is refused before any episode
+/// runs, whoever calls it.
+#[test]
+fn the_search_refuses_settings_it_cannot_search_with_before_it_moves_the_robot() {
+    use aurl_learn::eval::EvalError;
+    use aurl_learn::eval::search::{SearchConfig, search_one};
+    use aurl_learn::record::Expected;
+    let spec = aurl_gym::TaskId::Swatting.spec();
+    let mut backend = Scripted::new(44_100, 44_100, None, Arc::new(AtomicUsize::new(0)));
+    let expected = Expected {
+        sample_rate: 44_100,
+        microphones: 2,
+        clip_samples: 44_100,
+    };
+    let desired = aurl_gym::Audio {
+        sample_rate: 44_100,
+        channel_names: vec!["a".into(), "b".into()],
+        channels: vec![vec![0.0; 44_100]; 2],
+    };
+    let config = SearchConfig {
+        budget: 8,
+        population: 1,
+        elite: 0.25,
+        seed: 0,
+    };
+    match search_one(&mut backend, &spec, &desired, &expected, &config, 0) {
+        Err(EvalError::Config(why)) => assert!(why.contains("population 1"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(backend.executed, 0);
+}

@@ -107,7 +107,9 @@ fn action_of(space: &Space, u: &[f64]) -> Vec<f64> {
     space.project(&x)
 }
 
-/// CEM for the action whose sound under `backend` is closest to `desired`.
+/// CEM for the action whose sound under `backend` is closest to `desired`. `config` is checked
+/// here (a population of one or an empty budget would find nothing, and a callers' plan may not
+/// have checked it).
 pub fn search_one<B: RobotBackend>(
     backend: &mut B,
     spec: &TaskSpec,
@@ -116,6 +118,7 @@ pub fn search_one<B: RobotBackend>(
     config: &SearchConfig,
     episode: usize,
 ) -> Result<Found, EvalError> {
+    config.check().map_err(EvalError::Config)?;
     let space = &spec.action_space;
     let dim = space.names.len();
     let stream = config.seed ^ SEARCH_STREAM;

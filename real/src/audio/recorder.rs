@@ -5,7 +5,7 @@
 
 use super::{AudioError, AudioSource, Stamp};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -102,6 +102,18 @@ pub struct Recorder {
     thread: Option<JoinHandle<()>>,
 }
 
+/// The recording, also where a panic poisoned its lock: the buffer then says the recording
+/// failed, which every reader reports (a clip refused with the reason, never a panic of the
+/// robot's thread).
+fn locked(buffer: &Mutex<Buffer>) -> MutexGuard<'_, Buffer> {
+    buffer.lock().unwrap_or_else(|poisoned| {
+        let mut b = poisoned.into_inner();
+        b.failed
+            .get_or_insert_with(|| "the recording's thread panicked while holding it".into());
+        b
+    })
+}
+
 impl Recorder {
     pub fn start(mut source: Box<dyn AudioSource>) -> Recorder {
         let rate = source.sample_rate();
@@ -120,11 +132,9 @@ impl Recorder {
                 while !stop.load(Ordering::Relaxed) {
                     match source.next_block(Duration::from_millis(50)) {
                         Ok(None) => {}
-                        Ok(Some(block)) => {
-                            push(&mut buffer.lock().expect("the recording"), block, rate, n)
-                        }
+                        Ok(Some(block)) => push(&mut locked(&buffer), block, rate, n),
                         Err(e) => {
-                            buffer.lock().expect("the recording").failed = Some(e.to_string());
+                            locked(&buffer).failed = Some(e.to_string());
                             return;
                         }
                     }
@@ -157,7 +167,7 @@ impl Recorder {
     /// takes the timeline from the latest block's stamp, so that a sound card's drift against
     /// the host never adds up over a session; after a gap, keeps nothing.
     pub fn restart(&self, keep_s: f64) -> Result<(), AudioError> {
-        let mut b = self.buffer.lock().expect("the recording");
+        let mut b = locked(&self.buffer);
         if let Some(why) = &b.failed {
             return Err(AudioError::Stopped(why.clone()));
         }
@@ -190,13 +200,13 @@ impl Recorder {
 
     /// The controller time from which audio is held, if any is.
     pub fn recorded_from(&self, clock: &ClockMap) -> Option<f64> {
-        let b = self.buffer.lock().expect("the recording");
+        let b = locked(&self.buffer);
         clock.controller_time(b.anchor?)
     }
 
     /// The controller time up to which audio has been recorded, if any has.
     pub fn recorded_until(&self, clock: &ClockMap) -> Option<f64> {
-        let b = self.buffer.lock().expect("the recording");
+        let b = locked(&self.buffer);
         let start = clock.controller_time(b.anchor?)?;
         Some(start + b.channels[0].len() as f64 / f64::from(self.rate))
     }
@@ -209,7 +219,7 @@ impl Recorder {
         start_s: f64,
         frames: usize,
     ) -> Result<Vec<Vec<f32>>, AudioError> {
-        let b = self.buffer.lock().expect("the recording");
+        let b = locked(&self.buffer);
         if let Some(why) = &b.failed {
             return Err(AudioError::Stopped(why.clone()));
         }
@@ -337,6 +347,36 @@ mod tests {
             r.clip(&clock, 9.9, 100),
             Err(AudioError::NotRecorded { .. })
         ));
+    }
+
+    /// A thread that panicked while holding the recording poisons its lock: the clip is then
+    /// refused, saying so, and nothing panics on the robot's side.
+    #[test]
+    fn a_poisoned_recording_refuses_its_clip_instead_of_panicking() {
+        let mut b = Buffer {
+            channels: vec![Vec::new(); 2],
+            ..Buffer::default()
+        };
+        push(&mut b, block(10.0, 1000, 0.5), 1000, 2);
+        let r = Recorder {
+            buffer: Arc::new(Mutex::new(b)),
+            rate: 1000,
+            names: vec!["a".into(), "b".into()],
+            describe: "test".into(),
+            stop: Arc::new(AtomicBool::new(true)),
+            thread: None,
+        };
+        let buffer = Arc::clone(&r.buffer);
+        let _ = std::thread::spawn(move || {
+            let _held = buffer.lock().unwrap();
+            panic!("the callback fails while holding the recording");
+        })
+        .join();
+        assert!(r.buffer.is_poisoned());
+        let clock = ClockMap::default();
+        let err = r.clip(&clock, 10.2, 100).unwrap_err().to_string();
+        assert!(err.contains("panicked"), "{err}");
+        assert!(r.restart(1.0).is_err());
     }
 
     #[test]

@@ -4,13 +4,14 @@
 //! input register with every package, so that the arm stops when this process dies or the
 //! link breaks.
 
+use super::RealError;
 use crate::audio::ClockMap;
 use crate::rtde::{ClientError, Received, Recipe, RtdeClient, Value};
 use aurl_gym::robot::JointVector;
 use std::collections::VecDeque;
 use std::net::TcpStream;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -99,7 +100,26 @@ pub(crate) struct Link {
     thread: Option<JoinHandle<()>>,
 }
 
+/// What a poisoned lock of the link means: the reader thread panicked while it held the log or
+/// the clock, so the link is gone (a broken link, which stops the arm, never a panic).
+const READER_PANICKED: &str = "the RTDE reader thread panicked; the link's log is lost";
+
 impl Link {
+    /// The RTDE log; a poisoned lock is a broken link.
+    pub(crate) fn log(&self) -> Result<MutexGuard<'_, Log>, RealError> {
+        self.log
+            .lock()
+            .map_err(|_| RealError::Link(READER_PANICKED.into()))
+    }
+
+    /// The controller-to-host clock map as it is now; a poisoned lock is a broken link.
+    pub(crate) fn clock(&self) -> Result<ClockMap, RealError> {
+        self.clock
+            .lock()
+            .map(|c| c.clone())
+            .map_err(|_| RealError::Link(READER_PANICKED.into()))
+    }
+
     /// Sets up the recipes on `client`, starts streaming and the reader.
     pub(crate) fn start(
         mut client: RtdeClient<TcpStream>,
@@ -137,7 +157,10 @@ fn read(
     stop: &AtomicBool,
 ) {
     let mut beat: i32 = 0;
-    let fail = |why: String| log.lock().expect("the RTDE log").error = Some(why);
+    // The reader is the locks' one writer: it recovers a poisoned lock's data (only a panic of
+    // its own poisons them, and then it is no longer running).
+    let log_of = || log.lock().unwrap_or_else(PoisonError::into_inner);
+    let fail = |why: String| log_of().error = Some(why);
     while !stop.load(Ordering::Relaxed) {
         match client.receive() {
             Ok(Received::Data(values)) => {
@@ -146,9 +169,12 @@ fn read(
                     Ok(s) => s,
                     Err(why) => return fail(format!("malformed RTDE state: {why}")),
                 };
-                clock.lock().expect("the clock").observe(state.t, arrival);
+                clock
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .observe(state.t, arrival);
                 {
-                    let mut l = log.lock().expect("the RTDE log");
+                    let mut l = log_of();
                     l.last_arrival = Some(arrival);
                     // A package the controller sent twice, or out of order, is not a new state.
                     if l.states.back().is_none_or(|b| state.t > b.t) {

@@ -200,13 +200,7 @@ impl RealBackend {
 
     /// The controller's latest state.
     pub fn state(&self) -> Option<State> {
-        self.link
-            .log
-            .lock()
-            .expect("the RTDE log")
-            .states
-            .back()
-            .copied()
+        self.link.log().ok()?.states.back().copied()
     }
 
     /// The sound card's recording.
@@ -220,7 +214,7 @@ impl RealBackend {
         let start = Instant::now();
         loop {
             let (latest, error) = {
-                let l = self.link.log.lock().expect("the RTDE log");
+                let l = self.link.log()?;
                 (l.states.back().copied(), l.error.clone())
             };
             if let Some(why) = error {
@@ -249,7 +243,7 @@ impl RealBackend {
         let start = Instant::now();
         loop {
             let (latest, error, last) = {
-                let l = self.link.log.lock().expect("the RTDE log");
+                let l = self.link.log()?;
                 (l.states.back().copied(), l.error.clone(), l.last_arrival)
             };
             if let Some(why) = error {
@@ -297,9 +291,9 @@ impl RealBackend {
     }
 
     /// The states from controller time `from` on.
-    fn states_since(&self, from: f64) -> Vec<State> {
-        let l = self.link.log.lock().expect("the RTDE log");
-        l.states.iter().filter(|s| s.t >= from).copied().collect()
+    fn states_since(&self, from: f64) -> Result<Vec<State>, RealError> {
+        let l = self.link.log()?;
+        Ok(l.states.iter().filter(|s| s.t >= from).copied().collect())
     }
 
     /// The latest state, if the arm may move: running, and on an e-Series in remote control
@@ -486,7 +480,7 @@ impl RobotBackend for RealBackend {
         // nothing (a gap, a fresh card), motion waits until the card holds that much.
         let waited = Instant::now();
         loop {
-            let clock = self.link.clock.lock().expect("the clock").clone();
+            let clock = self.link.clock()?;
             let held = self
                 .recorder
                 .recorded_from(&clock)
@@ -520,8 +514,11 @@ impl RobotBackend for RealBackend {
         };
         // It began after the last package that showed the arm at rest: a late first package
         // (a busy host) is placed by the speed it shows, within that bound.
-        let at_rest = self
-            .states_since(before.t)
+        let since = match self.states_since(before.t) {
+            Ok(states) => states,
+            Err(e) => return Err(self.stopped("the episode", e)),
+        };
+        let at_rest = since
             .iter()
             .filter(|s| s.t < first.t)
             .map(|s| s.t)
@@ -560,7 +557,10 @@ impl RobotBackend for RealBackend {
         // The sound card delivers in blocks: wait for the one that holds the clip's end.
         let waited = Instant::now();
         loop {
-            let clock = self.link.clock.lock().expect("the clock").clone();
+            let clock = match self.link.clock() {
+                Ok(clock) => clock,
+                Err(e) => return Err(self.stopped("the episode's recording", e)),
+            };
             if self
                 .recorder
                 .recorded_until(&clock)
@@ -579,9 +579,9 @@ impl RobotBackend for RealBackend {
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        let clock = self.link.clock.lock().expect("the clock").clone();
+        let clock = self.link.clock()?;
         let channels = self.recorder.clip(&clock, rec_start, frames)?;
-        let states = self.states_since(rec_start);
+        let states = self.states_since(rec_start)?;
         let samples: Vec<JointSample> = states
             .iter()
             .filter(|s| s.t < clip_end)
