@@ -2,8 +2,6 @@
 //! layer over the crates, in a file of its own under `cli/`.
 
 mod cli;
-mod protocol;
-mod report;
 mod twin;
 
 use anyhow::Result;

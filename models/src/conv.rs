@@ -14,7 +14,7 @@
 //! kernels). Stacked columns cost memory, though, which autodiff keeps for the backward pass
 //! (burn's lowering rebuilds its own); so from [`BURN_FROM_POSITIONS`] positions per sample,
 //! where burn's products are wide enough, burn's convolution runs instead (measured: a higher
-//! threshold was no faster and took a fifth more memory).
+//! threshold is no faster and takes a fifth more memory).
 //!
 //! On libtorch the encoder calls `conv2d` throughout, which is libtorch's own convolution
 //! (oneDNN on the CPU, cuDNN on CUDA): on the CPU it beats the taps (see [`taps_pay_on`]).

@@ -8,8 +8,9 @@
 //! ([`COMPRESSED_FRACTION`]) and the force has stopped falling, the pair separates, or
 //! [`IMPACT_WINDOW`] has passed. What the pair carries after that is the load of a body at
 //! rest or pressed (a shaft bent onto the board, a ball held by its taut rope), not momentum the
-//! impact exchanged: counted in the impact, it made impulses of 5-40 times the 2 m v bound.
-//! Whatever remains of a run of at least [`SUSTAINED_MIN_STEPS`] steps is a sustained contact.
+//! impact exchanged: counted in the impact, it would make impulses of 5-40 times the 2 m v
+//! bound. Whatever remains of a run of at least [`SUSTAINED_MIN_STEPS`] steps is a sustained
+//! contact.
 
 use aurl_gym::{ContactEvents, ContactSample, Impact, SustainedContact};
 use aurl_sound::to_body_frame;

@@ -3,8 +3,14 @@
 //! command's module says which of its flags a configuration sets), so that the printed line
 //! and the flags cannot drift apart (their tests parse the lines back).
 
+use aurl_learn::collect::Plan;
+use aurl_learn::eval::rollout::RolloutPlan;
+use aurl_learn::eval::search::SearchPlan;
+use aurl_learn::train::run::config::PretrainConfig;
+use aurl_learn::train::run::evaluate::EvalConfig;
+use aurl_pipeline::protocol::StageCommands;
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// An `aurl` command line, word by word.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -70,6 +76,35 @@ impl std::fmt::Display for CommandLine {
     }
 }
 
+/// The protocol's stages in `aurl`'s words, each written by the module whose parser reads it.
+pub struct AurlCommands;
+
+impl StageCommands for AurlCommands {
+    fn collect(&self, plan: &Plan, out: &Path) -> String {
+        super::collect::command_line(plan, out).to_string()
+    }
+
+    fn split(&self, dataset: &Path, test_actions: usize, seed: u64) -> String {
+        super::dataset::split_command_line(dataset, test_actions, seed).to_string()
+    }
+
+    fn pretrain(&self, config: &PretrainConfig, run: &Path) -> String {
+        super::pretrain::command_line(config, run).to_string()
+    }
+
+    fn evaluate(&self, config: &EvalConfig, out: &Path) -> String {
+        super::evaluate::command_line(config, out).to_string()
+    }
+
+    fn search(&self, plan: &SearchPlan) -> String {
+        super::search::command_line(plan).to_string()
+    }
+
+    fn rollout(&self, plan: &RolloutPlan, methods: &[(String, PathBuf)]) -> String {
+        super::rollout::command_line(plan, methods).to_string()
+    }
+}
+
 /// A setting's name as its flag takes it: the kebab-case name its serde form has (each of
 /// these types parses the same names).
 pub fn kebab<T: Serialize>(value: &T) -> String {
@@ -108,5 +143,51 @@ mod tests {
             "aurl probe --run '/runs/my run' --batch 64 --finetune"
         );
         assert_eq!(kebab(&aurl_learn::train::views::Variant::Aa), "aa");
+    }
+
+    /// What the report prints beside each training stage makes that stage's configuration:
+    /// parsed by the commands' own parsers, at both scales, for every pretraining, row and
+    /// data size.
+    #[test]
+    fn each_training_stages_command_parses_back_to_its_configuration() {
+        use super::super::evaluate::{BaselineArgs, ProbeArgs, SupervisedArgs};
+        use super::super::pretrain::PretrainArgs;
+        use aurl_pipeline::protocol::{Protocol, Scale};
+        let root =
+            std::env::temp_dir().join(format!("aurl-protocol-commands-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(root.join("shaking data")).unwrap();
+        let root = std::fs::canonicalize(&root).unwrap();
+        let data = root.join("shaking data");
+        let run_dir = |name: &str| {
+            let dir = root.join(name);
+            std::fs::create_dir_all(&dir).unwrap();
+            dir
+        };
+        for scale in [Scale::Demo, Scale::Paper] {
+            let protocol = Protocol::of(scale).checked().unwrap();
+            let (pretrainings, evaluations) =
+                protocol.training_configs("shaking", &data, 2, &run_dir);
+            assert_eq!(
+                pretrainings.len(),
+                protocol.variants.len() + protocol.beyond.len()
+            );
+            for config in pretrainings {
+                let line = super::super::pretrain::command_line(&config, &root.join("run"));
+                let args: PretrainArgs = parse(&line, 1);
+                assert_eq!(args.config().unwrap(), config, "{line}");
+            }
+            for config in evaluations {
+                let line = super::super::evaluate::command_line(&config, &root.join("out"));
+                let parsed = match line.words()[1].as_str() {
+                    "probe" => parse::<ProbeArgs>(&line, 1).config(),
+                    "supervised" => parse::<SupervisedArgs>(&line, 1).config(),
+                    "baseline" => parse::<BaselineArgs>(&line, 1).config(),
+                    other => panic!("{line}: {other}"),
+                };
+                assert_eq!(parsed.unwrap(), config, "{line}");
+            }
+        }
+        let _ = std::fs::remove_dir_all(&root);
     }
 }

@@ -5,8 +5,8 @@
 
 use super::device::DeviceArgs;
 use super::reproduce::execute;
-use crate::protocol::{Protocol, Scale};
 use anyhow::Result;
+use aurl_pipeline::protocol::{Protocol, Scale};
 use clap::Args;
 use std::path::PathBuf;
 

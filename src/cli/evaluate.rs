@@ -3,13 +3,13 @@
 
 use super::command_line::{CommandLine, kebab};
 use super::device::DeviceArgs;
-use super::plot::plot_training_curve;
 use super::pretrain::absolute;
 use anyhow::{Context, Result, bail};
 use aurl_learn::features::PRESETS;
 use aurl_learn::train::run::RunDir;
 use aurl_learn::train::run::config::{CropSize, PretrainConfig};
 use aurl_learn::train::run::evaluate::{EvalConfig, Method, evaluate};
+use aurl_pipeline::plot::plot_training_curve;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};

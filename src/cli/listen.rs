@@ -2,10 +2,10 @@
 //! and spectrogram.
 
 use super::EpisodeArgs;
-use super::plot::plot_audio;
 use super::sim::simulate;
 use anyhow::{Context, Result};
 use aurl_gym::{WavFormat, write_wav};
+use aurl_pipeline::plot::plot_audio;
 use aurl_sim::SimBackend;
 use clap::Args;
 use std::path::PathBuf;

@@ -9,7 +9,6 @@ pub mod evaluate;
 pub mod features;
 pub mod listen;
 pub mod model;
-pub mod plot;
 pub mod predict;
 pub mod pretrain;
 pub mod progress;

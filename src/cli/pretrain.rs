@@ -3,7 +3,6 @@
 
 use super::command_line::{CommandLine, kebab};
 use super::device::DeviceArgs;
-use super::plot::plot_pretraining_curve;
 use anyhow::{Context, Result};
 use aurl_learn::features::PRESETS;
 use aurl_learn::train::ema::DecaySchedule;
@@ -13,6 +12,7 @@ use aurl_learn::train::run::pretrain::PretrainRun;
 use aurl_learn::train::run::{PretrainConfig, RunDir};
 use aurl_learn::train::views::{Boxes, Variant};
 use aurl_models::Representation;
+use aurl_pipeline::plot::plot_pretraining_curve;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};

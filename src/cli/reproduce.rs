@@ -3,10 +3,13 @@
 //! tables, the figure and the report; every stage cached, so a killed or changed run redoes
 //! only what is missing or changed.
 
+use super::command_line::AurlCommands;
 use super::device::DeviceArgs;
-use crate::protocol::{Protocol, Scale, rates};
 use anyhow::{Context, Result};
 use aurl_learn::dataset::limits;
+use aurl_pipeline::protocol::{Protocol, Scale, rates};
+use aurl_pipeline::report;
+use aurl_sim::{SimBackend, SimConfig};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -69,7 +72,7 @@ pub fn print_plan(protocol: &Protocol, device: &str) -> Result<()> {
             w.kind, w.stages, w.episodes, w.training_clips
         );
     }
-    let sum = |f: fn(&crate::protocol::Work) -> usize| {
+    let sum = |f: fn(&aurl_pipeline::protocol::Work) -> usize| {
         work.iter().fold(0usize, |t, w| t.saturating_add(f(w)))
     };
     println!(
@@ -116,16 +119,22 @@ pub fn execute(protocol: &Protocol, out: &Path, device: &DeviceArgs, jobs: usize
     let protocol = &protocol.checked()?;
     limits::within("--jobs", jobs, 1, limits::MAX_JOBS).map_err(anyhow::Error::msg)?;
     let device = device.device()?;
-    let outcome = crate::protocol::run(protocol, out, &device, jobs)?;
+    let simulator = SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    };
+    let make_backend = || Ok(SimBackend::new(simulator.clone()));
+    let outcome =
+        aurl_pipeline::protocol::run(protocol, out, &device, jobs, &make_backend, &AurlCommands)?;
     // As a user types it: `aurl`, whatever path the binary was started by.
     let command = std::iter::once("aurl".to_string())
         .chain(std::env::args().skip(1))
         .collect::<Vec<_>>()
         .join(" ");
-    let page = crate::report::write(&outcome, &command)?;
+    let page = report::write(&outcome, &command)?;
     println!("{}", outcome.table_1.to_markdown());
     println!("{}", outcome.table_2.to_markdown());
-    for f in crate::report::findings(&outcome) {
+    for f in report::findings(&outcome) {
         println!(
             "- {}: {} ({})",
             f.claim,

@@ -3,7 +3,7 @@
 //! encoder sees mostly zero padding on a 4 x 14 crop and real values on a 16 x 113 clip, so
 //! its outputs' variance on whole clips is several times the stored running variance, and the
 //! mismatch compounds over the encoder's sixteen convolutions: measured on a width-0.125
-//! encoder pretrained here, whole clips came out of the encoder about 1 000 times larger in
+//! encoder pretrained by aurl, whole clips came out of the encoder about 1 000 times larger in
 //! inference mode than in training mode, and a linear probe on them did worse than Random.
 //! (The reference code's probe hides this by leaving BatchNorm in training mode, so that the
 //! statistics drift towards the probe's inputs while it trains.)

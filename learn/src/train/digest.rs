@@ -4,7 +4,7 @@
 //! safetensors checks its header's offsets and shapes but nothing of the values: 200 flipped
 //! bytes in a model's weights load without a word and move its results. The digests catch
 //! that, and also a damaged `state.json` or `model.json` whose JSON still parses. A directory
-//! written before digests were kept has no `digests.json`; it is read as before, unverified.
+//! without `digests.json` (older versions of aurl wrote none) is read unverified.
 
 use crate::dataset::sha256_hex;
 use serde::{Deserialize, Serialize};

@@ -6,7 +6,7 @@
 //! remake the numbers. The page and everything it shows sit in one folder (`media/` beside
 //! it), so the folder can be copied or served as it is; it loads nothing from the network.
 
-use crate::cli::plot::plot_audio;
+use crate::plot::plot_audio;
 use crate::protocol::{Outcome, SEARCH_LABEL};
 use anyhow::{Context, Result};
 use aurl_learn::eval::tables::Table;
@@ -466,7 +466,10 @@ mod tests {
             cells: BTreeMap::new(),
             paper: vec![],
         };
-        let split = crate::cli::dataset::split_command_line(&root.join("shaking/data"), 8, 42);
+        let split = format!(
+            "aurl dataset split {} --test-actions 8 --seed 42",
+            shlex::try_quote(&root.join("shaking/data").display().to_string()).unwrap()
+        );
         let command = format!(
             "aurl reproduce --out {}",
             shlex::try_quote(&root.display().to_string()).unwrap()

@@ -73,8 +73,8 @@ impl Protocol {
             .tasks
             .iter()
             .map(|t| {
-                crate::cli::parse_task(t)
-                    .map(|s| s.name.to_string())
+                t.parse::<aurl_gym::TaskId>()
+                    .map(|id| id.name().to_string())
                     .map_err(|e| anyhow!("tasks = {:?}: {e}", self.tasks))
             })
             .collect::<Result<_>>()?;
