@@ -7,9 +7,9 @@
 //! it), so the folder can be copied or served as it is; it loads nothing from the network.
 
 use crate::plot::plot_audio;
-use crate::protocol::{Outcome, SEARCH_LABEL};
+use crate::protocol::Outcome;
 use anyhow::{Context, Result};
-use aurl_learn::eval::tables::Table;
+use aurl_learn::eval::tables::{Table, label};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -71,14 +71,14 @@ pub fn findings(outcome: &Outcome) -> Vec<Finding> {
     let mut out = Vec::new();
     let (t1, t2) = (&outcome.table_1, &outcome.table_2);
     for task in &t1.tasks {
-        if let (Some(a), Some(s)) = (cell(t1, "AuRL", task), cell(t1, "Sup", task)) {
+        if let (Some(a), Some(s)) = (cell(t1, label::AURL, task), cell(t1, label::SUP, task)) {
             out.push(Finding {
                 claim: format!("{task}: AuRL's test MSE below Sup's"),
                 holds: a < s,
                 numbers: format!("AuRL {a:.3}, Sup {s:.3}"),
             });
         }
-        if let (Some(a), Some(s)) = (cell(t1, "Sup+Aug", task), cell(t1, "Sup", task)) {
+        if let (Some(a), Some(s)) = (cell(t1, label::SUP_AUG, task), cell(t1, label::SUP, task)) {
             out.push(Finding {
                 claim: format!("{task}: Sup+Aug's test MSE above Sup's"),
                 holds: a > s,
@@ -87,7 +87,7 @@ pub fn findings(outcome: &Outcome) -> Vec<Finding> {
         }
         if let Some(series) = outcome.scaling.get(task) {
             let of = |label: &str| series.iter().find(|s| s.label == label);
-            if let (Some(a), Some(s)) = (of("AuRL"), of("Sup"))
+            if let (Some(a), Some(s)) = (of(label::AURL), of(label::SUP))
                 && a.points.len() >= 2
                 && a.points.len() == s.points.len()
             {
@@ -108,7 +108,7 @@ pub fn findings(outcome: &Outcome) -> Vec<Finding> {
                 });
             }
         }
-        if let (Some(a), Some(s)) = (cell(t2, "AuRL", task), cell(t2, "Sup", task)) {
+        if let (Some(a), Some(s)) = (cell(t2, label::AURL, task), cell(t2, label::SUP, task)) {
             out.push(Finding {
                 claim: format!("{task}: AuRL's rollouts closer to the desired sound than Sup's"),
                 holds: a < s,
@@ -217,7 +217,9 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
     html.push_str("</ul>\n");
     let _ = writeln!(
         html,
-        "<p>{SEARCH_LABEL} is beyond the paper: the cross-entropy method's closest-sounding simulated action for each desired sound, an upper bound only a simulator allows. Truth (a repeat) rolls out each recording's own action: it checks the scale of Table 2, on which a repeat scores 0.</p>"
+        "<p>{} is beyond the paper: the cross-entropy method's closest-sounding simulated action for each desired sound, an upper bound only a simulator allows. {} rolls out each recording's own action: it checks the scale of Table 2, on which a repeat scores 0.</p>",
+        label::SEARCH,
+        label::TRUTH
     );
 
     for (t, name) in [(&outcome.table_1, "table-1"), (&outcome.table_2, "table-2")] {

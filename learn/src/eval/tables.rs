@@ -24,31 +24,51 @@ pub const PAPER_TASKS: [TaskId; 5] = [
     TaskId::StrikingVertical,
 ];
 
+/// The tables' row labels: the paper's names of its methods, and of the rows beside them. The
+/// one spelling of each, which the paper's figures, the protocol's rows and the report's
+/// findings all use.
+pub mod label {
+    pub const RANDOM: &str = "Random";
+    pub const ORACLE: &str = "Oracle";
+    pub const SUP: &str = "Sup";
+    pub const SUP_AUG: &str = "Sup+Aug";
+    pub const PRETRAINED_AUDIO: &str = "Pre. audio";
+    pub const PRETRAINED_VIDEO: &str = "Pre. video";
+    pub const AURL: &str = "AuRL";
+    pub const AURL_ACT: &str = "AuRL+Act";
+    pub const AURL_AA: &str = "AuRL+AA";
+    pub const AURL_ALL: &str = "AuRL+All";
+    /// The search's rows, marked as not the paper's.
+    pub const SEARCH: &str = "Search (sim. only)";
+    /// Table 2's check of its scale: each recording's own action rolled out again.
+    pub const TRUTH: &str = "Truth (a repeat)";
+}
+
 /// One paper figure per task of [`PAPER_TASKS`], in its order.
 type PerTask = [f64; PAPER_TASKS.len()];
 
 /// The paper's Table 1 on the real robot (MSE, normalised units), per method.
 pub const PAPER_TABLE_1: [(&str, PerTask); 10] = [
-    ("Random", [2.36, 2.61, 0.67, 1.10, 1.06]),
-    ("Oracle", [0.07, 0.07, 0.06, 0.31, 0.32]),
-    ("Sup", [0.25, 0.28, 0.09, 0.59, 0.45]),
-    ("Sup+Aug", [2.37, 2.19, 0.27, 0.76, 0.58]),
-    ("Pre. audio", [3.10, 4.19, 0.25, 0.65, 0.53]),
-    ("Pre. video", [2.30, 3.05, 0.05, 0.52, 0.48]),
-    ("AuRL", [0.12, 0.22, 0.02, 0.53, 0.39]),
-    ("AuRL+Act", [0.12, 0.23, 0.02, 0.58, 0.41]),
-    ("AuRL+AA", [0.14, 0.26, 0.01, 0.54, 0.38]),
-    ("AuRL+All", [0.12, 0.15, 0.01, 0.60, 0.43]),
+    (label::RANDOM, [2.36, 2.61, 0.67, 1.10, 1.06]),
+    (label::ORACLE, [0.07, 0.07, 0.06, 0.31, 0.32]),
+    (label::SUP, [0.25, 0.28, 0.09, 0.59, 0.45]),
+    (label::SUP_AUG, [2.37, 2.19, 0.27, 0.76, 0.58]),
+    (label::PRETRAINED_AUDIO, [3.10, 4.19, 0.25, 0.65, 0.53]),
+    (label::PRETRAINED_VIDEO, [2.30, 3.05, 0.05, 0.52, 0.48]),
+    (label::AURL, [0.12, 0.22, 0.02, 0.53, 0.39]),
+    (label::AURL_ACT, [0.12, 0.23, 0.02, 0.58, 0.41]),
+    (label::AURL_AA, [0.14, 0.26, 0.01, 0.54, 0.38]),
+    (label::AURL_ALL, [0.12, 0.15, 0.01, 0.60, 0.43]),
 ];
 
 /// The paper's Table 2 on the real robot (normalised DTW of rollouts).
 pub const PAPER_TABLE_2: [(&str, PerTask); 6] = [
-    ("Random", [4.95, 8.33, 7.12, 6.05, 3.36]),
-    ("Oracle", [1.07, 7.61, 4.47, 3.24, 1.85]),
-    ("Sup", [1.10, 7.67, 5.86, 2.43, 2.53]),
-    ("Sup+Aug", [6.51, 8.22, 5.80, 3.81, 2.37]),
-    ("AuRL", [0.96, 7.76, 5.23, 2.35, 2.05]),
-    ("AuRL+AA", [0.97, 7.68, 4.98, 2.18, 2.13]),
+    (label::RANDOM, [4.95, 8.33, 7.12, 6.05, 3.36]),
+    (label::ORACLE, [1.07, 7.61, 4.47, 3.24, 1.85]),
+    (label::SUP, [1.10, 7.67, 5.86, 2.43, 2.53]),
+    (label::SUP_AUG, [6.51, 8.22, 5.80, 3.81, 2.37]),
+    (label::AURL, [0.96, 7.76, 5.23, 2.35, 2.05]),
+    (label::AURL_AA, [0.97, 7.68, 4.98, 2.18, 2.13]),
 ];
 
 /// One method's figure on one task at one seed, and the file it comes from.

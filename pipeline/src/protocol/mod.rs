@@ -21,7 +21,7 @@ use aurl_learn::collect::{Plan, collect};
 use aurl_learn::dataset::{Shard, split};
 use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
 use aurl_learn::eval::search::{SearchConfig, SearchPlan, search};
-use aurl_learn::eval::tables::{Entry, PAPER_TASKS, Table, table_1, table_2};
+use aurl_learn::eval::tables::{Entry, PAPER_TASKS, Table, label, table_1, table_2};
 use aurl_learn::train::method::SslMethod;
 use aurl_learn::train::run::RunDir;
 use aurl_learn::train::run::config::{CropSize, PretrainConfig};
@@ -172,14 +172,14 @@ enum Row {
 impl Row {
     fn label(self) -> String {
         match self {
-            Row::Random => "Random".into(),
-            Row::Oracle => "Oracle".into(),
-            Row::Sup => "Sup".into(),
-            Row::SupAug => "Sup+Aug".into(),
-            Row::Aurl(Variant::Aurl) => "AuRL".into(),
-            Row::Aurl(Variant::Act) => "AuRL+Act".into(),
-            Row::Aurl(Variant::Aa) => "AuRL+AA".into(),
-            Row::Aurl(Variant::All) => "AuRL+All".into(),
+            Row::Random => label::RANDOM.into(),
+            Row::Oracle => label::ORACLE.into(),
+            Row::Sup => label::SUP.into(),
+            Row::SupAug => label::SUP_AUG.into(),
+            Row::Aurl(Variant::Aurl) => label::AURL.into(),
+            Row::Aurl(Variant::Act) => label::AURL_ACT.into(),
+            Row::Aurl(Variant::Aa) => label::AURL_AA.into(),
+            Row::Aurl(Variant::All) => label::AURL_ALL.into(),
             Row::Beyond(method) => format!("{} (beyond the paper)", method.label()),
         }
     }
@@ -224,9 +224,6 @@ const RESULTS_REVISION: u32 = 2;
 
 /// The produced sounds the protocol's rollouts keep per method: the report shows three.
 pub const KEPT_SOUNDS: usize = 5;
-
-/// The label of the search's rows, marked as not the paper's.
-pub const SEARCH_LABEL: &str = "Search (sim. only)";
 
 /// The command line that remakes each kind of stage by hand, as its caller's command-line tool
 /// spells it: a stage records it, and the report prints it beside the stage. The `aurl`
@@ -656,7 +653,7 @@ impl Run<'_> {
             // pass its one figure off as a spread over seeds of zero.
             entries_1.push(Entry {
                 task: task.clone(),
-                method: SEARCH_LABEL.into(),
+                method: label::SEARCH.into(),
                 seed: protocol.seeds[0],
                 file: stage.dir.join("predictions.csv"),
                 rollout_method: None,
@@ -750,14 +747,14 @@ impl Run<'_> {
                 if seed == protocol.seeds[0] {
                     entries_2.push(Entry {
                         task: task.clone(),
-                        method: SEARCH_LABEL.into(),
+                        method: label::SEARCH.into(),
                         seed,
                         file: file.clone(),
                         rollout_method: Some("search".into()),
                     });
                     entries_2.push(Entry {
                         task: task.clone(),
-                        method: "Truth (a repeat)".into(),
+                        method: label::TRUTH.into(),
                         seed,
                         file,
                         rollout_method: Some(aurl_learn::eval::rollout::TRUTH.into()),
@@ -961,7 +958,7 @@ fn scaling_figures(
             .train_actions
             .len();
         let mut series = Vec::new();
-        for label in ["AuRL", "Sup", "Sup+Aug"] {
+        for label in [label::AURL, label::SUP, label::SUP_AUG] {
             let mut line = Vec::new();
             for &n in &protocol.scaling_sizes {
                 let Some(files) = points.get(&(task.clone(), label.to_string(), n)) else {
