@@ -486,7 +486,7 @@ fn absurd_requests_fail_at_once_naming_the_option() {
         d,
     ]);
     assert_fails_naming(&out, "--repeats", &["--repeats = 9223372036854775807"]);
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/aurl/rattling");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/aurl/rattling");
     let out = aurl([
         "dataset",
         "import-aurl",

@@ -26,7 +26,7 @@ fn text(o: &Output) -> String {
 fn dataset(name: &str, extra: &[&str]) -> PathBuf {
     let dir = scratch(name);
     let src =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/aurl/striking-horizontal");
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/aurl/striking-horizontal");
     let out = Command::new(AURL)
         .args(["dataset", "import-aurl"])
         .arg(src)

@@ -1,5 +1,5 @@
 //! `aurl dataset import-aurl` on trees in the public AuRL layout that PyTorch wrote
-//! (`learn/tests/fixtures/make_aurl_fixture.py`, committed): actions exactly, repeats grouped,
+//! (`data/tests/fixtures/make_aurl_fixture.py`, committed): actions exactly, repeats grouped,
 //! the recording's first channels sample for sample, damage refused by folder before anything
 //! is written, and a resumed import ending with the same bytes.
 
@@ -12,7 +12,7 @@ use std::process::{Command, Output};
 const AURL: &str = env!("CARGO_BIN_EXE_aurl");
 
 fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/aurl")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/aurl")
 }
 
 fn scratch(name: &str) -> PathBuf {

@@ -1,4 +1,4 @@
-//! Hostile `params.pt` files (written by `learn/tests/fixtures/make_hostile_params.py` with
+//! Hostile `params.pt` files (written by `data/tests/fixtures/make_hostile_params.py` with
 //! plain `pickle` opcodes and `zipfile`, committed): each is refused as a damaged sample of its
 //! folder, within a memory and CPU limit the test sets, and `--skip-damaged` imports the rest.
 
@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn hostile_tree() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/hostile")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/hostile")
 }
 
 fn expected() -> serde_json::Value {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/hostile.json");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/hostile.json");
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 

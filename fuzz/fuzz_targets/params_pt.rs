@@ -1,6 +1,6 @@
 //! The `params.pt` reader on arbitrary bytes: an error or a tensor, never a panic, an abort or
 //! an allocation beyond its bounds. Seed it with the fixtures:
-//! `cargo +nightly fuzz run params_pt ../learn/tests/fixtures/aurl ../learn/tests/fixtures/hostile`
+//! `cargo +nightly fuzz run params_pt ../data/tests/fixtures/aurl ../data/tests/fixtures/hostile`
 //! reads every file under them as a starting input.
 
 #![no_main]

@@ -106,7 +106,7 @@ pub fn copy_tree(from: &Path, to: &Path) {
 pub fn fixture(task: &str, name: &str) -> PathBuf {
     let dir = scratch("fixture", name);
     let src = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("learn/tests/fixtures/aurl")
+        .join("data/tests/fixtures/aurl")
         .join(task);
     for args in [
         vec![

@@ -1,6 +1,7 @@
-//! The data side of learning: everything from the robot's episodes to the tensors training
-//! reads, none of it needing automatic differentiation (so it builds and runs without burn's
-//! autodiff, and the collector runs where no model does).
+//! aurl-data: the data side of learning, everything from the robot's episodes to the arrays
+//! training reads. It does not depend on burn, so a robot's computer that only collects builds
+//! this crate and a backend (`aurl-real`), not the training stack; `aurl-learn` re-exports
+//! every module under the same names.
 //!
 //! - [`collect`]: draws unique actions and records their repeats into a dataset, resumably.
 //! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.
@@ -24,4 +25,4 @@ pub mod record;
 pub mod recording;
 pub mod similarity;
 pub mod torchfile;
-pub(crate) mod workers;
+pub mod workers;

@@ -3,7 +3,7 @@
 //! come from `tests/fixtures/make_mel_reference.py` (committed, so no Python is needed here),
 //! computed by torchaudio in float64.
 
-use aurl_learn::features::{MelNorm, MelScale, MelSpectrogram, Preset};
+use aurl_data::features::{MelNorm, MelScale, MelSpectrogram, Preset};
 use safetensors::SafeTensors;
 
 const FIXTURE: &[u8] = include_bytes!("fixtures/mel_reference.safetensors");

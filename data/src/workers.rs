@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 /// (each thread owning its state: a backend, say), items taken in order as threads free up.
 /// `done()` is called after each item that succeeds. The first error stops every thread after
 /// its current item and is returned.
-pub(crate) fn for_each_parallel<S, T, E, W>(
+pub fn for_each_parallel<S, T, E, W>(
     states: Vec<S>,
     items: &[T],
     work: W,

@@ -5,9 +5,9 @@
 //! that names the file, or comes out as the model's clip exactly, within full scale, and its
 //! features are computed.
 
+use aurl_data::features::{Extractor, Preset};
+use aurl_data::recording::{Allowed, RecordingFormat, read_for_model};
 use aurl_gym::{Audio, TaskId, WavFormat, encode_wav};
-use aurl_learn::features::{Extractor, Preset};
-use aurl_learn::recording::{Allowed, RecordingFormat, read_for_model};
 use proptest::prelude::*;
 
 const RATES: [u32; 10] = [

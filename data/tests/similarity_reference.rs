@@ -1,7 +1,7 @@
 //! The DTW distance against dtaidistance's, on series and distances that
 //! `tests/fixtures/make_dtw_reference.py` wrote (committed, so no Python is needed here).
 
-use aurl_learn::similarity::dtw;
+use aurl_data::similarity::dtw;
 
 #[test]
 fn dtw_equals_dtaidistance() {

@@ -2,7 +2,7 @@
 //! committed): every action comes back bit for bit, from the ZIP and the legacy containers,
 //! float32 and float64, with a storage offset; damaged files are errors naming the file.
 
-use aurl_learn::torchfile::{DType, read_tensor};
+use aurl_data::torchfile::{DType, read_tensor};
 use std::path::{Path, PathBuf};
 
 fn fixtures() -> PathBuf {

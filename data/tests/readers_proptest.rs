@@ -3,7 +3,7 @@
 //! inserted; JSON fields replaced by values of any type and size) never panic, and whatever
 //! parses is safe to plan from.
 
-use aurl_learn::dataset::{
+use aurl_data::dataset::{
     FORMAT, FORMAT_VERSION, Metadata, Record, Shard, Split, episode_ids, limits, parse_manifest,
 };
 use proptest::prelude::*;
@@ -264,7 +264,7 @@ proptest! {
     ) {
         let files = params_pt();
         let bytes = apply(&files[file % files.len()], &edits);
-        let _ = aurl_learn::torchfile::parse(&bytes);
+        let _ = aurl_data::torchfile::parse(&bytes);
     }
 
     #[test]
@@ -274,6 +274,6 @@ proptest! {
     ) {
         let files: Vec<Vec<u8>> = params_pt().into_iter().filter(|f| f.starts_with(b"PK")).collect();
         let bytes = with_pickle(&files[file % files.len()], |p| apply(p, &edits));
-        let _ = aurl_learn::torchfile::parse(&bytes);
+        let _ = aurl_data::torchfile::parse(&bytes);
     }
 }
