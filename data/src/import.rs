@@ -49,7 +49,7 @@ pub enum ImportError {
         "{source_dir}: {count} damaged samples (nothing was written; --skip-damaged leaves them out):\n{list}"
     )]
     Damaged {
-        source_dir: String,
+        source_dir: PathBuf,
         count: usize,
         list: String,
     },
@@ -234,7 +234,7 @@ fn plan(src: &Path, options: &ImportOptions) -> Result<Plan, ImportError> {
     }
     if !damaged.is_empty() && !options.skip_damaged {
         return Err(ImportError::Damaged {
-            source_dir: src.display().to_string(),
+            source_dir: src.to_path_buf(),
             count: damaged.len(),
             list: damaged
                 .iter()

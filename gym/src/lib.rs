@@ -13,6 +13,7 @@
 //! This crate depends on nothing else of aurl; the arrows point into it.
 
 pub mod backend;
+pub mod contact_grouping;
 pub mod env;
 pub mod episode;
 pub mod primitive;

@@ -1,105 +1,45 @@
-//! The contact-event stream: every contact of every physics step, and its grouping into
-//! impacts (a strike: onset, impulse, approach speed, place) and sustained contacts (resting,
-//! pressing, sliding: normal force and slip speed over time).
-//!
-//! Contacts are matched across steps by geom pair. A pair that appears with an approach speed
-//! of at least [`IMPACT_MIN_SPEED`] starts an impact whose impulse integrates the normal force
-//! over its compression and restitution: until the approach has stopped
-//! ([`COMPRESSED_FRACTION`]) and the force has stopped falling, the pair separates, or
-//! [`IMPACT_WINDOW`] has passed. What the pair carries after that is the load of a body at
-//! rest or pressed (a shaft bent onto the board, a ball held by its taut rope), not momentum the
-//! impact exchanged: counted in the impact, it would make impulses of 5-40 times the 2 m v
-//! bound. Whatever remains of a run of at least [`SUSTAINED_MIN_STEPS`] steps is a sustained
-//! contact.
+//! The MuJoCo side of the contact-event stream: every contact MuJoCo found in a step becomes an
+//! engine-neutral `ContactSample` (its force from `mj_contactForce`, its approach and slip from
+//! the two geoms' point velocities), and `aurl_gym::contact_grouping` groups them into impacts
+//! and sustained contacts, asking this module for what only MuJoCo knows at an impact's onset:
+//! the mass the impact meets (over every degree of freedom) and the place in each body's frame.
 
-use aurl_gym::{ContactEvents, ContactSample, Impact, SustainedContact};
+use aurl_gym::contact_grouping::{ContactGrouper, ImpactProbe};
+use aurl_gym::{ContactEvents, ContactSample};
 use aurl_sound::to_body_frame;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Vector3};
-use std::collections::HashMap;
-
-/// Slowest approach that counts as a strike, m/s. Gentler touches start sustained contacts.
-pub const IMPACT_MIN_SPEED: f64 = 0.05;
-/// How long after its onset an impact's force is counted as the impact, s. Longer than the
-/// stiffest contact's duration here (2-3 solref time constants of 4-10 ms), short enough that a
-/// body coming to rest adds little of its weight to the impulse.
-pub const IMPACT_WINDOW: f64 = 0.02;
-/// The compression is over once the approach speed has fallen below this fraction of the
-/// onset's: a critically damped contact comes to rest without its approach ever reversing.
-pub const COMPRESSED_FRACTION: f64 = 0.1;
-/// Shortest run of steps, after any impact, kept as a sustained contact.
-pub const SUSTAINED_MIN_STEPS: usize = 5;
-/// Steps a pair may vanish and still be the same contact: box-box contacts flicker while one
-/// body presses or slides on another. A pair that comes back after such a gap approaching at
-/// [`IMPACT_MIN_SPEED`] or more is a new impact within the same sustained contact.
-pub const MAX_GAP_STEPS: u64 = 2;
-
-type PairKey = (u16, u16);
-
-/// A geom pair's contact points in one step, summed.
-#[derive(Clone, Copy, Debug)]
-struct PairStep {
-    body1: u16,
-    body2: u16,
-    force: f64,
-    weighted_position: [f64; 3],
-    first_position: [f64; 3],
-    normal: [f64; 3],
-    depth: f64,
-    approach: f64,
-    slip_weighted: f64,
-    slip_max: f64,
-}
-
-impl PairStep {
-    fn position(&self) -> [f64; 3] {
-        if self.force > 0.0 {
-            self.weighted_position.map(|p| p / self.force)
-        } else {
-            self.first_position
-        }
-    }
-
-    fn slip(&self) -> f64 {
-        if self.force > 0.0 {
-            self.slip_weighted / self.force
-        } else {
-            self.slip_max
-        }
-    }
-}
-
-/// An impact still taking force.
-#[derive(Clone, Debug)]
-struct OpenImpact {
-    impact: Impact,
-    /// When [`IMPACT_WINDOW`] ends, s.
-    window_end: f64,
-    /// The approach has stopped: the force falls as the bodies part or come to rest.
-    restituting: bool,
-    last_force: f64,
-}
-
-#[derive(Clone, Debug)]
-struct Run {
-    last_step: u64,
-    impact: Option<OpenImpact>,
-    sustained: SustainedContact,
-}
 
 /// Records the contacts of each step of one episode.
 #[derive(Debug)]
 pub struct ContactRecorder {
-    events: ContactEvents,
+    grouper: ContactGrouper,
     geom_body: Vec<u16>,
     /// Bodies welded to the world (the work cell).
     static_body: Vec<bool>,
     /// Normal force between the work cell and moving bodies in the last step, N.
     last_cell_force: f64,
-    open: HashMap<PairKey, Run>,
-    pairs: HashMap<PairKey, PairStep>,
-    step: u64,
+    /// The last step's samples (a buffer reused step after step).
+    samples: Vec<ContactSample>,
+}
+
+/// What the grouper asks MuJoCo at an impact's onset, from the state of one step.
+struct Probe<'a, M: ModelType> {
+    data: &'a MjData<M>,
+    /// The step's factorised mass matrix, made at the step's first impact.
+    inertia: Option<Option<Cholesky<f64, Dyn>>>,
+}
+
+impl<M: ModelType> ImpactProbe for Probe<'_, M> {
+    fn effective_mass(&mut self, bodies: (u16, u16), point: [f64; 3], normal: [f64; 3]) -> f64 {
+        effective_mass(self.data, &mut self.inertia, bodies, point, normal)
+    }
+
+    fn local(&self, body: u16, point: [f64; 3]) -> [f64; 3] {
+        let b = body as usize;
+        to_body_frame(&(self.data.xpos()[b], self.data.xmat()[b]), point)
+    }
 }
 
 /// Velocity of the material point of `geom` at `point`, world frame.
@@ -185,37 +125,24 @@ impl ContactRecorder {
             })
             .collect();
         let static_body = model.body_weldid().iter().map(|&w| w == 0).collect();
-        let events = ContactEvents {
-            bodies,
-            geoms,
-            timestep: model.opt().timestep,
-            ..Default::default()
-        };
         Self {
-            events,
+            grouper: ContactGrouper::new(bodies, geoms, model.opt().timestep),
             geom_body,
             static_body,
             last_cell_force: 0.0,
-            open: HashMap::new(),
-            pairs: HashMap::new(),
-            step: 0,
+            samples: Vec::new(),
         }
     }
 
     /// Starts a new episode (keeps the name tables).
     pub fn clear(&mut self) {
-        self.events.samples.clear();
-        self.events.impacts.clear();
-        self.events.sustained.clear();
-        self.open.clear();
-        self.step = 0;
+        self.grouper.clear();
     }
 
     /// Records the contacts found by the step that just ran; `t` is the time of the state they
     /// were computed from (the step's start).
     pub fn record<M: ModelType>(&mut self, data: &MjData<M>, t: f64) {
-        self.step += 1;
-        self.pairs.clear();
+        self.samples.clear();
         self.last_cell_force = 0.0;
         for (i, c) in data.contact().iter().enumerate() {
             if c.exclude != 0 || c.geom1 < 0 || c.geom2 < 0 {
@@ -233,7 +160,7 @@ impl ContactRecorder {
             if self.static_body[body1 as usize] != self.static_body[body2 as usize] {
                 self.last_cell_force += force;
             }
-            self.events.samples.push(ContactSample {
+            self.samples.push(ContactSample {
                 t,
                 body1,
                 body2,
@@ -246,141 +173,12 @@ impl ContactRecorder {
                 normal_speed: -along,
                 tangential_speed: slip,
             });
-            let entry = self
-                .pairs
-                .entry((g1 as u16, g2 as u16))
-                .or_insert(PairStep {
-                    body1,
-                    body2,
-                    force: 0.0,
-                    weighted_position: [0.0; 3],
-                    first_position: c.pos,
-                    normal,
-                    depth: 0.0,
-                    approach: f64::NEG_INFINITY,
-                    slip_weighted: 0.0,
-                    slip_max: 0.0,
-                });
-            entry.force += force;
-            for k in 0..3 {
-                entry.weighted_position[k] += force * c.pos[k];
-            }
-            entry.depth = entry.depth.max(depth);
-            entry.approach = entry.approach.max(-along);
-            entry.slip_weighted += force * slip;
-            entry.slip_max = entry.slip_max.max(slip);
         }
-        let dt = self.events.timestep;
-        let step = self.step;
-        let mut inertia = None;
-        // Taken out and put back so that its allocation is reused step after step.
-        let mut pairs = std::mem::take(&mut self.pairs);
-        for (key, p) in pairs.drain() {
-            let continuing = self
-                .open
-                .get(&key)
-                .is_some_and(|r| r.last_step + 1 + MAX_GAP_STEPS >= step);
-            let mut new_impact = |p: &PairStep| {
-                (p.approach >= IMPACT_MIN_SPEED).then(|| {
-                    let lead = (p.depth / p.approach).clamp(0.0, dt);
-                    let position = p.position();
-                    let local = |body: u16| {
-                        let pose = (data.xpos()[body as usize], data.xmat()[body as usize]);
-                        to_body_frame(&pose, position)
-                    };
-                    let impact = Impact {
-                        onset: t - lead,
-                        body1: p.body1,
-                        body2: p.body2,
-                        geom1: key.0,
-                        geom2: key.1,
-                        impulse: 0.0,
-                        approach_speed: p.approach,
-                        peak_force: 0.0,
-                        effective_mass: effective_mass(
-                            data,
-                            &mut inertia,
-                            (p.body1, p.body2),
-                            position,
-                            p.normal,
-                        ),
-                        position,
-                        normal: p.normal,
-                        local1: local(p.body1),
-                        local2: local(p.body2),
-                    };
-                    OpenImpact {
-                        impact,
-                        window_end: t - lead + IMPACT_WINDOW,
-                        restituting: false,
-                        last_force: 0.0,
-                    }
-                })
-            };
-            if continuing {
-                let run = self.open.get_mut(&key).expect("checked");
-                if run.last_step + 1 < step && run.impact.is_none() {
-                    run.impact = new_impact(&p);
-                }
-            } else {
-                if let Some(run) = self.open.remove(&key) {
-                    self.close(run);
-                }
-                let impact = new_impact(&p);
-                let sustained = SustainedContact {
-                    body1: p.body1,
-                    body2: p.body2,
-                    geom1: key.0,
-                    geom2: key.1,
-                    start: t,
-                    end: t,
-                    track: Vec::new(),
-                };
-                self.open.insert(
-                    key,
-                    Run {
-                        last_step: step,
-                        impact,
-                        sustained,
-                    },
-                );
-            }
-            let run = self.open.get_mut(&key).expect("inserted above");
-            run.last_step = step;
-            let mut in_impact = false;
-            if let Some(open) = &mut run.impact {
-                let over = t >= open.window_end || (open.restituting && p.force >= open.last_force);
-                if over {
-                    let done = run.impact.take().expect("checked");
-                    self.events.impacts.push(done.impact);
-                } else {
-                    open.impact.impulse += p.force * dt;
-                    open.impact.peak_force = open.impact.peak_force.max(p.force);
-                    open.restituting |=
-                        p.approach < COMPRESSED_FRACTION * open.impact.approach_speed;
-                    open.last_force = p.force;
-                    in_impact = true;
-                }
-            }
-            if !in_impact {
-                if run.sustained.track.is_empty() {
-                    run.sustained.start = t;
-                }
-                run.sustained.end = t + dt;
-                run.sustained
-                    .track
-                    .push((t, p.force, p.slip(), p.position()));
-            }
-        }
-        self.pairs = pairs;
-        let stale: Vec<Run> = self
-            .open
-            .extract_if(|_, r| r.last_step + MAX_GAP_STEPS < step)
-            .map(|(_, r)| r)
-            .collect();
-        for run in stale {
-            self.close(run);
-        }
+        let mut probe = Probe {
+            data,
+            inertia: None,
+        };
+        self.grouper.step(t, self.samples.drain(..), &mut probe);
     }
 
     /// Normal force the work cell took from moving bodies in the last recorded step, N.
@@ -388,36 +186,9 @@ impl ContactRecorder {
         self.last_cell_force
     }
 
-    fn close(&mut self, run: Run) {
-        if let Some(open) = run.impact {
-            self.events.impacts.push(open.impact);
-        }
-        if run.sustained.track.len() >= SUSTAINED_MIN_STEPS {
-            self.events.sustained.push(run.sustained);
-        }
-    }
-
     /// Closes every open contact and returns the episode's events, impacts in onset order.
     pub fn finish(&mut self) -> ContactEvents {
-        let open: Vec<Run> = self.open.drain().map(|(_, r)| r).collect();
-        for run in open {
-            self.close(run);
-        }
-        let mut events = self.events.clone();
-        events.impacts.sort_by(|a, b| {
-            a.onset
-                .total_cmp(&b.onset)
-                .then(a.geom1.cmp(&b.geom1))
-                .then(a.geom2.cmp(&b.geom2))
-        });
-        events.sustained.sort_by(|a, b| {
-            a.start
-                .total_cmp(&b.start)
-                .then(a.geom1.cmp(&b.geom1))
-                .then(a.geom2.cmp(&b.geom2))
-        });
-        self.clear();
-        events
+        self.grouper.finish()
     }
 }
 

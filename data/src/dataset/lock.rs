@@ -160,7 +160,7 @@ fn refusal(file: &mut File, dir: &Path, exclusive: bool) -> DatasetError {
         format!("being written by {holder}")
     };
     DatasetError::Locked {
-        dir: dir.display().to_string(),
+        dir: dir.to_path_buf(),
         holder: format!(
             "{holder}; {} is refused, try again when it is done",
             if exclusive {

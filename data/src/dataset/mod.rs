@@ -61,9 +61,9 @@ pub enum DatasetError {
     #[error(
         "{dir} holds a different dataset ({fields}); use another directory or the same command"
     )]
-    Mismatch { dir: String, fields: String },
+    Mismatch { dir: PathBuf, fields: String },
     #[error("{dir} is in use: {holder}")]
-    Locked { dir: String, holder: String },
+    Locked { dir: PathBuf, holder: String },
     #[error(transparent)]
     Wav(#[from] aurl_gym::WavError),
 }
@@ -608,7 +608,7 @@ pub fn open_for_writing(
         }
         if !fields.is_empty() {
             return Err(DatasetError::Mismatch {
-                dir: layout.root.display().to_string(),
+                dir: layout.root.clone(),
                 fields: fields.join(", "),
             });
         }

@@ -17,7 +17,7 @@ use crate::dataset::DatasetError;
 use crate::record::EpisodeError;
 use crate::similarity::SimilarityError;
 use crate::train::run::RunError;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// What can go wrong in an evaluation stage; each keeps its source.
@@ -29,9 +29,9 @@ pub enum EvalError {
     Run(#[from] RunError),
     #[error(transparent)]
     Similarity(#[from] SimilarityError),
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io {
-        path: String,
+        path: PathBuf,
         source: std::io::Error,
     },
     #[error("{0}")]
@@ -58,7 +58,7 @@ pub enum EvalError {
 
 pub(crate) fn io(path: &Path) -> impl Fn(std::io::Error) -> EvalError + '_ {
     move |source| EvalError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     }
 }

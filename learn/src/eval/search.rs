@@ -216,7 +216,7 @@ where
     let expected = set.expected;
     let folder = plan.out.join("search");
     std::fs::create_dir_all(&folder).map_err(|source| EvalError::Io {
-        path: folder.display().to_string(),
+        path: folder.to_path_buf(),
         source,
     })?;
     let _writer = DatasetLock::exclusive(&plan.out, "aurl search")?;
@@ -249,7 +249,7 @@ where
             let path = sidecar(e);
             let text = serde_json::to_string_pretty(&f).expect("results serialise");
             aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| EvalError::Io {
-                path: path.display().to_string(),
+                path: path.to_path_buf(),
                 source,
             })?;
             new.lock()
@@ -294,7 +294,7 @@ where
     let write = |name: &str, text: String| {
         let path = plan.out.join(name);
         aurl_gym::write_atomic(&path, text.as_bytes()).map_err(|source| EvalError::Io {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             source,
         })
     };
@@ -304,7 +304,7 @@ where
     match std::fs::remove_file(&digests) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
             return Err(EvalError::Io {
-                path: digests.display().to_string(),
+                path: digests.to_path_buf(),
                 source: e,
             });
         }

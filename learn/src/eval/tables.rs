@@ -183,7 +183,7 @@ pub fn table_2(entries: &[Entry]) -> Result<Table, EvalError> {
 /// The normalised distances of `method`'s rows of a `rollouts.csv`.
 pub fn rollout_distances(path: &Path, method: &str) -> Result<Vec<f64>, EvalError> {
     let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     })?;
     let bad = |detail: String| EvalError::Config(format!("{}: {detail}", path.display()));

@@ -21,34 +21,35 @@ use burn::module::{Module, ModuleMapper, Param, ParamId};
 use burn::tensor::{Tensor, TensorData};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum CheckpointError {
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io {
-        path: String,
+        path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{path}: not a checkpoint: {detail}")]
-    Format { path: String, detail: String },
-    #[error("{path}: no tensor {name}: a checkpoint of another architecture")]
-    Missing { path: String, name: String },
+    #[error("{}: not a checkpoint: {detail}", path.display())]
+    Format { path: PathBuf, detail: String },
+    #[error("{}: no tensor {name}: a checkpoint of another architecture", path.display())]
+    Missing { path: PathBuf, name: String },
     /// Both shapes in the file's layout (PyTorch's: a linear weight is (out, in)).
     #[error(
-        "{path}: tensor {name} has shape {found:?} in the file, the model's is {expected:?}: {}",
+        "{}: tensor {name} has shape {found:?} in the file, the model's is {expected:?}: {}",
+        path.display(),
         shape_hint(.found, .expected)
     )]
     Shape {
-        path: String,
+        path: PathBuf,
         name: String,
         found: Vec<usize>,
         expected: Vec<usize>,
     },
-    #[error("{path}: {name} holds {found}, not f32: a checkpoint saved at another precision")]
+    #[error("{}: {name} holds {found}, not f32: a checkpoint saved at another precision", path.display())]
     Dtype {
-        path: String,
+        path: PathBuf,
         name: String,
         found: String,
     },
@@ -202,9 +203,9 @@ pub fn load_regressor(
     path: &Path,
     model: Regressor,
 ) -> Result<(Regressor, HashMap<String, String>), CheckpointError> {
-    let (bytes, where_) = read(path)?;
-    let (file, metadata, ids) = parse(&bytes, &where_)?;
-    let model = load_into(model, &regressor_name, &file, &ids, &where_)?;
+    let bytes = read(path)?;
+    let (file, metadata, ids) = parse(&bytes, path)?;
+    let model = load_into(model, &regressor_name, &file, &ids, path)?;
     Ok((model, metadata))
 }
 
@@ -214,7 +215,7 @@ fn write(
     metadata: HashMap<String, String>,
 ) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     };
     let ids: serde_json::Map<String, serde_json::Value> = tensors
@@ -241,7 +242,7 @@ fn write(
         .collect();
     let serialized =
         safetensors::serialize(views, Some(metadata)).map_err(|e| CheckpointError::Format {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             detail: e.to_string(),
         })?;
     aurl_gym::wav::write_atomic(path, &serialized).map_err(io)
@@ -254,7 +255,7 @@ struct Load<'a> {
     name_of: &'a dyn Fn(&str) -> String,
     path: Vec<String>,
     file: &'a SafeTensors<'a>,
-    where_: String,
+    where_: &'a Path,
     error: Option<CheckpointError>,
 }
 
@@ -275,7 +276,7 @@ impl ModuleMapper for Load<'_> {
             Ok(v) => v,
             Err(_) => {
                 self.error = Some(CheckpointError::Missing {
-                    path: self.where_.clone(),
+                    path: self.where_.to_path_buf(),
                     name,
                 });
                 return param;
@@ -290,7 +291,7 @@ impl ModuleMapper for Load<'_> {
         };
         if view.dtype() != Dtype::F32 {
             self.error = Some(CheckpointError::Dtype {
-                path: self.where_.clone(),
+                path: self.where_.to_path_buf(),
                 name,
                 found: format!("{:?}", view.dtype()),
             });
@@ -298,7 +299,7 @@ impl ModuleMapper for Load<'_> {
         }
         if view.shape() != expected.as_slice() {
             self.error = Some(CheckpointError::Shape {
-                path: self.where_.clone(),
+                path: self.where_.to_path_buf(),
                 name,
                 found: view.shape().to_vec(),
                 expected,
@@ -334,19 +335,17 @@ type Parsed<'a> = (
     HashMap<String, u64>,
 );
 
-fn read(path: &Path) -> Result<(Vec<u8>, String), CheckpointError> {
-    let where_ = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
-        path: where_.clone(),
+fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
+    std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.to_path_buf(),
         source,
-    })?;
-    Ok((bytes, where_))
+    })
 }
 
 /// The file's tensors, metadata and saved parameter ids.
-fn parse<'a>(bytes: &'a [u8], where_: &str) -> Result<Parsed<'a>, CheckpointError> {
+fn parse<'a>(bytes: &'a [u8], where_: &Path) -> Result<Parsed<'a>, CheckpointError> {
     let format = |e: safetensors::SafeTensorError| CheckpointError::Format {
-        path: where_.to_string(),
+        path: where_.to_path_buf(),
         detail: e.to_string(),
     };
     let file = SafeTensors::deserialize(bytes).map_err(format)?;
@@ -366,10 +365,10 @@ pub fn load(
     online: Online,
     target: Target,
 ) -> Result<(Online, Target, HashMap<String, String>), CheckpointError> {
-    let (bytes, where_) = read(path)?;
-    let (file, metadata, ids) = parse(&bytes, &where_)?;
-    let online = load_into(online, &|p| reference_name(p, false), &file, &ids, &where_)?;
-    let target = load_into(target, &|p| reference_name(p, true), &file, &ids, &where_)?;
+    let bytes = read(path)?;
+    let (file, metadata, ids) = parse(&bytes, path)?;
+    let online = load_into(online, &|p| reference_name(p, false), &file, &ids, path)?;
+    let target = load_into(target, &|p| reference_name(p, true), &file, &ids, path)?;
     Ok((online, target, metadata))
 }
 
@@ -380,9 +379,9 @@ pub fn load_online(
     path: &Path,
     online: Online,
 ) -> Result<(Online, HashMap<String, String>), CheckpointError> {
-    let (bytes, where_) = read(path)?;
-    let (file, metadata, ids) = parse(&bytes, &where_)?;
-    let online = load_into(online, &|p| reference_name(p, false), &file, &ids, &where_)?;
+    let bytes = read(path)?;
+    let (file, metadata, ids) = parse(&bytes, path)?;
+    let online = load_into(online, &|p| reference_name(p, false), &file, &ids, path)?;
     Ok((online, metadata))
 }
 
@@ -392,14 +391,14 @@ fn load_into<M: Module>(
     name_of: &dyn Fn(&str) -> String,
     file: &SafeTensors,
     ids: &HashMap<String, u64>,
-    where_: &str,
+    where_: &Path,
 ) -> Result<M, CheckpointError> {
     let mut load = Load {
         ids,
         name_of,
         path: Vec::new(),
         file,
-        where_: where_.to_string(),
+        where_,
         error: None,
     };
     let module = module.map(&mut load);

@@ -17,7 +17,10 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum PretrainError {
-    #[error("step {step}: the {method} loss is {loss}; training stopped before applying it")]
+    #[error(
+        "step {step}: the {} loss is {loss}; training stopped before applying it",
+        method.label()
+    )]
     NotFinite {
         method: SslMethod,
         step: usize,

@@ -240,12 +240,12 @@ impl TaskData {
         let layout = Layout::new(dir);
         let metadata = read_metadata(&layout)?;
         let spec = metadata.spec().map_err(|detail| RunError::Format {
-            path: layout.metadata().display().to_string(),
+            path: layout.metadata().to_path_buf(),
             detail,
         })?;
         if !layout.split().exists() {
             return Err(RunError::Format {
-                path: layout.split().display().to_string(),
+                path: layout.split().to_path_buf(),
                 detail: "no split: make one with `aurl dataset split`".into(),
             });
         }
@@ -260,7 +260,7 @@ impl TaskData {
             .iter()
             .map(|e| {
                 records.get(e).cloned().ok_or_else(|| RunError::Format {
-                    path: layout.manifest().display().to_string(),
+                    path: layout.manifest().to_path_buf(),
                     detail: format!("episode {e} has features but no manifest row"),
                 })
             })
@@ -276,7 +276,7 @@ impl TaskData {
                 .iter()
                 .map(|e| {
                     index.get(e).copied().ok_or_else(|| RunError::Format {
-                        path: layout.split().display().to_string(),
+                        path: layout.split().to_path_buf(),
                         detail: format!("episode {e} of the split has no features"),
                     })
                 })
@@ -304,7 +304,7 @@ pub fn pretrained_encoder(
     let path = dir.config();
     let text = std::fs::read_to_string(&path).map_err(io(&path))?;
     let config = PretrainConfig::from_toml(&text).map_err(|detail| RunError::Format {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         detail,
     })?;
     // An evaluation reads the run's newest checkpoint or none: falling back past a damaged
@@ -312,7 +312,7 @@ pub fn pretrained_encoder(
     let (latest, passed_over) = dir.latest_intact_checkpoint()?;
     if let Some(damage) = passed_over.first() {
         return Err(RunError::Format {
-            path: run.display().to_string(),
+            path: run.to_path_buf(),
             detail: format!(
                 "its newest checkpoint is damaged ({damage}); resume the pretraining (aurl pretrain --run {}) to make it again",
                 run.display()
@@ -320,7 +320,7 @@ pub fn pretrained_encoder(
         });
     }
     let (folder, state) = latest.ok_or(RunError::NoCheckpoint {
-        path: run.display().to_string(),
+        path: run.to_path_buf(),
     })?;
     if state.step < state.total_steps {
         tracing::warn!(
@@ -343,14 +343,14 @@ pub fn pretrained_encoder(
 fn checkpoint_channels(path: &Path) -> Result<usize, RunError> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     let file = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| RunError::Format {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         detail: e.to_string(),
     })?;
     let name = "online_encoder.net.conv1.weight";
     let shape = file
         .tensor(name)
         .map_err(|_| CheckpointError::Missing {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             name: name.into(),
         })?
         .shape()
@@ -417,7 +417,7 @@ pub fn evaluate(
     }
     if data.test.is_empty() || data.train.is_empty() {
         return Err(RunError::Format {
-            path: config.dataset.display().to_string(),
+            path: config.dataset.to_path_buf(),
             detail: "a split with no train or no test episodes".into(),
         });
     }

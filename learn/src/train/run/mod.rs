@@ -28,38 +28,40 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum RunError {
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io {
-        path: String,
+        path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{path}: {detail}")]
-    Format { path: String, detail: String },
+    #[error("{}: {detail}", path.display())]
+    Format { path: PathBuf, detail: String },
     #[error("the configuration: {0}")]
     Config(String),
     #[error(
-        "{path} was started with another configuration; it differs in: {}. Resume it with the same settings, or start a new run directory",
+        "{} was started with another configuration; it differs in: {}. Resume it with the same settings, or start a new run directory",
+        path.display(),
         differences.join(", ")
     )]
     OtherConfig {
-        path: String,
+        path: PathBuf,
         differences: Vec<String>,
     },
     #[error(
-        "{path} was trained on other data: {detail}. Start a new run directory for the new data"
+        "{} was trained on other data: {detail}. Start a new run directory for the new data",
+        path.display()
     )]
-    OtherData { path: String, detail: String },
-    #[error("{0}")]
+    OtherData { path: PathBuf, detail: String },
+    #[error(transparent)]
     Dataset(#[from] DatasetError),
-    #[error("{0}")]
+    #[error(transparent)]
     Features(#[from] FeatureError),
-    #[error("{0}")]
+    #[error(transparent)]
     Pool(#[from] super::views::PoolError),
-    #[error("{0}")]
+    #[error(transparent)]
     Views(#[from] super::views::ViewError),
-    #[error("{0}")]
+    #[error(transparent)]
     Pretrain(#[from] super::pretrain::PretrainError),
-    #[error("{0}")]
+    #[error(transparent)]
     Checkpoint(#[from] super::checkpoint::CheckpointError),
     #[error(transparent)]
     Digest(#[from] super::digest::DigestError),
@@ -69,19 +71,19 @@ pub enum RunError {
     Supervised(#[from] super::supervised::SupervisedError),
     #[error("the actions: {0}")]
     Actions(#[from] super::actions::ActionError),
-    #[error("{0}")]
+    #[error(transparent)]
     Widen(#[from] super::views::WidenError),
     #[error(
         "a batch of {batch} from {samples} clips: the batch must not be larger than the data (give a smaller --batch)"
     )]
     BatchTooLarge { batch: usize, samples: usize },
-    #[error("{path}: no checkpoint yet")]
-    NoCheckpoint { path: String },
+    #[error("{}: no checkpoint yet", path.display())]
+    NoCheckpoint { path: PathBuf },
 }
 
 pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     move |source| RunError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     }
 }
@@ -203,7 +205,7 @@ impl RunDir {
         let path = dir.join("state.json");
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
         serde_json::from_str(&text).map_err(|e| RunError::Format {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             detail: e.to_string(),
         })
     }
@@ -292,7 +294,7 @@ impl RunDir {
             let differences = config::differences(&there, config);
             if !differences.is_empty() {
                 return Err(RunError::OtherConfig {
-                    path: self.root.display().to_string(),
+                    path: self.root.to_path_buf(),
                     differences,
                 });
             }
@@ -309,12 +311,12 @@ impl RunDir {
             let there = std::fs::read_to_string(&path).map_err(io(&path))?;
             let there: Vec<DatasetRecord> =
                 serde_json::from_str(&there).map_err(|e| RunError::Format {
-                    path: path.display().to_string(),
+                    path: path.to_path_buf(),
                     detail: e.to_string(),
                 })?;
             if let Some(detail) = record_difference(&there, datasets) {
                 return Err(RunError::OtherData {
-                    path: self.root.display().to_string(),
+                    path: self.root.to_path_buf(),
                     detail,
                 });
             }
@@ -338,8 +340,8 @@ impl RunDir {
                 Err(_) if k + 1 == lines.len() && !text.ends_with('\n') => break,
                 Err(e) => {
                     return Err(RunError::Format {
-                        path: format!("{}:{}", path.display(), k + 1),
-                        detail: e.to_string(),
+                        path: path.to_path_buf(),
+                        detail: format!("line {}: {e}", k + 1),
                     });
                 }
             }
@@ -438,7 +440,7 @@ pub fn checked_split(
     let problems = split.check(metadata);
     if !problems.is_empty() {
         return Err(RunError::Format {
-            path: layout.split().display().to_string(),
+            path: layout.split().to_path_buf(),
             detail: format!(
                 "the split does not match the dataset: {}",
                 problems.join("; ")

@@ -42,7 +42,7 @@ impl Predictor {
     pub fn open(dir: &Path, device: &Device) -> Result<Self, RunError> {
         if !dir.join(MODEL_FILE).exists() {
             return Err(RunError::Format {
-                path: dir.display().to_string(),
+                path: dir.to_path_buf(),
                 detail: format!(
                     "no {MODEL_FILE}: a method that learns nothing (Random, Oracle) has no model to predict with"
                 ),
@@ -52,14 +52,14 @@ impl Predictor {
         let path = dir.join("model.json");
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
         let card: ModelCard = serde_json::from_str(&text).map_err(|e| RunError::Format {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             detail: e.to_string(),
         })?;
         let spec = card
             .task
             .parse::<aurl_gym::TaskId>()
             .map_err(|e| RunError::Format {
-                path: path.display().to_string(),
+                path: path.to_path_buf(),
                 detail: e.to_string(),
             })?
             .spec();
@@ -71,7 +71,7 @@ impl Predictor {
                 || r.frames > crate::dataset::limits::MAX_CLIP_SAMPLES
             {
                 return Err(RunError::Format {
-                    path: path.display().to_string(),
+                    path: path.to_path_buf(),
                     detail: format!(
                         "recording {r:?}: not a {} recording ({}-{} Hz, {} microphones, 1 to {} samples)",
                         spec.name,

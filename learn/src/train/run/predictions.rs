@@ -72,7 +72,7 @@ impl Predictions {
     /// Parses a file's text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, RunError> {
         let bad = |line: usize, detail: String| RunError::Format {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             detail: format!("line {line}: {detail}"),
         };
         let mut lines = text.lines();

@@ -292,7 +292,7 @@ impl PretrainRun {
             steps: total,
             final_loss: last.map(|r| r.loss),
             checkpoint: checkpoint.ok_or(RunError::NoCheckpoint {
-                path: self.dir.root().display().to_string(),
+                path: self.dir.root().to_path_buf(),
             })?,
         })
     }
