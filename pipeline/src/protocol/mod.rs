@@ -417,10 +417,8 @@ impl Run<'_> {
         B: RobotBackend + Send,
         F: Fn() -> Result<B, B::Error>,
     {
-        let (protocol, device, jobs, commands) =
-            (self.protocol, self.device, self.jobs, self.commands);
+        let (protocol, jobs, commands) = (self.protocol, self.jobs, self.commands);
         let (stages, progress) = (&mut self.stages, &self.progress);
-        let _ = (device, jobs, commands, &progress);
         // Collection and split, per task.
         let mut data: BTreeMap<String, Stage> = BTreeMap::new();
         for task in &protocol.tasks {
@@ -472,7 +470,6 @@ impl Run<'_> {
         let (protocol, device, jobs, commands) =
             (self.protocol, self.device, self.jobs, self.commands);
         let (stages, progress) = (&mut self.stages, &self.progress);
-        let _ = (device, jobs, commands, &progress);
         // Pretraining: per task and seed each variant (and each method beyond the paper); `all`
         // once per seed over every task.
         let mut pretrained: Pretrained = BTreeMap::new();
@@ -540,7 +537,6 @@ impl Run<'_> {
         let (protocol, device, jobs, commands) =
             (self.protocol, self.device, self.jobs, self.commands);
         let (stages, progress) = (&mut self.stages, &self.progress);
-        let _ = (device, jobs, commands, &progress);
         let rows = protocol.rows();
         // Table 1: every row, task and seed; and the scaling points.
         let mut evaluated: BTreeMap<(String, String, u64), Stage> = BTreeMap::new();
@@ -625,10 +621,8 @@ impl Run<'_> {
         B: RobotBackend + Send,
         F: Fn() -> Result<B, B::Error>,
     {
-        let (protocol, device, jobs, commands) =
-            (self.protocol, self.device, self.jobs, self.commands);
+        let (protocol, jobs, commands) = (self.protocol, self.jobs, self.commands);
         let (stages, progress) = (&mut self.stages, &self.progress);
-        let _ = (device, jobs, commands, &progress);
         // The search, per task (seeded on its own: the same for every training seed).
         let mut searched: BTreeMap<String, Stage> = BTreeMap::new();
         for task in &protocol.tasks {
@@ -676,10 +670,8 @@ impl Run<'_> {
         B: RobotBackend + Send,
         F: Fn() -> Result<B, B::Error>,
     {
-        let (protocol, device, jobs, commands) =
-            (self.protocol, self.device, self.jobs, self.commands);
+        let (protocol, jobs, commands) = (self.protocol, self.jobs, self.commands);
         let (stages, progress) = (&mut self.stages, &self.progress);
-        let _ = (device, jobs, commands, &progress);
         let rows = protocol.rows();
         let evaluated = &evaluations.evaluated;
         // Table 2: per task and seed, the paper's methods and the search, rolled out.

@@ -307,6 +307,18 @@ mod tests {
     use super::*;
     use crate::audio::AudioBlock;
 
+    /// A recorder of `b` at 1 kHz on two channels, with no thread.
+    fn recorder_of(b: Buffer) -> Recorder {
+        Recorder {
+            buffer: Arc::new(Mutex::new(b)),
+            rate: 1000,
+            names: vec!["a".into(), "b".into()],
+            describe: "test".into(),
+            stop: Arc::new(AtomicBool::new(true)),
+            thread: None,
+        }
+    }
+
     fn block(t: f64, frames: usize, value: f32) -> AudioBlock {
         AudioBlock {
             start: Stamp::Controller(t),
@@ -326,14 +338,7 @@ mod tests {
         }
         assert_eq!(b.gap, None);
         assert_eq!(b.channels[0].len(), 500);
-        let r = Recorder {
-            buffer: Arc::new(Mutex::new(b)),
-            rate: 1000,
-            names: vec!["a".into(), "b".into()],
-            describe: "test".into(),
-            stop: Arc::new(AtomicBool::new(true)),
-            thread: None,
-        };
+        let r = recorder_of(b);
         let clock = ClockMap::default();
         let clip = r.clip(&clock, 10.2, 100).unwrap();
         assert!(clip[1].iter().all(|&x| x == 2.0));
@@ -358,14 +363,7 @@ mod tests {
             ..Buffer::default()
         };
         push(&mut b, block(10.0, 1000, 0.5), 1000, 2);
-        let r = Recorder {
-            buffer: Arc::new(Mutex::new(b)),
-            rate: 1000,
-            names: vec!["a".into(), "b".into()],
-            describe: "test".into(),
-            stop: Arc::new(AtomicBool::new(true)),
-            thread: None,
-        };
+        let r = recorder_of(b);
         let buffer = Arc::clone(&r.buffer);
         let _ = std::thread::spawn(move || {
             let _held = buffer.lock().unwrap();
