@@ -13,11 +13,11 @@
 //! Every figure of the fidelity issue's closing note and the README's strike table comes from
 //! this example.
 
+use aurl_gym::Assets;
 use aurl_gym::LATE_STRIKE_S as LATE_AFTER_END_S;
 use aurl_gym::{Episode, Impact, RobotBackend, TaskId, TaskSpec, trajectory};
 use aurl_learn::features::{Extractor, Preset};
 use aurl_learn::similarity::{RepeatStats, audio_distance};
-use aurl_sim::assets::Assets;
 use aurl_sim::{SimBackend, SimConfig};
 use aurl_sound::StrikeBodies;
 use rand::SeedableRng;

@@ -160,7 +160,7 @@ impl Drop for Twin {
 /// The pre-flight collision model of `spec` from the project's own robot, tool and cell files,
 /// with the command's default clearance.
 fn collision_model(spec: &aurl_gym::TaskSpec) -> CellCollision {
-    CellCollision::for_task(spec, |p| aurl_sim::Assets::Embedded.read(p), 0.02).unwrap()
+    CellCollision::for_task(spec, |p| aurl_sim::Assets::Embedded.read_text(p), 0.02).unwrap()
 }
 
 /// A fresh directory for one test's files.

@@ -12,6 +12,7 @@
 //!
 //! This crate depends on nothing else of aurl; the arrows point into it.
 
+pub mod assets;
 pub mod backend;
 pub mod contact_grouping;
 pub mod env;
@@ -23,6 +24,7 @@ pub mod task;
 pub mod ur;
 pub mod wav;
 
+pub use assets::Assets;
 pub use backend::{BackendFailure, RobotBackend};
 pub use env::{Env, EnvError, Info, Observation, SAMPLE_RATE, Step, TaskEnv};
 pub use episode::{

@@ -5,8 +5,8 @@
 //!
 //!     cargo run --release -p aurl-sim --example shake_geometry [ASSETS_DIR]
 
+use aurl_gym::Assets;
 use aurl_gym::{JOINT_NAMES, TaskId};
-use aurl_sim::assets::Assets;
 use aurl_sim::scene;
 use mujoco_rs::prelude::*;
 use nalgebra::Vector3;

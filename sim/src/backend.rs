@@ -7,9 +7,9 @@
 //! jingles, rope), these are what make repeats of one action differ, reproducibly from the seed.
 
 use crate::SimError;
-use crate::assets::Assets;
 use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
+use aurl_gym::Assets;
 use aurl_gym::ur::{ForceMonitor, Segment, UR_DEFAULT_FORCE_LIMIT, UrController, program};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, SAMPLE_RATE, TaskId,
@@ -374,7 +374,7 @@ impl RobotBackend for SimBackend {
         ];
         let mut text = String::new();
         for p in &paths {
-            text.push_str(&self.config.assets.read(p)?);
+            text.push_str(&scene::read_asset(&self.config.assets, p)?);
         }
         Ok(serde_json::json!({
             "mujoco": mujoco_rs::mujoco_version(),

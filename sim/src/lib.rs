@@ -7,12 +7,11 @@
 //! contact-microphone audio, from the scene's description that [`scene::sound_scene`] makes of
 //! the compiled model.
 
-pub mod assets;
 pub mod backend;
 pub mod contacts;
 pub mod scene;
 
-pub use assets::Assets;
+pub use aurl_gym::Assets;
 pub use backend::{SimBackend, SimConfig};
 pub use scene::Physics;
 

@@ -3,7 +3,7 @@
 //! model editing (mjSpec attach) do the assembly, so each description stays in its own format.
 
 use crate::SimError;
-use crate::assets::Assets;
+use aurl_gym::Assets;
 use aurl_gym::{JOINT_NAMES, TaskSpec, UR10_CB3};
 use aurl_sound::{SceneBody, SceneSite, SoundScene};
 use mujoco_rs::prelude::*;
@@ -65,6 +65,14 @@ fn route_mujoco_logs() {
     });
 }
 
+/// The text of the asset `relative`, or an error that names its file.
+pub(crate) fn read_asset(assets: &Assets, relative: &str) -> Result<String, SimError> {
+    assets.read_text(relative).map_err(|error| SimError::Asset {
+        path: assets.path_of(relative),
+        error,
+    })
+}
+
 /// Compiles the scene of `task`.
 pub fn build(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<MjModel, SimError> {
     assemble(task, assets, physics)?
@@ -84,11 +92,11 @@ pub fn assemble(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<M
     };
     let cell_path = Assets::cell_path(task.id);
     let tool_path = Assets::tool_path(task.tool);
-    let mut cell = MjSpec::from_xml_string(&assets.read(&cell_path)?)
+    let mut cell = MjSpec::from_xml_string(&read_asset(assets, &cell_path)?)
         .map_err(|e| spec_error(&cell_path, e))?;
-    let mut robot = MjSpec::from_xml_string(&assets.read(Assets::robot_path())?)
+    let mut robot = MjSpec::from_xml_string(&read_asset(assets, Assets::robot_path())?)
         .map_err(|e| spec_error(Assets::robot_path(), e))?;
-    let mut tool = MjSpec::from_xml_string(&assets.read(&tool_path)?)
+    let mut tool = MjSpec::from_xml_string(&read_asset(assets, &tool_path)?)
         .map_err(|e| spec_error(&tool_path, e))?;
 
     // URDF has no collision filtering: the arm's collision geoms touch the work cell (class 1)

@@ -173,7 +173,7 @@ pub fn collision_model(
 ) -> Result<CellCollision> {
     Ok(CellCollision::for_task(
         task,
-        |p| assets.read(p),
+        |p| assets.read_text(p),
         clearance_m,
     )?)
 }

@@ -1,8 +1,10 @@
-//! The robot, tool and work-cell descriptions under `assets/ur10_urdf/`, embedded in the binary
-//! so that `aurl` runs from anywhere on its defaults, or read from a directory a user edits.
+//! The robot, tool and work-cell descriptions and the sound parameters under
+//! `assets/ur10_urdf/`, embedded in the binary so that `aurl` runs from anywhere on its
+//! defaults, or read from a directory a user edits. They are the tasks' data, read by every
+//! engine (the MuJoCo backend compiles them, the sound model and the collision check read
+//! them), so they live here, beside the tasks that name them.
 
-use crate::SimError;
-use aurl_gym::{TaskId, Tool};
+use crate::task::{TaskId, Tool};
 use std::path::PathBuf;
 
 /// Where scene descriptions come from.
@@ -42,19 +44,17 @@ const EMBEDDED: &[(&str, &str)] = embedded![
 ];
 
 impl Assets {
-    /// The text of `relative` (e.g. `tools/rattle.xml`).
-    pub fn read(&self, relative: &str) -> Result<String, SimError> {
-        self.read_text(relative).map_err(|error| SimError::Asset {
-            path: match self {
-                Assets::Embedded => relative.into(),
-                Assets::Dir(dir) => dir.join(relative),
-            },
-            error,
-        })
+    /// Where `relative` is read from: the path itself for an embedded file, else the file's
+    /// path in the directory. What an error about the file names.
+    pub fn path_of(&self, relative: &str) -> PathBuf {
+        match self {
+            Assets::Embedded => relative.into(),
+            Assets::Dir(dir) => dir.join(relative),
+        }
     }
 
-    /// [`Assets::read`] with the reader's own error, for the readers that name the file
-    /// themselves (the sound parameters', the collision check's).
+    /// The text of `relative` (e.g. `tools/rattle.xml`); the error does not repeat the path,
+    /// which the reader names ([`Assets::path_of`]).
     pub fn read_text(&self, relative: &str) -> std::io::Result<String> {
         match self {
             Assets::Embedded => EMBEDDED
@@ -72,7 +72,7 @@ impl Assets {
     }
 
     pub fn robot_path() -> &'static str {
-        aurl_gym::task::ROBOT_FILE
+        crate::task::ROBOT_FILE
     }
 
     pub fn tool_path(tool: Tool) -> String {
@@ -128,7 +128,7 @@ mod tests {
             ];
             for path in own {
                 assert!(embedded.contains(&path), "{task}: {path} is not embedded");
-                assert!(Assets::Embedded.read(&path).is_ok(), "{task}: {path}");
+                assert!(Assets::Embedded.read_text(&path).is_ok(), "{task}: {path}");
             }
         }
         let tools: BTreeSet<String> = Tool::VARIANTS
