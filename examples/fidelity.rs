@@ -31,8 +31,7 @@ fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64) -> 
 }
 
 fn strikes(spec: &TaskSpec, e: &Episode) -> Vec<Impact> {
-    let strikes = StrikeBodies::of(|p| Assets::Embedded.read_text(p), spec.id)
-        .expect("the sound files parse");
+    let strikes = StrikeBodies::of(&Assets::Embedded, spec.id).expect("the sound files parse");
     e.contacts
         .as_ref()
         .expect("simulated")

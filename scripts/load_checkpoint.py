@@ -2,11 +2,12 @@
 
     python3 scripts/load_checkpoint.py RUN/checkpoints/step-N/model.safetensors [--width W]
 
-aurl's BYOL checkpoints (`aurl pretrain`) store their tensors under the names the authors'
+aurl's pretraining checkpoints (`aurl pretrain`) store their tensors under the names the authors'
 PyTorch model gives them (`online_encoder.net.layer2.0.downsample.0.weight`,
 `online_predictor.3.bias`, `target_encoder.projector.1.running_var`, ...), linear weights as
 (out, in). This script builds that model (`Byol` below, with the encoder "resnetish-18" as the
-paper describes it), loads the file with `load_state_dict`, and prints the latent of a zero
+paper describes it; a SimSiam checkpoint, `--method simsiam`, has no target network and
+gets none), loads the file with `load_state_dict`, and prints the latent of a zero
 input as a check. `num_batches_tracked`, which aurl does not count, is the only key allowed
 to be missing. The width multiplier and microphones are read from the file's shapes unless
 given. Needs torch and safetensors.
@@ -99,15 +100,18 @@ class Encoder(nn.Module):
 
 
 class Byol(nn.Module):
-    def __init__(self, mics, width=1.0, pooled=True):
+    def __init__(self, mics, width=1.0, pooled=True, target=True):
         super().__init__()
         self.online_encoder = Encoder(mics, width, pooled)
         hidden = max(1, round(HIDDEN * width))
         self.online_predictor = mlp(PROJECTION, hidden, PROJECTION)
-        self.target_encoder = Encoder(mics, width, pooled)
+        self.target_encoder = Encoder(mics, width, pooled) if target else None
 
     def forward(self, x):
-        return self.online_predictor(self.online_encoder(x)), self.target_encoder(x)
+        prediction = self.online_predictor(self.online_encoder(x))
+        if self.target_encoder is None:
+            return prediction, None
+        return prediction, self.target_encoder(x)
 
 
 def shape_of(tensors):
@@ -121,7 +125,8 @@ def shape_of(tensors):
 def load(path, width=None):
     tensors = load_file(path)
     mics, found_width, pooled = shape_of(tensors)
-    model = Byol(mics, width or found_width, pooled)
+    target = any(k.startswith("target_encoder.") for k in tensors)
+    model = Byol(mics, width or found_width, pooled, target)
     missing, unexpected = model.load_state_dict(tensors, strict=False)
     missing = [k for k in missing if not k.endswith("num_batches_tracked")]
     if missing or unexpected:

@@ -46,7 +46,7 @@ fn every_task_records_its_microphones_and_its_strikes_ring() {
         let episode = run(&mut backend, &spec, &spec.action_space.center(), 1);
         let sound = backend.sound().unwrap();
         let contacts = episode.contacts.as_ref().unwrap();
-        let strike_bodies = StrikeBodies::of(|p| Assets::Embedded.read_text(p), task).unwrap();
+        let strike_bodies = StrikeBodies::of(&Assets::Embedded, task).unwrap();
         for body in contacts.bodies.iter().filter(|b| strike_bodies.contains(b)) {
             assert!(
                 sound.is_structure_body(body),

@@ -1,7 +1,8 @@
 //! aurl-data: the data side of learning, everything from the robot's episodes to the arrays
-//! training reads. It does not depend on burn, so a robot's computer that only collects builds
-//! this crate and a backend (`aurl-real`), not the training stack; `aurl-learn` re-exports
-//! every module under the same names.
+//! training reads. It does not depend on burn, so a program that only collects (on a robot's
+//! computer, say) can be built on this crate and a backend (`aurl-real`) without the training
+//! stack; the `aurl` command links everything. `aurl-learn` re-exports every module under the
+//! same names.
 //!
 //! - [`collect`]: draws unique actions and records their repeats into a dataset, resumably.
 //! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.

@@ -48,6 +48,14 @@ pub trait ImpactProbe {
     fn local(&self, body: u16, point: [f64; 3]) -> [f64; 3];
 }
 
+/// A world point in the frame of a body at pose (position, row-major rotation matrix mapping
+/// body to world): R^T (p - x).
+pub fn to_body_frame(pose: &([f64; 3], [f64; 9]), world: [f64; 3]) -> [f64; 3] {
+    let (x, m) = pose;
+    let d = [0, 1, 2].map(|k| world[k] - x[k]);
+    [0, 1, 2].map(|c| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2])
+}
+
 type PairKey = (u16, u16);
 
 /// A geom pair's contact points in one step, summed.
@@ -99,6 +107,25 @@ struct Run {
     last_step: u64,
     impact: Option<OpenImpact>,
     sustained: SustainedContact,
+}
+
+/// The name the contact events give body `index`: its own, or `body{index}` if it has none.
+pub fn body_label(name: &str, index: usize) -> String {
+    if name.is_empty() {
+        format!("body{index}")
+    } else {
+        name.to_string()
+    }
+}
+
+/// The name the contact events give geom `index` of the body labelled `body`: its own, or
+/// `{body}#{index}` if it has none.
+pub fn geom_label(name: &str, body: &str, index: usize) -> String {
+    if name.is_empty() {
+        format!("{body}#{index}")
+    } else {
+        name.to_string()
+    }
 }
 
 /// Groups one episode's contact samples, step by step.

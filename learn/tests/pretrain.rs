@@ -68,11 +68,11 @@ impl Toy {
     }
 }
 
-/// The mean over dimensions of the batch's standard deviation of the l2-normalised encoder
-/// features: about `1 / sqrt(d)` for features spread over the sphere, 0 for a collapsed
-/// encoder that maps every input to one point (SimSiam's paper monitors the same).
+/// The mean over dimensions of the batch's standard deviation of the l2-normalised online
+/// projections, what the loss compares: about `1 / sqrt(d)` for outputs spread over the sphere,
+/// 0 for a network collapsed to one point (SimSiam's paper monitors the same).
 fn spread(trainer: &Pretrainer, x: Tensor<4>) -> f64 {
-    let z = trainer.encoder().forward(x).latent;
+    let z = trainer.project(x);
     let z = z.clone() / z.square().sum_dim(1).sqrt().clamp_min(1e-12);
     let std = z.var(0).sqrt().mean();
     f64::from(std.into_scalar::<f32>())
@@ -96,7 +96,7 @@ fn every_method_s_loss_falls_on_two_views_of_the_same_inputs_without_collapse() 
         let first: f32 = losses[..5].iter().sum::<f32>() / 5.0;
         let last: f32 = losses[55..].iter().sum::<f32>() / 5.0;
         let spread = spread(&trainer, toy.view());
-        let floor = 1.0 / (aurl_models::encoder::LATENT as f64).sqrt();
+        let floor = 1.0 / (aurl_models::heads::PROJECTION as f64).sqrt();
         println!(
             "{method}: loss first five steps {first:.3}, last five {last:.3}; feature spread {spread:.4} (1/sqrt(d) = {floor:.4})"
         );

@@ -3,7 +3,11 @@
 //! directory, over whatever robot backend its caller's factory makes (the `aurl` command passes
 //! the simulator's); [`report`] writes the run's report page. A stage records the command line
 //! that remakes it by hand, in words the caller supplies ([`protocol::StageCommands`]): the
-//! `aurl` command writes its own, so that this crate knows no command-line parser.
+//! `aurl` command writes its own beside its parsers, so that this crate parses no command
+//! line (it derives clap's `ValueEnum` for [`protocol::Scale`] alone, the one setting a
+//! command names by value). The report's words are the simulator's: it is written for runs of
+//! the simulated backend, which the search needs (a real robot's run would spend the search's
+//! episodes on the arm).
 
 pub mod plot;
 pub mod protocol;

@@ -325,7 +325,7 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
         for (label, run) in runs {
             let png = run.join("loss.png");
             if png.exists() {
-                let name = format!("loss-{task}-{}.png", label.to_lowercase().replace('+', "-"));
+                let name = format!("loss-{task}-{}.png", file_stem(label));
                 let link = media(&dir, &png, &name)?;
                 let _ = writeln!(
                     html,
@@ -348,7 +348,10 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
             .map(|r| r.fingerprint)
             .unwrap_or_else(|e| format!("unreadable: {e}"));
         let backend = aurl_learn::dataset::read_metadata(&aurl_learn::dataset::Layout::new(d))
-            .map(|m| format!("{} (MuJoCo {})", m.backend, m.backend_settings["mujoco"]))
+            .map(|m| match m.backend_settings["mujoco"].as_str() {
+                Some(version) => format!("{} (MuJoCo {version})", m.backend),
+                None => m.backend.clone(),
+            })
             .unwrap_or_else(|e| format!("unreadable: {e}"));
         let _ = writeln!(
             html,
@@ -401,9 +404,38 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
     Ok(page)
 }
 
+/// A row's label as a file name's part: lower case, each run of other characters than letters
+/// and digits one `-` ("SimSiam (beyond the paper)" is `simsiam-beyond-the-paper`).
+fn file_stem(label: &str) -> String {
+    let mut stem = String::new();
+    for c in label.to_lowercase().chars() {
+        if c.is_ascii_alphanumeric() {
+            stem.push(c);
+        } else if !stem.is_empty() && !stem.ends_with('-') {
+            stem.push('-');
+        }
+    }
+    stem.trim_end_matches('-').to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Row by row: labels as file names, which a Markdown link takes whole.
+    #[test]
+    fn labels_become_file_names_without_spaces_or_signs() {
+        for (label, stem) in [
+            ("AuRL", "aurl"),
+            ("Sup+Aug", "sup-aug"),
+            ("AuRL+AA", "aurl-aa"),
+            ("SimSiam (beyond the paper)", "simsiam-beyond-the-paper"),
+            ("Search (sim. only)", "search-sim-only"),
+            ("pretrain-aurl", "pretrain-aurl"),
+        ] {
+            assert_eq!(file_stem(label), stem, "{label}");
+        }
+    }
     use crate::protocol::stage::StageLog;
     use crate::protocol::{Protocol, Scale};
     use pulldown_cmark::{Event, Options, Parser, Tag};

@@ -32,7 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 Some(s) => s,
                 None => sound.insert(SoundModel::new(
                     &scene::sound_scene(backend.model().expect("reset loads the scene")),
-                    SoundParams::load(|p| backend.config().assets.read_text(p), task)?,
+                    SoundParams::load(&backend.config().assets, task)?,
                     f64::from(SAMPLE_RATE),
                 )?),
             };

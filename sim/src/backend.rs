@@ -10,11 +10,12 @@ use crate::SimError;
 use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
 use aurl_gym::Assets;
-use aurl_gym::ur::{ForceMonitor, Segment, UR_DEFAULT_FORCE_LIMIT, UrController, program};
+use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, STILL_SECONDS, run_episode};
 use aurl_gym::{
-    Episode, JOINT_NAMES, JointLog, JointSample, JointVector, RobotBackend, SAMPLE_RATE, TaskId,
-    TaskSpec, Timing, Tool, Trajectory, UR10_CB3,
+    Episode, JOINT_NAMES, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec, Tool,
+    Trajectory, UR10_CB3,
 };
+use aurl_scene::loose::{ROPE_TILT, SETTLE_MAX_S, SETTLE_RELEASE_S, STILL_SPEED, loose_joint};
 use aurl_sound::{SoundModel, SoundParams, StrikeBodies, fnv1a64};
 use mujoco_rs::prelude::*;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -46,8 +47,8 @@ impl Default for SimConfig {
         Self {
             assets: Assets::Embedded,
             physics: Physics::default(),
-            start_latency: (0.03, 0.09),
-            settle_seconds: 0.5,
+            start_latency: START_LATENCY_S,
+            settle_seconds: SETTLE_S,
             keep_contact_samples: true,
             stop_when_still: true,
             sound: true,
@@ -68,18 +69,6 @@ struct LooseParts {
     /// reset's settling takes its speed away ([`SETTLE_RELEASE_S`]), if it is damped.
     settle_dofs: Vec<(usize, Option<f64>)>,
 }
-
-/// How long before the end of a reset's settling its extra damping of the loose parts is
-/// released, s. The real robot's reset waits 1-3 s at home (the authors' collection code) before the next program,
-/// and what hangs or lies loose in the tool has come to rest by then; simulating those seconds
-/// would cost as much as the episode, so the loose parts are settled for the configured
-/// `settle_seconds` with about critical damping added, then released. Without it the
-/// swatter's shaft (its own damping ratio is 0.02) still swung when an episode started, so the
-/// start latency moved its strike by milliseconds and its level by up to 7 dB.
-pub const SETTLE_RELEASE_S: f64 = 0.1;
-/// The longest a reset settles, s: past `settle_seconds` it goes on until every settled loose
-/// part has been still for [`STILL_SECONDS`], but no longer than this.
-pub const SETTLE_MAX_S: f64 = 2.0;
 
 struct LoadedScene {
     task: TaskId,
@@ -102,11 +91,6 @@ pub struct SimBackend {
     scene: Option<LoadedScene>,
     episode: Option<(u64, ChaCha8Rng)>,
 }
-
-/// Largest speed of any degree of freedom still counted as at rest, rad/s or m/s.
-const STILL_SPEED: f64 = 2e-3;
-/// How long everything must stay at rest before stepping stops, s.
-const STILL_SECONDS: f64 = 0.1;
 
 impl SimBackend {
     pub fn new(config: SimConfig) -> Self {
@@ -206,31 +190,23 @@ impl SimBackend {
                 .unwrap_or_default();
             let adr = model.jnt_qposadr()[id] as usize;
             let dof = model.jnt_dofadr()[id] as usize;
-            // Settling time constants: jingles rest on their stops within 3 mm (10 ms); the
-            // swatter's first bending mode is near 4 Hz (omega 26 rad/s: 20 ms); the rope-ball
-            // pendulum's is sqrt(g / 0.3 m) = 5.7 rad/s (90 ms).
-            let damping: Option<f64> = if body_name.starts_with("rattle_bead") {
-                // Beads have no spring to swing on: they come to rest by sliding down the
-                // shell's gently tilted floor (0.5 m/s^2 at home) and packing against the walls
-                // and each other, which damping would only slow (at 10 ms they crept 2 mm in
-                // the whole settle and slid on once released, striking before the program
-                // started). So they are not damped, but the settle lasts until they are still.
-                loose.slides.push((adr, 0.004));
-                None
-            } else if body_name.starts_with("tambourine_jingle") {
-                loose.slides.push((adr, 0.0005));
-                Some(0.01)
-            } else if name.starts_with("swatter_bend") {
-                loose.hinges.push((adr, 0.0005));
-                Some(0.02)
-            } else if name.starts_with("rope_j") {
-                if name == "rope_j0" {
-                    loose.rope = Some((adr, model.body_parentid()[body] as usize));
-                }
-                Some(0.09)
-            } else {
+            let Some(part) = loose_joint(&name, body_name) else {
                 continue;
             };
+            match (part.offset, model.jnt_type()[id]) {
+                (Some(amplitude), MjtJoint::mjJNT_SLIDE) => loose.slides.push((adr, amplitude)),
+                (Some(amplitude), MjtJoint::mjJNT_HINGE) => loose.hinges.push((adr, amplitude)),
+                (Some(_), other) => {
+                    return Err(SimError::Scene(format!(
+                        "the loose joint {name} is a {other:?}, not a slide or a hinge"
+                    )));
+                }
+                (None, _) => {}
+            }
+            if part.hangs_rope {
+                loose.rope = Some((adr, model.body_parentid()[body] as usize));
+            }
+            let damping = part.settle_time_constant;
             let dofs = match model.jnt_type()[id] {
                 MjtJoint::mjJNT_BALL => 3,
                 MjtJoint::mjJNT_FREE => 6,
@@ -247,8 +223,17 @@ impl SimBackend {
         }
         let data = MjData::new(model.clone());
         let recorder = ContactRecorder::new(&model);
-        let params = SoundParams::load(|p| config.assets.read_text(p), task.id)?;
+        let params = SoundParams::load(&config.assets, task.id)?;
         let strikes = params.task.strikes.clone();
+        let bodies: Vec<&str> = (0..model.nbody() as usize)
+            .filter_map(|b| model.id_to_name(MjtObjBase::mjOBJ_BODY, b))
+            .collect();
+        if let Some(pattern) = strikes.unmatched(&bodies) {
+            return Err(SimError::Scene(format!(
+                "{}: strikes {pattern:?} matches no body of the scene",
+                task.id.sound_file()
+            )));
+        }
         let sound = if config.sound {
             let scene = scene::sound_scene(&model);
             Some(SoundModel::new(&scene, params, f64::from(SAMPLE_RATE))?)
@@ -340,6 +325,32 @@ impl LoadedScene {
     }
 }
 
+impl Plant for LoadedScene {
+    type Error = SimError;
+
+    fn set_servo_reference(&mut self, q: &JointVector, qd: &JointVector) {
+        LoadedScene::set_servo_reference(self, q, qd);
+    }
+
+    fn joints(&self) -> (JointVector, JointVector) {
+        LoadedScene::joints(self)
+    }
+
+    fn step(&mut self, t: f64) -> Result<f64, SimError> {
+        self.data.step();
+        self.recorder.record(&self.data, t);
+        Ok(self.recorder.last_cell_force())
+    }
+
+    fn is_still(&self) -> bool {
+        LoadedScene::is_still(self)
+    }
+
+    fn check_stable(&self) -> Result<(), SimError> {
+        LoadedScene::check_stable(self)
+    }
+}
+
 impl RobotBackend for SimBackend {
     type Error = SimError;
 
@@ -356,7 +367,7 @@ impl RobotBackend for SimBackend {
     /// from the configuration and the assets: no scene is loaded for it.
     fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, SimError> {
         let sound = if self.config.sound {
-            let params = SoundParams::load(|p| self.config.assets.read_text(p), task.id)?;
+            let params = SoundParams::load(&self.config.assets, task.id)?;
             let text = serde_json::to_string(&params).unwrap_or_default();
             Some(serde_json::json!({
                 "params_fnv1a64": format!("{:016x}", fnv1a64(&text)),
@@ -401,7 +412,7 @@ impl RobotBackend for SimBackend {
         let loaded;
         let strikes = match &self.scene {
             Some(scene) if scene.task == episode.task => &scene.strikes,
-            _ => match StrikeBodies::of(|p| self.config.assets.read_text(p), episode.task) {
+            _ => match StrikeBodies::of(&self.config.assets, episode.task) {
                 Ok(strikes) => {
                     loaded = strikes;
                     &loaded
@@ -429,7 +440,10 @@ impl RobotBackend for SimBackend {
         for &(adr, amplitude) in scene.loose.slides.iter().chain(&scene.loose.hinges) {
             scene.data.qpos_mut()[adr] = rng.random_range(-amplitude..amplitude);
         }
-        let tilt = [rng.random_range(-0.02..0.02), rng.random_range(-0.02..0.02)];
+        let tilt = [
+            rng.random_range(-ROPE_TILT..ROPE_TILT),
+            rng.random_range(-ROPE_TILT..ROPE_TILT),
+        ];
         scene.hang_rope(tilt);
         scene.set_servo_reference(&task.home, &[0.0; 6]);
         let dt = scene.model.opt().timestep;
@@ -492,113 +506,16 @@ impl RobotBackend for SimBackend {
             latency_lo
         };
 
-        let (home_q, _) = scene.joints();
-        let mut controller = UrController::new(UR10_CB3, home_q);
-        let motions = program(trajectory);
-        let n_motions = motions.len();
-        let mut loaded = false;
-        let mut timing = Timing {
-            duration: spec.clip_seconds,
-            ..Default::default()
-        };
-        let mut log = JointLog {
-            rate_hz: 1.0 / UR10_CB3.control_period,
-            samples: Vec::new(),
-        };
-        let mut segment = Segment {
-            q0: home_q,
-            qd0: [0.0; 6],
-            qdd: [0.0; 6],
-        };
-        let mut tick_start = 0.0;
-        let mut still_since: Option<f64> = None;
-        let mut program_done = false;
-        // The UR's collision detection: a sustained push on the work cell stops the program.
-        let mut force_monitor = ForceMonitor::new(UR_DEFAULT_FORCE_LIMIT);
-        let mut tick_force = 0.0;
         scene.recorder.clear();
-        let mut step = 0;
-        while step < total_steps {
-            let t = step as f64 * dt;
-            if step >= phase_steps && (step - phase_steps) % steps_per_tick == 0 {
-                // A controller tick.
-                if !loaded && t >= latency {
-                    controller.load(motions.iter().copied());
-                    timing.program_start = t;
-                    loaded = true;
-                }
-                let (target_q, target_qd) = (controller.q(), controller.qd());
-                let (q, qd) = scene.joints();
-                log.samples.push(JointSample {
-                    t,
-                    q,
-                    qd,
-                    q_target: target_q,
-                    qd_target: target_qd,
-                });
-                let (seg, report) = controller.tick();
-                segment = seg;
-                tick_start = t;
-                if let Some(index) = report.finished {
-                    if index + 1 < n_motions {
-                        timing.row_ends.push(t + controller.period());
-                    } else {
-                        timing.program_end = t + controller.period();
-                        program_done = true;
-                    }
-                }
-                let mut fault = report.fault;
-                let mean_force = tick_force / steps_per_tick as f64;
-                tick_force = 0.0;
-                if loaded
-                    && timing.fault.is_none()
-                    && fault.is_none()
-                    && let Some(stop) = force_monitor.tick(t, mean_force)
-                {
-                    // The arm brakes where it is, which also ends the push.
-                    controller.protective_stop(Some(q));
-                    fault = Some(stop);
-                }
-                if let Some(fault) = fault {
-                    tracing::debug!("{}: {fault}", spec.name);
-                    timing.program_end = t;
-                    timing.fault = Some(fault);
-                    program_done = true;
-                }
-                scene.check_stable()?;
-            }
-            let (q_ref, qd_ref) = segment.at(t - tick_start);
-            scene.set_servo_reference(&q_ref, &qd_ref);
-            scene.data.step();
-            scene.recorder.record(&scene.data, t);
-            tick_force += scene.recorder.last_cell_force();
-            step += 1;
-            if stop_when_still && program_done {
-                if scene.is_still() {
-                    let since = *still_since.get_or_insert(t);
-                    if t - since >= STILL_SECONDS {
-                        break;
-                    }
-                } else {
-                    still_since = None;
-                }
-            }
-        }
-        scene.check_stable()?;
-        // Pad the joint log to the end of the recording with the pose at rest.
-        if let Some(last) = log.samples.last().copied() {
-            let period = UR10_CB3.control_period;
-            let mut t = last.t + period;
-            while t < spec.clip_seconds {
-                log.samples.push(JointSample {
-                    t,
-                    qd: [0.0; 6],
-                    qd_target: [0.0; 6],
-                    ..last
-                });
-                t += period;
-            }
-        }
+        let clock = EpisodeClock {
+            timestep: dt,
+            steps_per_tick,
+            total_steps,
+            phase_steps,
+            latency,
+            stop_when_still,
+        };
+        let (log, timing) = run_episode(scene, trajectory, &clock)?;
         let contacts = scene.recorder.finish();
         // Drawn whether or not sound is on, so that the physics of a seed never depends on it.
         let sound_seed: u64 = rng.random();

@@ -4,9 +4,10 @@
 //! and sustained contacts, asking this module for what only MuJoCo knows at an impact's onset:
 //! the mass the impact meets (over every degree of freedom) and the place in each body's frame.
 
-use aurl_gym::contact_grouping::{ContactGrouper, ImpactProbe};
+use aurl_gym::contact_grouping::{
+    ContactGrouper, ImpactProbe, body_label, geom_label, to_body_frame,
+};
 use aurl_gym::{ContactEvents, ContactSample};
-use aurl_sound::to_body_frame;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Vector3};
@@ -113,15 +114,18 @@ fn effective_mass<M: ModelType>(
 
 impl ContactRecorder {
     pub fn new(model: &MjModel) -> Self {
-        let name = |kind, id: usize| model.id_to_name(kind, id).map(str::to_string);
+        let name = |kind, id: usize| model.id_to_name(kind, id).unwrap_or_default();
         let bodies: Vec<String> = (0..model.nbody() as usize)
-            .map(|b| name(MjtObjBase::mjOBJ_BODY, b).unwrap_or_else(|| format!("body{b}")))
+            .map(|b| body_label(name(MjtObjBase::mjOBJ_BODY, b), b))
             .collect();
         let geom_body: Vec<u16> = model.geom_bodyid().iter().map(|&b| b as u16).collect();
         let geoms = (0..model.ngeom() as usize)
             .map(|g| {
-                name(MjtObjBase::mjOBJ_GEOM, g)
-                    .unwrap_or_else(|| format!("{}#{g}", bodies[geom_body[g] as usize]))
+                geom_label(
+                    name(MjtObjBase::mjOBJ_GEOM, g),
+                    &bodies[geom_body[g] as usize],
+                    g,
+                )
             })
             .collect();
         let static_body = model.body_weldid().iter().map(|&w| w == 0).collect();

@@ -5,46 +5,12 @@
 use crate::SimError;
 use aurl_gym::Assets;
 use aurl_gym::{JOINT_NAMES, TaskSpec, UR10_CB3};
+use aurl_scene::ARM_BODIES;
+pub use aurl_scene::Physics;
 use aurl_sound::{SceneBody, SceneSite, SoundScene};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_editing::{MjtLimited, PositionConfig};
 use std::sync::Once;
-
-/// Physics settings shared by every scene.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Physics {
-    /// Physics step, s; a divisor of the 8 ms controller period.
-    pub timestep: f64,
-    /// Joint servo stiffness per joint, N m/rad: the UR's position loop, stiff enough that the
-    /// tracking error stays below about a milliradian at the paper's accelerations.
-    pub servo_kp: [f64; 6],
-    /// Joint servo damping per joint, N m s/rad (MuJoCo integrates it implicitly).
-    pub servo_kv: [f64; 6],
-    /// Reflected rotor inertia of each joint's harmonic drive, kg m^2.
-    pub armature: [f64; 6],
-}
-
-impl Default for Physics {
-    fn default() -> Self {
-        Self {
-            timestep: 0.002,
-            servo_kp: [40_000.0, 40_000.0, 15_000.0, 3_000.0, 3_000.0, 1_500.0],
-            servo_kv: [1_500.0, 1_500.0, 500.0, 60.0, 60.0, 30.0],
-            armature: [2.0, 2.0, 1.0, 0.2, 0.2, 0.2],
-        }
-    }
-}
-
-/// Bodies of the arm; the controller compensates their weight, as the UR's does.
-const ARM_BODIES: [&str; 7] = [
-    "shoulder_link",
-    "upper_arm_link",
-    "forearm_link",
-    "wrist_1_link",
-    "wrist_2_link",
-    "wrist_3_link",
-    "tool0",
-];
 
 static LOG_HOOK: Once = Once::new();
 

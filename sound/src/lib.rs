@@ -32,10 +32,11 @@ pub mod params;
 mod scene;
 pub mod sensor;
 
+use aurl_gym::contact_grouping::to_body_frame;
 pub use params::{SoundParams, StrikeBodies};
-pub use scene::{SceneBody, SceneSite, SoundScene, to_body_frame};
+pub use scene::{SceneBody, SceneSite, SoundScene};
 
-use aurl_gym::{Audio, ContactEvents, JointLog, TaskId};
+use aurl_gym::{Assets, Audio, ContactEvents, JointLog, TaskId};
 use excitation::{SurfaceProfile, half_sine_impulses, hertz_duration, reduced};
 use modal::{Drive, ModalBank, Mode, bending_group_speed, plate_kappa, plate_modes};
 use params::{Material, StructureKind, TaskSound, matches};
@@ -49,11 +50,11 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum SoundError {
-    /// A parameter file that could not be read (`error` is the reader's own).
+    /// A parameter file that could not be read.
     #[error("asset {}: {error}", path.display())]
     Read {
         path: PathBuf,
-        error: Box<dyn std::error::Error + Send + Sync>,
+        error: std::io::Error,
     },
     #[error("asset {}: {error}", path.display())]
     Format {
@@ -88,32 +89,30 @@ const SHARED: usize = usize::MAX;
 const ROBOT_BLOCK: usize = 32;
 
 impl SoundParams {
-    /// Reads the task's sound file with the shared sensor and materials, each by `read` (a
-    /// path relative to the asset directory, `assets/ur10_urdf/`, to its text).
-    pub fn load<E>(
-        read: impl Fn(&str) -> Result<String, E>,
-        task: TaskId,
-    ) -> Result<Self, SoundError>
-    where
-        E: Into<Box<dyn std::error::Error + Send + Sync>>,
-    {
+    /// Reads the task's sound file with the shared sensor and materials from `assets`.
+    pub fn load(assets: &Assets, task: TaskId) -> Result<Self, SoundError> {
         let text = |path: &str| {
-            read(path).map_err(|e| SoundError::Read {
-                path: path.into(),
-                error: e.into(),
+            assets.read_text(path).map_err(|error| SoundError::Read {
+                path: assets.path_of(path),
+                error,
             })
         };
-        fn parse<T: serde::de::DeserializeOwned>(path: &str, text: &str) -> Result<T, SoundError> {
+        fn parse<T: serde::de::DeserializeOwned>(
+            assets: &Assets,
+            path: &str,
+            text: &str,
+        ) -> Result<T, SoundError> {
             toml::from_str(text).map_err(|error| SoundError::Format {
-                path: path.into(),
+                path: assets.path_of(path),
                 error,
             })
         }
         let (sensor_path, materials_path) = ("sound/sensor.toml", "sound/materials.toml");
         let task_path = task.sound_file();
-        let sensor: params::Sensor = parse(sensor_path, &text(sensor_path)?)?;
-        let materials: BTreeMap<String, Material> = parse(materials_path, &text(materials_path)?)?;
-        let task: TaskSound = parse(&task_path, &text(&task_path)?)?;
+        let sensor: params::Sensor = parse(assets, sensor_path, &text(sensor_path)?)?;
+        let materials: BTreeMap<String, Material> =
+            parse(assets, materials_path, &text(materials_path)?)?;
+        let task: TaskSound = parse(assets, &task_path, &text(&task_path)?)?;
         Ok(SoundParams {
             sensor: task.sensor.apply(&sensor),
             materials,
@@ -123,12 +122,9 @@ impl SoundParams {
 }
 
 impl StrikeBodies {
-    /// The strikes of `task`, from its sound file (`read` as for [`SoundParams::load`]).
-    pub fn of<E>(read: impl Fn(&str) -> Result<String, E>, task: TaskId) -> Result<Self, SoundError>
-    where
-        E: Into<Box<dyn std::error::Error + Send + Sync>>,
-    {
-        Ok(SoundParams::load(read, task)?.task.strikes)
+    /// The strikes of `task`, from its sound file in `assets`.
+    pub fn of(assets: &Assets, task: TaskId) -> Result<Self, SoundError> {
+        Ok(SoundParams::load(assets, task)?.task.strikes)
     }
 }
 
@@ -242,7 +238,8 @@ struct Hit {
     tau: f64,
 }
 
-/// A task's sound model, bound to its compiled scene (body indices, masses, microphone sites).
+/// A task's sound model, bound to its scene's description (body indices and poses, microphone
+/// sites).
 pub struct SoundModel {
     params: SoundParams,
     sample_rate: f64,

@@ -229,6 +229,15 @@ impl StrikeBodies {
     pub fn contains(&self, name: &str) -> bool {
         self.0.iter().any(|p| matches(p, name))
     }
+
+    /// The first pattern that names none of `bodies`: a misspelt pattern would count no
+    /// strike at all, silently.
+    pub fn unmatched(&self, bodies: &[&str]) -> Option<&str> {
+        self.0
+            .iter()
+            .find(|p| !bodies.iter().any(|b| matches(p, b)))
+            .map(String::as_str)
+    }
 }
 
 /// Everything the sound model of one task needs, resolved: the task's file with the shared

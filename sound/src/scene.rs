@@ -46,11 +46,3 @@ impl SoundScene {
         self.sites.iter().find(|s| s.name == name)
     }
 }
-
-/// A world point in the frame of a body at pose (position, row-major rotation matrix mapping
-/// body to world): R^T (p - x).
-pub fn to_body_frame(pose: &([f64; 3], [f64; 9]), world: [f64; 3]) -> [f64; 3] {
-    let (x, m) = pose;
-    let d = [0, 1, 2].map(|k| world[k] - x[k]);
-    [0, 1, 2].map(|c| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2])
-}

@@ -32,17 +32,13 @@ fn scene() -> SoundScene {
     }
 }
 
-/// An asset file by its path under `assets/ur10_urdf/`.
-fn asset(path: &str) -> std::io::Result<String> {
-    std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../assets/ur10_urdf")
-            .join(path),
-    )
+/// The asset directory of this checkout (the sound tests read its files as they are).
+fn assets() -> Assets {
+    Assets::Dir(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/ur10_urdf"))
 }
 
 fn params() -> SoundParams {
-    let mut p = SoundParams::load(asset, TaskId::Swatting).unwrap();
+    let mut p = SoundParams::load(&assets(), TaskId::Swatting).unwrap();
     p.task = TaskSound {
         strikes: StrikeBodies(vec!["plate".into()]),
         sensor: Default::default(),

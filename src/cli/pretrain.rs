@@ -232,7 +232,7 @@ pub fn run(args: PretrainArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     // The curve so far, whether it ended or stopped.
-    if let Err(e) = plot_pretraining_curve(&dir, "BYOL loss") {
+    if let Err(e) = plot_pretraining_curve(&dir, &format!("{} loss", run.config.method.label())) {
         tracing::warn!("{}: {e}", dir.loss_plot().display());
     }
     let summary = result?;

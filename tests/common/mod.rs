@@ -17,8 +17,7 @@ pub fn run(backend: &mut SimBackend, spec: &TaskSpec, action: &[f64], seed: u64)
 
 /// The episode's strikes: its impacts on the bodies that the task's embedded sound file names.
 pub fn strikes(spec: &TaskSpec, episode: &Episode) -> Vec<Impact> {
-    let strikes = StrikeBodies::of(|p| Assets::Embedded.read_text(p), spec.id)
-        .expect("the sound files parse");
+    let strikes = StrikeBodies::of(&Assets::Embedded, spec.id).expect("the sound files parse");
     episode
         .contacts
         .as_ref()

@@ -42,6 +42,11 @@ pub mod label {
     pub const SEARCH: &str = "Search (sim. only)";
     /// Table 2's check of its scale: each recording's own action rolled out again.
     pub const TRUTH: &str = "Truth (a repeat)";
+
+    /// The row of a method beyond the paper's (`method` is its own label, "SimSiam").
+    pub fn beyond(method: &str) -> String {
+        format!("{method} (beyond the paper)")
+    }
 }
 
 /// One paper figure per task of [`PAPER_TASKS`], in its order.

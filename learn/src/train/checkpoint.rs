@@ -1,4 +1,5 @@
-//! BYOL's networks as a safetensors file under the names the authors' PyTorch model gives its
+//! A self-supervised method's networks (BYOL's online and target, SimSiam's online alone) as a
+//! safetensors file under the names the authors' PyTorch model gives its
 //! tensors (`online_encoder.net.layer2.0.downsample.0.weight`, `online_predictor.3.bias`,
 //! `target_encoder.projector.1.running_var`, ...), so that a Python user loads a checkpoint
 //! into the reference architecture with `load_state_dict`. Linear weights are stored as

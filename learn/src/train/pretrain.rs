@@ -134,6 +134,11 @@ impl Pretrainer {
         self.objective.encoder()
     }
 
+    /// The online projection of `x`, (batch, 256).
+    pub fn project(&self, x: Tensor<4>) -> Tensor<2> {
+        self.objective.project(x)
+    }
+
     /// One step on a batch of two views, each (batch, microphones, bands, frames).
     pub fn step(
         &mut self,

@@ -289,14 +289,11 @@ pub enum Boxes {
     PerBatch,
 }
 
+/// By serde's names (`per-sample`, `per-batch`), as `config.toml` spells them.
 impl std::str::FromStr for Boxes {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "per-sample" => Ok(Boxes::PerSample),
-            "per-batch" => Ok(Boxes::PerBatch),
-            other => Err(format!("{other:?} is neither per-sample nor per-batch")),
-        }
+        aurl_gym::parse_name(s)
     }
 }
 

@@ -1,5 +1,6 @@
 //! The paper's protocol as one command (`aurl reproduce`, and `aurl demo` at the demo scale):
-//! per task, collection and split; BYOL pretraining of each variant and seed; every method of
+//! per task, collection and split; BYOL pretraining of each variant and seed, and of each
+//! method beyond the paper; every method of
 //! Table 1 at every seed; the search; the rollouts of Table 2 at every seed; the data-scaling
 //! evaluations; then the tables, the figure and the report. Each step is a [`stage::Stages`]
 //! stage, cached by a fingerprint of its settings and of the stages it reads, so a killed or
@@ -180,7 +181,7 @@ impl Row {
             Row::Aurl(Variant::Act) => label::AURL_ACT.into(),
             Row::Aurl(Variant::Aa) => label::AURL_AA.into(),
             Row::Aurl(Variant::All) => label::AURL_ALL.into(),
-            Row::Beyond(method) => format!("{} (beyond the paper)", method.label()),
+            Row::Beyond(method) => label::beyond(method.label()),
         }
     }
 
@@ -425,7 +426,17 @@ impl Run<'_> {
             let spec = task.parse::<TaskId>()?.spec();
             let name = format!("{task}/data");
             progress.stage(&name);
-            // The version stands for the simulator's code: a new aurl collects anew.
+            // The backend as a dataset records it (its name and what it says of its settings:
+            // for the simulator the MuJoCo version, the scene files' and sound parameters'
+            // hashes), so that another backend, or another simulated scene, collects anew and
+            // every stage downstream follows; the version stands for the rest of aurl's code.
+            // Describing a backend reads its configuration and never moves a robot.
+            let backend = make_backend().with_context(|| format!("{task}: making a backend"))?;
+            let described = serde_json::json!({
+                "backend": backend.name(),
+                "settings": backend.describe(&spec).with_context(|| format!("{task}: describing the backend"))?,
+            });
+            drop(backend);
             let key = (
                 task,
                 protocol.actions,
@@ -434,6 +445,7 @@ impl Run<'_> {
                 protocol.test_actions,
                 protocol.split_seed,
                 env!("CARGO_PKG_VERSION"),
+                described.to_string(),
             );
             let mut plan = Plan {
                 spec: spec.clone(),

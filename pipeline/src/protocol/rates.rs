@@ -61,6 +61,9 @@ fn amount(w: &Work) -> usize {
 
 /// Whether `rate` times stage kind `kind` of `protocol` on `device`.
 fn applies(rate: &Rate, kind: &str, protocol: &Protocol, device: &str) -> bool {
+    // Every pretraining (each variant, each method) takes the pretraining rate, measured on
+    // BYOL's: SimSiam runs no target network, so it is an upper bound of its time (the demo
+    // measured SimSiam's pretraining at 70 % of BYOL's).
     let stage = if kind.starts_with("pretrain ") {
         "pretrain"
     } else {

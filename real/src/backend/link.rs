@@ -102,7 +102,7 @@ pub(crate) struct Link {
 
 /// What a poisoned lock of the link means: the reader thread panicked while it held the log or
 /// the clock, so the link is gone (a broken link, which stops the arm, never a panic).
-const READER_PANICKED: &str = "the RTDE reader thread panicked; the link's log is lost";
+const READER_PANICKED: &str = "a thread panicked while holding the RTDE link's state";
 
 impl Link {
     /// The RTDE log; a poisoned lock is a broken link.
@@ -157,8 +157,8 @@ fn read(
     stop: &AtomicBool,
 ) {
     let mut beat: i32 = 0;
-    // The reader is the locks' one writer: it recovers a poisoned lock's data (only a panic of
-    // its own poisons them, and then it is no longer running).
+    // The reader is the locks' one writer: a lock another thread poisoned (a panic while it
+    // read) still holds whole states, so the reader recovers it and goes on.
     let log_of = || log.lock().unwrap_or_else(PoisonError::into_inner);
     let fail = |why: String| log_of().error = Some(why);
     while !stop.load(Ordering::Relaxed) {

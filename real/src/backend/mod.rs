@@ -242,9 +242,10 @@ impl RealBackend {
     ) -> Result<State, RealError> {
         let start = Instant::now();
         loop {
-            let (latest, error, last) = {
-                let l = self.link.log()?;
-                (l.states.back().copied(), l.error.clone(), l.last_arrival)
+            let (latest, error, last) = match self.link.log() {
+                Ok(l) => (l.states.back().copied(), l.error.clone(), l.last_arrival),
+                // The reader's panic is a lost link, as its own error would be.
+                Err(e) => (None, Some(e.to_string()), None),
             };
             if let Some(why) = error {
                 return Err(RealError::Stopped {
@@ -343,6 +344,21 @@ impl RealBackend {
     fn stopped(&mut self, what: &str, error: RealError) -> RealError {
         self.stop_after_failure(what);
         error
+    }
+
+    /// `error` met during `what`, once a program was sent: a broken link then is a robot's
+    /// disconnect during it (a fault the collector records), and the arm is stopped.
+    fn lost(&mut self, what: &str, error: RealError) -> RealError {
+        let error = match error {
+            RealError::Link(why) => RealError::Stopped {
+                during: what.into(),
+                fault: Fault::Disconnect {
+                    detail: format!("the RTDE link broke: {why}"),
+                },
+            },
+            other => other,
+        };
+        self.stopped(what, error)
     }
 
     /// The collision check along the controller model's run the pre-flight checks followed.
@@ -516,7 +532,7 @@ impl RobotBackend for RealBackend {
         // (a busy host) is placed by the speed it shows, within that bound.
         let since = match self.states_since(before.t) {
             Ok(states) => states,
-            Err(e) => return Err(self.stopped("the episode", e)),
+            Err(e) => return Err(self.lost("the episode", e)),
         };
         let at_rest = since
             .iter()
@@ -559,7 +575,7 @@ impl RobotBackend for RealBackend {
         loop {
             let clock = match self.link.clock() {
                 Ok(clock) => clock,
-                Err(e) => return Err(self.stopped("the episode's recording", e)),
+                Err(e) => return Err(self.lost("the episode's recording", e)),
             };
             if self
                 .recorder
@@ -579,9 +595,15 @@ impl RobotBackend for RealBackend {
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        let clock = self.link.clock()?;
+        let (clock, states) = match self
+            .link
+            .clock()
+            .and_then(|c| Ok((c, self.states_since(rec_start)?)))
+        {
+            Ok(both) => both,
+            Err(e) => return Err(self.lost("the episode's recording", e)),
+        };
         let channels = self.recorder.clip(&clock, rec_start, frames)?;
-        let states = self.states_since(rec_start)?;
         let samples: Vec<JointSample> = states
             .iter()
             .filter(|s| s.t < clip_end)

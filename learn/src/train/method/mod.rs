@@ -54,6 +54,10 @@ pub trait Objective: Send {
 
     /// The encoder that the evaluation reads (the online network's).
     fn encoder(&self) -> &ResNetish18;
+
+    /// The online projection of `x`, (batch, 256): what the loss compares, and where a
+    /// collapse to one point shows first.
+    fn project(&self, x: Tensor<4>) -> Tensor<2>;
 }
 
 /// `module` moved down `loss`'s gradient by `optim` at rate `lr`: the step every method's

@@ -75,4 +75,8 @@ impl Objective for SimSiam {
     fn encoder(&self) -> &ResNetish18 {
         &self.online.encoder
     }
+
+    fn project(&self, x: Tensor<4>) -> Tensor<2> {
+        self.online.project(x)
+    }
 }

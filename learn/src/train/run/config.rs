@@ -155,7 +155,13 @@ impl PretrainConfig {
     pub fn check(&self) -> Result<(), String> {
         let o = &self.optim;
         let a = &self.augment;
+        let paper = Self::paper(Vec::new(), a.variant).optim;
         let problems = [
+            (
+                self.method == SslMethod::SimSiam
+                    && (o.ema_decay != paper.ema_decay || o.ema_schedule != paper.ema_schedule),
+                "optim.ema_decay, optim.ema_schedule: SimSiam has no target network to average; leave them at BYOL's defaults",
+            ),
             (self.data.datasets.is_empty(), "data.datasets: none given"),
             (
                 a.variant.pools_tasks() != (self.data.datasets.len() > 1),
@@ -376,7 +382,14 @@ mod tests {
     fn configurations_that_make_no_run_name_their_field() {
         let base = PretrainConfig::paper(vec!["d".into()], Variant::Aurl);
         type Change = fn(&mut PretrainConfig);
-        let rows: [(Change, &str); 6] = [
+        let rows: [(Change, &str); 7] = [
+            (
+                |c| {
+                    c.method = SslMethod::SimSiam;
+                    c.optim.ema_decay = 0.996;
+                },
+                "optim.ema_decay",
+            ),
             (|c| c.optim.batch = 1, "optim.batch"),
             (|c| c.optim.base_lr = f64::NAN, "optim.base_lr"),
             (|c| c.augment.variant = Variant::All, "data.datasets"),

@@ -1,0 +1,63 @@
+//! The tools' loose parts, the parts that ring, rattle or swing on their joints, and how a
+//! reset gives them their random initial state and lets them settle. One definition for every
+//! engine, so that one seed starts both engines' episodes from the same state.
+//!
+//! Settling time constants: jingles rest on their stops within 3 mm (10 ms); the swatter's first
+//! bending mode is near 4 Hz (omega 26 rad/s: 20 ms); the rope-ball pendulum's is
+//! sqrt(g / 0.3 m) = 5.7 rad/s (90 ms). Beads have no spring to swing on: they come to rest by
+//! sliding down the shell's gently tilted floor (0.5 m/s^2 at home) and packing against the
+//! walls and each other, which damping would only slow (at 10 ms they crept 2 mm in the whole
+//! settle and slid on once released, striking before the program started). So they are not
+//! damped, but the settle lasts until they are still.
+
+/// How a reset treats one loose joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LooseJoint {
+    /// The amplitude of its random initial offset (m for a slide, rad for a hinge), drawn
+    /// uniformly in +-amplitude; `None`: it starts at its reference.
+    pub offset: Option<f64>,
+    /// The time constant, s, at which a reset's settling takes its speed away; `None`: undamped.
+    pub settle_time_constant: Option<f64>,
+    /// The rope's first joint: a reset turns it so that the rope hangs along gravity.
+    pub hangs_rope: bool,
+}
+
+/// The joint `joint` of body `body`, if it is a loose part's.
+pub fn loose_joint(joint: &str, body: &str) -> Option<LooseJoint> {
+    let part = |offset, tau| LooseJoint {
+        offset,
+        settle_time_constant: tau,
+        hangs_rope: false,
+    };
+    if body.starts_with("rattle_bead") {
+        Some(part(Some(0.004), None))
+    } else if body.starts_with("tambourine_jingle") {
+        Some(part(Some(0.0005), Some(0.01)))
+    } else if joint.starts_with("swatter_bend") {
+        Some(part(Some(0.0005), Some(0.02)))
+    } else if joint.starts_with("rope_j") {
+        Some(LooseJoint {
+            hangs_rope: joint == "rope_j0",
+            ..part(None, Some(0.09))
+        })
+    } else {
+        None
+    }
+}
+
+/// A uniform rope tilt at reset, rad about x and y: the rope never hangs quite plumb.
+pub const ROPE_TILT: f64 = 0.02;
+
+/// How long before the end of a reset's settling its extra damping of the loose parts is
+/// released, s. The real robot's reset waits 1-3 s at home (the authors' collection code)
+/// before the next program, and what hangs or lies loose in the tool has come to rest by then;
+/// simulating those seconds would cost as much as the episode, so the loose parts are settled
+/// for the configured settle time with about critical damping added, then released. Without
+/// it the swatter's shaft (its own damping ratio is 0.02) still swung when an episode started,
+/// so the start latency moved its strike by milliseconds and its level by up to 7 dB.
+pub const SETTLE_RELEASE_S: f64 = 0.1;
+/// The longest a reset settles, s: past the settle time it goes on until every settled loose
+/// part has been still for `aurl_gym::ur::STILL_SECONDS`, but no longer than this.
+pub const SETTLE_MAX_S: f64 = 2.0;
+/// Largest speed of any degree of freedom still counted as at rest, rad/s or m/s.
+pub const STILL_SPEED: f64 = 2e-3;
