@@ -323,3 +323,83 @@ fn the_simulator_makes_the_golden_datasets_bytes() {
         let _ = std::fs::remove_dir_all(&out);
     }
 }
+
+/// A dataset of the rapier backend is a dataset like any other: `aurl collect --backend rapier`
+/// writes it, it verifies, splits, and a model trains on it and scores its test split.
+#[test]
+fn a_rapier_dataset_verifies_and_trains() {
+    let dir = scratch("rapier");
+    let out = Command::new(AURL)
+        .args([
+            "collect",
+            "--backend",
+            "rapier",
+            "--task",
+            "striking-vertical",
+        ])
+        .args([
+            "--actions",
+            "6",
+            "--repeats",
+            "2",
+            "--seed",
+            "4",
+            "--jobs",
+            "2",
+            "--out",
+        ])
+        .arg(&dir)
+        .env("RUST_LOG", "error")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(rows(&dir), 12);
+    let metadata: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(metadata["backend"], "rapier", "{metadata}");
+    for (command, extra) in [("verify", &[][..]), ("split", &["--test-actions", "2"][..])] {
+        let out = dataset(command, &dir, extra);
+        assert!(
+            out.status.success(),
+            "{command}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let model = dir.join("sup");
+    let out = Command::new(AURL)
+        .args([
+            "supervised",
+            "--epochs",
+            "2",
+            "--batch",
+            "8",
+            "--threads",
+            "1",
+            "--dataset",
+        ])
+        .arg(&dir)
+        .arg("--out")
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // One prediction per test episode (2 actions x 2 repeats), and a finite score.
+    let predictions = std::fs::read_to_string(model.join("predictions.csv")).unwrap();
+    assert_eq!(predictions.lines().count(), 1 + 4, "{predictions}");
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["test_episodes"], 4, "{result}");
+    assert!(
+        result["mse"].as_f64().is_some_and(f64::is_finite),
+        "{result}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

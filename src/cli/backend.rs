@@ -14,7 +14,10 @@ use std::time::Duration;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum BackendKind {
     /// The MuJoCo simulator.
+    #[value(alias = "mujoco")]
     Sim,
+    /// The same scenes on rapier3d, a second physics engine.
+    Rapier,
     /// A UR10 (or `aurl twin`) over RTDE, its microphones through a sound card.
     Ur10,
 }
@@ -75,7 +78,7 @@ impl BackendArgs {
             (Some(0), _) => anyhow::bail!("--jobs 0: at least one"),
             (Some(j), _) => Ok(j),
             (None, BackendKind::Ur10) => Ok(1),
-            (None, BackendKind::Sim) => {
+            (None, BackendKind::Sim | BackendKind::Rapier) => {
                 Ok(std::thread::available_parallelism().map_or(1, |n| n.get()))
             }
         }

@@ -9,6 +9,7 @@ use aurl_learn::collect::{Plan, collect};
 use aurl_learn::dataset::Shard;
 use aurl_real::backend::RealBackend;
 use aurl_sim::{SimBackend, SimConfig};
+use aurl_sim_rapier::{RapierBackend, RapierConfig};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -110,7 +111,6 @@ pub fn run(args: CollectArgs) -> Result<()> {
         return dry_run(&args, &spec);
     }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let on_robot = args.backend.backend == BackendKind::Ur10;
     let jobs = args.backend.jobs(args.jobs)?;
     let plan = Plan {
         spec: spec.clone(),
@@ -129,21 +129,35 @@ pub fn run(args: CollectArgs) -> Result<()> {
     let bar = super::progress::counter(spec.name, "episodes");
     let start = Instant::now();
     let progress = super::progress::reporter(&bar);
-    let summary = if on_robot {
-        let real = args.backend.real_config(&spec)?;
-        collect(
-            &args.out,
-            &plan,
-            || RealBackend::connect(real.clone()),
-            &progress,
-        )?
-    } else {
-        collect(
+    let summary = match args.backend.backend {
+        BackendKind::Ur10 => {
+            let real = args.backend.real_config(&spec)?;
+            collect(
+                &args.out,
+                &plan,
+                || RealBackend::connect(real.clone()),
+                &progress,
+            )?
+        }
+        BackendKind::Sim => collect(
             &args.out,
             &plan,
             || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
             &progress,
-        )?
+        )?,
+        BackendKind::Rapier => {
+            let config = RapierConfig {
+                keep_contact_samples: false,
+                assets: args.backend.assets(),
+                ..RapierConfig::default()
+            };
+            collect(
+                &args.out,
+                &plan,
+                || Ok::<_, aurl_sim_rapier::RapierError>(RapierBackend::new(config.clone())),
+                &progress,
+            )?
+        }
     };
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();

@@ -2,11 +2,9 @@
 //! and spectrogram.
 
 use super::EpisodeArgs;
-use super::sim::simulate;
 use anyhow::{Context, Result};
 use aurl_gym::{WavFormat, write_wav};
 use aurl_pipeline::plot::plot_audio;
-use aurl_sim::SimBackend;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -26,9 +24,7 @@ pub struct ListenArgs {
 }
 
 pub fn run(args: ListenArgs) -> Result<()> {
-    let (spec, action, config) = args.episode.resolve()?;
-    let mut backend = SimBackend::new(config);
-    let (episode, report) = simulate(&mut backend, &spec, &action, args.episode.seed)?;
+    let (spec, episode, report) = args.episode.simulate()?;
     let audio = episode
         .audio
         .as_ref()

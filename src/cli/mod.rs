@@ -45,9 +45,48 @@ pub struct EpisodeArgs {
     /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
     #[arg(long)]
     pub assets: Option<PathBuf>,
+    /// The physics engine: MuJoCo, or the same scene on rapier3d.
+    #[arg(long, value_enum, default_value_t = Engine::Sim)]
+    pub backend: Engine,
+}
+
+/// A simulator backend, named as `aurl collect --backend` names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Engine {
+    /// MuJoCo.
+    #[value(alias = "mujoco")]
+    Sim,
+    /// rapier3d.
+    Rapier,
 }
 
 impl EpisodeArgs {
+    /// Runs the episode on the engine `--backend` names.
+    pub fn simulate(&self) -> Result<(TaskSpec, aurl_gym::Episode, sim::EpisodeReport)> {
+        let (spec, action, config) = self.resolve()?;
+        let strikes = aurl_sound::StrikeBodies::of(&config.assets, spec.id)?;
+        let (episode, report) = match self.backend {
+            Engine::Sim => sim::simulate(
+                &mut aurl_sim::SimBackend::new(config),
+                &spec,
+                &action,
+                self.seed,
+                &strikes,
+            )?,
+            Engine::Rapier => sim::simulate(
+                &mut aurl_sim_rapier::RapierBackend::new(aurl_sim_rapier::RapierConfig {
+                    assets: config.assets,
+                    ..Default::default()
+                }),
+                &spec,
+                &action,
+                self.seed,
+                &strikes,
+            )?,
+        };
+        Ok((spec, episode, report))
+    }
+
     /// The task, the action and the simulator's configuration.
     pub fn resolve(&self) -> Result<(TaskSpec, Vec<f64>, SimConfig)> {
         let spec = parse_task(&self.task)?;

@@ -3,7 +3,6 @@
 use super::EpisodeArgs;
 use anyhow::Result;
 use aurl_gym::{Audio, ContactSummary, Episode, RobotBackend, TaskSpec, trajectory};
-use aurl_sim::SimBackend;
 use aurl_sound::StrikeBodies;
 use clap::Args;
 use serde::Serialize;
@@ -177,27 +176,28 @@ impl EpisodeReport {
     }
 }
 
-/// Runs one episode on the simulator.
-pub fn simulate(
-    backend: &mut SimBackend,
+/// Runs one episode on a simulator, counting as strikes the impacts on `strikes`.
+pub fn simulate<B: RobotBackend>(
+    backend: &mut B,
     spec: &TaskSpec,
     action: &[f64],
     seed: u64,
-) -> Result<(Episode, EpisodeReport)> {
+    strikes: &StrikeBodies,
+) -> Result<(Episode, EpisodeReport)>
+where
+    B::Error: Into<anyhow::Error>,
+{
     let trajectory = trajectory(spec, action)?;
     let start = Instant::now();
-    backend.reset(spec, seed)?;
-    let episode = backend.execute(&trajectory)?;
+    backend.reset(spec, seed).map_err(Into::into)?;
+    let episode = backend.execute(&trajectory).map_err(Into::into)?;
     let wall_ms = start.elapsed().as_secs_f64() * 1e3;
-    let strikes = backend.strikes().expect("a scene was loaded by the reset");
     let report = EpisodeReport::new(spec, &episode, strikes, wall_ms);
     Ok((episode, report))
 }
 
 pub fn run(args: SimArgs) -> Result<()> {
-    let (spec, action, config) = args.episode.resolve()?;
-    let mut backend = SimBackend::new(config);
-    let (_, report) = simulate(&mut backend, &spec, &action, args.episode.seed)?;
+    let (_, _, report) = args.episode.simulate()?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -43,9 +43,17 @@ use thiserror::Error;
 pub const FORMAT: &str = "aurl-dataset";
 pub const FORMAT_VERSION: u32 = 1;
 
-/// The backends whose datasets this software knows: the simulator, the real UR10 (aurl-real's
-/// backend, or the emulated controller it is tested against) and imported AuRL recordings.
-pub const KNOWN_BACKENDS: [&str; 3] = ["mujoco", "ur10-rtde", IMPORTED_BACKEND];
+/// Whether `name` can name a backend (`RobotBackend::name`): lowercase letters, digits and
+/// dashes, at most 32. Any engine's datasets verify, the simulators' ("mujoco", "rapier"),
+/// the robot's ("ur10-rtde"), imported recordings' and a user's own engine's; a name outside
+/// this form is damage to the metadata.
+pub fn is_backend_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.len() <= 32
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
+}
 /// The backend name of a dataset imported from the AuRL recordings.
 pub const IMPORTED_BACKEND: &str = "aurl-recordings";
 
@@ -178,7 +186,7 @@ pub struct Metadata {
     /// The task's name (`aurl tasks`).
     pub task: String,
     pub action_names: Vec<String>,
-    /// The backend's name ([`KNOWN_BACKENDS`]) and what it says about its settings (for the
+    /// The backend's name ([`is_backend_name`]) and what it says about its settings (for the
     /// simulator: MuJoCo's version, physics, timing jitter and the sound model's parameters
     /// with their hash).
     pub backend: String,

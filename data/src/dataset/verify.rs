@@ -3,7 +3,7 @@
 //! order, each of them the plan's (action, repeat and seed), with a WAV that is the row's.
 
 use super::{
-    DatasetLock, IMPORTED_BACKEND, KNOWN_BACKENDS, Layout, Metadata, Record, episode_ids,
+    DatasetLock, IMPORTED_BACKEND, Layout, Metadata, Record, episode_ids, is_backend_name,
     read_episode_wav, read_manifest_text, read_metadata, read_record, read_split, same_action,
 };
 use crate::collect::{draw_actions, episode_seed};
@@ -57,12 +57,11 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
         ..Default::default()
     };
     let meta_path = layout.metadata();
-    if !KNOWN_BACKENDS.contains(&metadata.backend.as_str()) {
+    if !is_backend_name(&metadata.backend) {
         report.problems.push(format!(
-            "{}: backend {:?} is none this software knows ({})",
+            "{}: backend {:?} is no backend's name (lowercase letters, digits and dashes)",
             meta_path.display(),
             metadata.backend,
-            KNOWN_BACKENDS.join(", ")
         ));
     }
     let spec = metadata.spec().expect("parsing checked the task");
