@@ -182,12 +182,22 @@ fn edited_metadata_is_refused_naming_the_field() {
         assert_eq!(tree(&dir), before, "{name}: the resume changed files");
         std::fs::remove_dir_all(dir).unwrap();
     }
-    // An unknown backend is a problem verify lists.
+    // Another engine's dataset verifies, whatever the engine; a backend name that no
+    // backend could have is a problem verify lists.
     let dir = copy("backend");
     edit_json(&dir.join("dataset.json"), |m| {
         m["backend"] = json!("gazebo")
     });
-    assert_fails_naming(&verify(&dir), "backend", &["dataset.json", "gazebo"]);
+    let out = verify(&dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    edit_json(&dir.join("dataset.json"), |m| {
+        m["backend"] = json!("Gazebo 11!")
+    });
+    assert_fails_naming(&verify(&dir), "backend", &["dataset.json", "Gazebo 11!"]);
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -160,7 +160,7 @@ fn descriptions_it_cannot_read_are_errors_that_say_what() {
         0.02,
     )
     .unwrap_err();
-    assert!(err.to_string().contains("length is missing"), "{err}");
+    assert!(err.to_string().contains("has no length"), "{err}");
 }
 
 /// MuJoCo's default angle unit is the degree: a cell that says nothing is read in degrees, and

@@ -4,7 +4,7 @@
 
 use crate::RapierError;
 use crate::contacts::ContactRecorder;
-use crate::world::{JointDofs, World};
+use crate::world::{JointDofs, World, position_and_rows};
 use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, run_episode};
 use aurl_gym::{
     Assets, ContactSummary, Episode, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec,
@@ -94,23 +94,12 @@ fn sound_scene(scene: &Scene) -> SoundScene {
             .iter()
             .enumerate()
             .map(|(b, body)| {
-                let m = poses[b].rotation.to_rotation_matrix();
-                let m = m.matrix();
+                let (position, rotation) = position_and_rows(&poses[b]);
                 SceneBody {
                     name: body.name.clone(),
                     fixed: weld[b] == 0,
-                    position: poses[b].translation.vector.into(),
-                    rotation: [
-                        m[(0, 0)],
-                        m[(0, 1)],
-                        m[(0, 2)],
-                        m[(1, 0)],
-                        m[(1, 1)],
-                        m[(1, 2)],
-                        m[(2, 0)],
-                        m[(2, 1)],
-                        m[(2, 2)],
-                    ],
+                    position,
+                    rotation,
                 }
             })
             .collect(),
@@ -315,7 +304,10 @@ impl Plant for LoadedScene {
         }) {
             return Err(RapierError::Unstable {
                 time: self.time,
-                what: format!("a body's pose is not finite (user data {})", rb.user_data),
+                what: format!(
+                    "the pose of the body of {} is not finite",
+                    self.scene.bodies[rb.user_data as usize].name
+                ),
             });
         }
         Ok(())
@@ -337,12 +329,7 @@ impl RobotBackend for RapierBackend {
     /// jitter and the task's sound parameters with their hash (`null` with sound off).
     fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, RapierError> {
         let sound = if self.config.sound {
-            let params = SoundParams::load(&self.config.assets, task.id)?;
-            let text = serde_json::to_string(&params).unwrap_or_default();
-            Some(serde_json::json!({
-                "params_fnv1a64": format!("{:016x}", fnv1a64(&text)),
-                "params": params,
-            }))
+            Some(SoundParams::describe(&self.config.assets, task.id)?)
         } else {
             None
         };
@@ -381,22 +368,8 @@ impl RobotBackend for RapierBackend {
 
     /// Counts as strikes the impacts on the bodies the task's sound file names (`strikes`).
     fn summarize(&self, episode: &Episode) -> Option<ContactSummary> {
-        let contacts = episode.contacts.as_ref()?;
-        let loaded;
-        let strikes = match &self.scene {
-            Some(scene) if scene.task == episode.task => &scene.strikes,
-            _ => match StrikeBodies::of(&self.config.assets, episode.task) {
-                Ok(strikes) => {
-                    loaded = strikes;
-                    &loaded
-                }
-                Err(e) => {
-                    tracing::warn!("no contact summary: {e}");
-                    return None;
-                }
-            },
-        };
-        Some(contacts.summary(|name| strikes.contains(name), episode.timing.program_end))
+        let loaded = self.scene.as_ref().map(|s| (s.task, &s.strikes));
+        StrikeBodies::summarize(loaded, &self.config.assets, episode)
     }
 
     /// Rebuilds the scene at its reference configuration, places the arm at home, gives the

@@ -5,7 +5,7 @@
 //! At an impact's onset the grouper asks for the mass the impact meets, here from the
 //! multibody's Jacobians and its factorised mass matrix.
 
-use crate::world::{World, nvector};
+use crate::world::{World, nvector, position_and_rows};
 use aurl_gym::contact_grouping::{
     ContactGrouper, ImpactProbe, body_label, geom_label, to_body_frame,
 };
@@ -60,20 +60,36 @@ impl ContactRecorder {
     }
 
     /// Keeps the moving bodies' state before a step, which the step's contacts were found in.
+    /// A multibody link's velocity is its Jacobian times the generalised velocity: rapier
+    /// writes a link body's own velocity back a substep early, before the position correction.
     pub fn before_step(&mut self, world: &World) {
         self.before.clear();
+        let links = &world.physics.multibody_joints;
+        let mb = world.multibody();
+        let v = mb.generalized_velocity();
         for (handle, rb) in world.physics.bodies.iter() {
-            if rb.is_dynamic() {
-                self.before.insert(
-                    handle,
-                    Before {
-                        pose: Isometry3::from(*rb.position()),
-                        linvel: nvector(rb.linvel()),
-                        angvel: nvector(rb.angvel()),
-                        com: nvector(rb.center_of_mass()),
-                    },
-                );
+            if !rb.is_dynamic() {
+                continue;
             }
+            let (linvel, angvel) = match links.rigid_body_link(handle) {
+                Some(link) => {
+                    let twist = mb.body_jacobian(link.id) * v;
+                    (
+                        Vector3::new(twist[0], twist[1], twist[2]),
+                        Vector3::new(twist[3], twist[4], twist[5]),
+                    )
+                }
+                None => (nvector(rb.linvel()), nvector(rb.angvel())),
+            };
+            self.before.insert(
+                handle,
+                Before {
+                    pose: Isometry3::from(*rb.position()),
+                    linvel,
+                    angvel,
+                    com: nvector(rb.center_of_mass()),
+                },
+            );
         }
     }
 
@@ -115,7 +131,13 @@ impl ContactRecorder {
                     continue;
                 }
                 let normal = pose1.rotation * nvector(manifold.local_n1);
-                for point in &manifold.points {
+                // The points the solver saw, whose impulses are this step's (the others keep
+                // what the last step wrote).
+                for solver in &manifold.data.solver_contacts {
+                    let Some(point) = manifold.points.get(solver.contact_indices()[0] as usize)
+                    else {
+                        continue;
+                    };
                     let impulse = point.data.impulse.max(0.0);
                     if point.dist > 0.0 && impulse == 0.0 {
                         continue;
@@ -226,20 +248,7 @@ impl ImpactProbe for Probe<'_> {
             Some(before) => before.pose * self.world.offset[b],
             None => self.world.body_pose(b),
         };
-        let r = pose.rotation.to_rotation_matrix();
-        let m = r.matrix();
-        let rows = [
-            m[(0, 0)],
-            m[(0, 1)],
-            m[(0, 2)],
-            m[(1, 0)],
-            m[(1, 1)],
-            m[(1, 2)],
-            m[(2, 0)],
-            m[(2, 1)],
-            m[(2, 2)],
-        ];
-        to_body_frame(&(pose.translation.vector.into(), rows), point)
+        to_body_frame(&position_and_rows(&pose), point)
     }
 }
 

@@ -13,8 +13,9 @@
 //!   velocities rigidly (a strike is over in a step) with a global softness for penetration; the
 //!   pair's rebound is rapier's restitution, set from the pair's MuJoCo damping ratio as the
 //!   coefficient of restitution of that spring and damper, `exp(-zeta pi / sqrt(1 - zeta^2))`.
-//! - **Friction.** The larger of the two geoms' sliding coefficients, none where either is
-//!   frictionless (`condim` 1), as MuJoCo mixes them; rapier's friction cone is its own.
+//! - **Friction.** The larger of the two geoms' sliding coefficients, none where both are
+//!   frictionless (`condim` 1: the pair's is the larger), as MuJoCo mixes them; rapier's
+//!   friction cone is its own.
 //! - **Joints.** Reduced coordinates in both, with the same armature, damping and springs;
 //!   rapier integrates the servos as implicit motor constraints, MuJoCo as implicit actuators.
 //! - **Collision filtering** is MuJoCo's rule (`contype` of one meeting `conaffinity` of the

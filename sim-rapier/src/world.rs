@@ -18,6 +18,14 @@ pub(crate) fn nvector(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x, v.y, v.z)
 }
 
+/// A pose as position and row-major rotation, the sound model's and the grouper's convention.
+pub(crate) fn position_and_rows(pose: &Isometry3<f64>) -> ([f64; 3], [f64; 9]) {
+    let r = pose.rotation.to_rotation_matrix();
+    let m = r.matrix();
+    let rows = std::array::from_fn(|k| m[(k / 3, k % 3)]);
+    (pose.translation.vector.into(), rows)
+}
+
 fn pose(p: &Isometry3<f64>) -> Pose {
     Pose::from(*p)
 }
@@ -107,7 +115,8 @@ impl PhysicsHooks for MujocoRules {
 pub(crate) struct World {
     pub physics: PhysicsWorld,
     pub rules: MujocoRules,
-    /// The multibody of the arm and its tool.
+    /// The multibody of everything that moves: the arm and its tool, and any loose part of the
+    /// cell.
     pub multibody: MultibodyIndex,
     /// Per scene body, the rapier body it moves with (`None`: welded to the world) and its frame
     /// in that body's frame (in the world's, if welded to it).
@@ -138,10 +147,8 @@ impl World {
         // and no reuse of a previous step's points.
         p.contact_clustering = false;
         p.contact_recycling = false;
-        // The scene's parts are centimetres across (5 mm beads in 8 mm walls): penetration is
-        // corrected from a tenth of a millimetre on, and contacts are predicted 5 mm ahead (a
-        // bead at 1 m/s moves 2 mm in a step).
-        p.normalized_allowed_linear_error = 1e-4;
+        // The scene's parts are centimetres across (5 mm beads in 8 mm walls): contacts are
+        // predicted 5 mm ahead (a bead at 1 m/s moves 2 mm in a step).
         p.normalized_prediction_distance = 5e-3;
         // Penetration is pushed out at the natural frequency of the scene's stiffest contact,
         // 1 / (2 pi timeconst zeta) (MuJoCo's solref), each pair's rebound being its restitution.
@@ -154,6 +161,8 @@ impl World {
         if stiffest.is_finite() && stiffest > 0.0 {
             p.contact_softness.natural_frequency = 1.0 / (2.0 * std::f64::consts::PI * stiffest);
         }
+        // Contacts with the fixed cell (every strike) have their own softness in rapier.
+        p.static_contact_softness = p.contact_softness;
 
         let cell = world.insert_body(RigidBodyBuilder::fixed());
         let root = world.insert_body(RigidBodyBuilder::fixed());
@@ -196,6 +205,7 @@ impl World {
             }
             let handle = world.insert_body(
                 RigidBodyBuilder::dynamic()
+                    .user_data(b as u128)
                     .pose(pose(&world_poses[b]))
                     .can_sleep(false)
                     .gravity_scale(if compensated { 0.0 } else { 1.0 })
@@ -222,6 +232,13 @@ impl World {
             rules.geoms.push((geom.contact, weld[geom.body]));
             if geom.contact.is_visual() {
                 continue;
+            }
+            if geom.contact.solref.iter().any(|v| *v <= 0.0) {
+                // MuJoCo's direct (negative) stiffness and damping have no restitution here.
+                return Err(unsupported(format!(
+                    "geom {g} {:?}: solref {:?}, which is not a time constant and a damping ratio",
+                    geom.name, geom.contact.solref
+                )));
             }
             let mut at = offset[geom.body] * geom.pose;
             let builder = match geom.shape {
@@ -317,13 +334,15 @@ impl World {
             let mut joint = GenericJointBuilder::new(locked)
                 .local_frame1(pose(&(in_parent * frame2)))
                 .local_frame2(pose(&frame2));
-            if let [j] = body.joints.as_slice()
-                && let Some(range) = j.range
-            {
-                let axis = if j.kind == JointKind::Hinge {
-                    JointAxis::AngX
-                } else {
-                    JointAxis::LinX
+            // Each coordinate's limit: a hinge's angle, or the k-th slide's travel.
+            for (k, j) in body.joints.iter().enumerate() {
+                let Some(range) = j.range else {
+                    continue;
+                };
+                let axis = match j.kind {
+                    JointKind::Hinge => JointAxis::AngX,
+                    JointKind::Slide => [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ][k],
+                    JointKind::Ball => return Err(what("a limited ball joint")),
                 };
                 joint = joint.limits(axis, range);
             }
@@ -396,6 +415,12 @@ impl World {
                     for d in first..first + count {
                         mb.damping_mut()[d] = j.damping;
                         mb.armature_mut()[d] = armature;
+                    }
+                    if j.stiffness != 0.0 && j.kind == JointKind::Ball {
+                        return Err(unsupported(format!(
+                            "joint {}: a ball joint's spring (rapier's ball coordinates are no rotation to pull back)",
+                            j.name
+                        )));
                     }
                     if j.stiffness != 0.0 {
                         mb.link_mut(id)
@@ -522,7 +547,9 @@ impl World {
         for p in &self.payloads {
             let rb = &mut self.physics.bodies[p.body];
             let at = Isometry3::from(*rb.position()).transform_point(&p.com.into());
+            // Both: a force at a point adds a torque too, which `reset_forces` leaves.
             rb.reset_forces(false);
+            rb.reset_torques(false);
             rb.add_force_at_point(g * p.mass, vector(&at.coords), false);
         }
     }

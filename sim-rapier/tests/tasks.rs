@@ -88,26 +88,49 @@ fn seeds_reproduce_and_repeats_differ() {
 }
 
 /// The servos follow the controller model as MuJoCo's do: the elbow reaches each commanded
-/// speed and tracks its reference within a few milliradians.
+/// speed, and every joint tracks its reference within a few milliradians, the wrists carrying
+/// the tool's weight (which the controller does not compensate) to the end of the recording.
 #[test]
 fn the_arm_tracks_the_controller() {
-    let spec = TaskId::Rattling.spec();
-    let episode = run(&mut rapier(), &spec, &[1.0, 8.0, 4.0], 3);
-    assert_eq!(episode.timing.row_ends.len(), 4);
-    let mut peak = 0.0_f64;
-    for s in &episode.joints.samples {
-        peak = peak.max(s.qd[2].abs());
-        assert!(
-            (s.q[2] - s.q_target[2]).abs() < 0.005,
-            "elbow error at {}: {}",
-            s.t,
-            s.q[2] - s.q_target[2]
-        );
+    for (task, action) in [
+        (TaskId::Rattling, vec![1.0, 8.0, 4.0]),
+        (
+            TaskId::StrikingHorizontal,
+            TaskId::StrikingHorizontal.spec().action_space.center(),
+        ),
+    ] {
+        let spec = task.spec();
+        let episode = run(&mut rapier(), &spec, &action, 3);
+        let mut peak = 0.0_f64;
+        for s in &episode.joints.samples {
+            peak = peak.max(s.qd[2].abs());
+            for j in 0..6 {
+                assert!(
+                    (s.q[j] - s.q_target[j]).abs() < 0.005,
+                    "{task}: joint {j}'s error at {}: {}",
+                    s.t,
+                    s.q[j] - s.q_target[j]
+                );
+            }
+        }
+        // At rest at the end, the servos hold the reference within half a milliradian
+        // (with the tool's weight applied as a growing torque, the wrists sagged 3-4 mrad).
+        let last = episode.joints.samples.last().unwrap();
+        for j in 0..6 {
+            let error = last.q[j] - last.q_target[j];
+            assert!(
+                error.abs() < 5e-4,
+                "{task}: joint {j} rests {error} rad off its reference"
+            );
+        }
+        if task == TaskId::Rattling {
+            assert_eq!(episode.timing.row_ends.len(), 4);
+            assert!(
+                (peak - 1.0).abs() < 0.05,
+                "the elbow reaches 1 rad/s: {peak}"
+            );
+        }
     }
-    assert!(
-        (peak - 1.0).abs() < 0.05,
-        "the elbow reaches 1 rad/s: {peak}"
-    );
 }
 
 /// The engines agree where the physics leaves no room: the first strike of a swat and of a

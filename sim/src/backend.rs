@@ -367,12 +367,7 @@ impl RobotBackend for SimBackend {
     /// from the configuration and the assets: no scene is loaded for it.
     fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, SimError> {
         let sound = if self.config.sound {
-            let params = SoundParams::load(&self.config.assets, task.id)?;
-            let text = serde_json::to_string(&params).unwrap_or_default();
-            Some(serde_json::json!({
-                "params_fnv1a64": format!("{:016x}", fnv1a64(&text)),
-                "params": params,
-            }))
+            Some(SoundParams::describe(&self.config.assets, task.id)?)
         } else {
             None
         };
@@ -408,22 +403,8 @@ impl RobotBackend for SimBackend {
 
     /// Counts as strikes the impacts on the bodies the task's sound file names (`strikes`).
     fn summarize(&self, episode: &Episode) -> Option<aurl_gym::ContactSummary> {
-        let contacts = episode.contacts.as_ref()?;
-        let loaded;
-        let strikes = match &self.scene {
-            Some(scene) if scene.task == episode.task => &scene.strikes,
-            _ => match StrikeBodies::of(&self.config.assets, episode.task) {
-                Ok(strikes) => {
-                    loaded = strikes;
-                    &loaded
-                }
-                Err(e) => {
-                    tracing::warn!("no contact summary: {e}");
-                    return None;
-                }
-            },
-        };
-        Some(contacts.summary(|name| strikes.contains(name), episode.timing.program_end))
+        let loaded = self.scene.as_ref().map(|s| (s.task, &s.strikes));
+        StrikeBodies::summarize(loaded, &self.config.assets, episode)
     }
 
     /// Places the arm at the task's home pose (the reset moves themselves are not simulated:

@@ -121,10 +121,48 @@ impl SoundParams {
     }
 }
 
+impl SoundParams {
+    /// What a dataset records of the task's sound: its parameters with their hash.
+    pub fn describe(assets: &Assets, task: TaskId) -> Result<serde_json::Value, SoundError> {
+        let params = SoundParams::load(assets, task)?;
+        let text = serde_json::to_string(&params).unwrap_or_default();
+        Ok(serde_json::json!({
+            "params_fnv1a64": format!("{:016x}", fnv1a64(&text)),
+            "params": params,
+        }))
+    }
+}
+
 impl StrikeBodies {
     /// The strikes of `task`, from its sound file in `assets`.
     pub fn of(assets: &Assets, task: TaskId) -> Result<Self, SoundError> {
         Ok(SoundParams::load(assets, task)?.task.strikes)
+    }
+
+    /// A simulated episode's contact summary, counting as strikes the impacts on the bodies
+    /// the task's sound file names: `loaded`'s, if they are the episode's task's, else read
+    /// from `assets`. `None` without contacts, or where the file cannot be read (logged).
+    pub fn summarize(
+        loaded: Option<(TaskId, &StrikeBodies)>,
+        assets: &Assets,
+        episode: &aurl_gym::Episode,
+    ) -> Option<aurl_gym::ContactSummary> {
+        let contacts = episode.contacts.as_ref()?;
+        let read;
+        let strikes = match loaded {
+            Some((task, strikes)) if task == episode.task => strikes,
+            _ => match StrikeBodies::of(assets, episode.task) {
+                Ok(strikes) => {
+                    read = strikes;
+                    &read
+                }
+                Err(e) => {
+                    tracing::warn!("no contact summary: {e}");
+                    return None;
+                }
+            },
+        };
+        Some(contacts.summary(|name| strikes.contains(name), episode.timing.program_end))
     }
 }
 

@@ -10,23 +10,7 @@
 //! controller's ticks the path is followed in steps of at most a quarter of the margin at the
 //! arm's reach, so that nothing passes through a thin board unseen.
 
-mod mjcf;
-mod urdf;
-
-/// Parses `text` as exactly `n` finite numbers; `what` names it in the error.
-pub(crate) fn numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>, CollisionError> {
-    let v: Vec<f64> = text
-        .split_whitespace()
-        .map(str::parse)
-        .collect::<Result<_, _>>()
-        .map_err(|_| CollisionError::Malformed(format!("{what} {text:?}")))?;
-    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
-        return Err(CollisionError::Malformed(format!(
-            "{what} {text:?}: {n} finite numbers"
-        )));
-    }
-    Ok(v)
-}
+mod model;
 
 /// How far the farthest point of the arm and tool can be from the base, m: the UR10's reach
 /// (1.3 m) and a tool. A joint step of `dq` moves no point farther than `REACH_M * dq`.
@@ -44,6 +28,8 @@ pub enum CollisionError {
     Malformed(String),
     #[error("the collision model does not read {0}")]
     Unsupported(String),
+    #[error("the collision model: {0}")]
+    Scene(#[from] aurl_scene::SceneError),
 }
 
 /// The motion would bring `moving` within `distance_m` of the cell's `cell`.
@@ -58,25 +44,6 @@ pub struct Collision {
     pub distance_m: f64,
     pub margin_m: f64,
     pub q: JointVector,
-}
-
-/// `text` without its comments. MuJoCo's and ROS's readers take a comment with `--` inside,
-/// which XML forbids and roxmltree refuses; the descriptions here are read as those tools
-/// read them.
-pub(crate) fn without_comments(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut rest = text;
-    while let Some(start) = rest.find("<!--") {
-        out.push_str(&rest[..start]);
-        match rest[start + 4..].find("-->") {
-            Some(end) => rest = &rest[start + 4 + end + 3..],
-            None => {
-                rest = "";
-            }
-        }
-    }
-    out.push_str(rest);
-    out
 }
 
 /// Where a checked motion came closest to the cell.
@@ -99,27 +66,6 @@ impl std::fmt::Display for Clearance {
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) enum Primitive {
-    /// Along the shape's z axis.
-    Cylinder {
-        radius: f64,
-        half_length: f64,
-    },
-    Capsule {
-        radius: f64,
-        half_length: f64,
-    },
-    Sphere {
-        radius: f64,
-    },
-    Box {
-        half: [f64; 3],
-    },
-    /// The shape's xy plane, solid below.
-    Plane,
-}
-
 #[derive(Clone, Debug)]
 pub(crate) struct Shape {
     pub(crate) name: String,
@@ -127,7 +73,7 @@ pub(crate) struct Shape {
     pub(crate) body: String,
     /// In its link's (arm), the flange's (tool) or the world's (cell) frame.
     pub(crate) pose: Isometry3<f64>,
-    pub(crate) primitive: Primitive,
+    pub(crate) primitive: aurl_scene::Shape,
 }
 
 impl Shape {
@@ -138,21 +84,23 @@ impl Shape {
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
         );
         let f = |x: f64| x as f32;
-        match &self.primitive {
-            Primitive::Cylinder {
+        match self.primitive {
+            aurl_scene::Shape::Cylinder {
                 radius,
                 half_length,
-            } => (SharedShape::cylinder(f(*half_length), f(*radius)), upright),
-            Primitive::Capsule {
+            } => (SharedShape::cylinder(f(half_length), f(radius)), upright),
+            aurl_scene::Shape::Capsule {
                 radius,
                 half_length,
-            } => (SharedShape::capsule_y(f(*half_length), f(*radius)), upright),
-            Primitive::Sphere { radius } => (SharedShape::ball(f(*radius)), Isometry3::identity()),
-            Primitive::Box { half } => (
+            } => (SharedShape::capsule_y(f(half_length), f(radius)), upright),
+            aurl_scene::Shape::Sphere { radius } => {
+                (SharedShape::ball(f(radius)), Isometry3::identity())
+            }
+            aurl_scene::Shape::Box { half } => (
                 SharedShape::cuboid(f(half[0]), f(half[1]), f(half[2])),
                 Isometry3::identity(),
             ),
-            Primitive::Plane => (
+            aurl_scene::Shape::Plane => (
                 SharedShape::halfspace(Vector::new(0.0, 0.0, 1.0)),
                 Isometry3::identity(),
             ),
@@ -180,7 +128,7 @@ struct Posed {
 /// The arm, the tool and the cell, ready to check motions against.
 #[derive(Clone)]
 pub struct CellCollision {
-    arm: urdf::Arm,
+    arm: model::Arm,
     /// Per moving shape of the arm, the index of its link in the chain.
     arm_shapes: Vec<(usize, Posed)>,
     tool: Vec<Posed>,
@@ -219,12 +167,16 @@ impl CellCollision {
         names: [&str; 3],
         margin_m: f64,
     ) -> Result<CellCollision, CollisionError> {
-        let arm = urdf::parse(urdf_text)?;
-        let (tool_shapes, _) = mjcf::parse(tool_text, names[1])?;
-        let (cell_shapes, bodies) = mjcf::parse(cell_text, names[2])?;
-        let mount = *bodies.get("ur10_mount").ok_or_else(|| {
-            CollisionError::Malformed(format!("{} has no body ur10_mount", names[2]))
-        })?;
+        let arm = model::arm(&aurl_scene::urdf::parse(urdf_text, names[0])?, names[0])?;
+        let tool_shapes = model::rigid_shapes(&aurl_scene::mjcf::parse(tool_text, names[1])?);
+        let cell = aurl_scene::mjcf::parse(cell_text, names[2])?;
+        let cell_shapes = model::rigid_shapes(&cell);
+        let mount = cell
+            .body("ur10_mount")
+            .map(|b| cell.world_poses()[b])
+            .ok_or_else(|| {
+                CollisionError::Malformed(format!("{} has no body ur10_mount", names[2]))
+            })?;
         // Shapes on base_link are fixed to the mount: nothing moves them.
         let mut arm_shapes = Vec::new();
         for shape in &arm.shapes {
@@ -290,7 +242,7 @@ impl CellCollision {
             .map(|j| {
                 pose *= j.origin;
                 if let Some(axis) = j.axis {
-                    // urdf::parse checked there are six.
+                    // model::arm checked there are six.
                     pose *= Isometry3::from_parts(
                         nalgebra::Translation3::identity(),
                         UnitQuaternion::from_axis_angle(&axis, q[k]),
