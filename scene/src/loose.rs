@@ -61,3 +61,43 @@ pub const SETTLE_RELEASE_S: f64 = 0.1;
 pub const SETTLE_MAX_S: f64 = 2.0;
 /// Largest speed of any degree of freedom still counted as at rest, rad/s or m/s.
 pub const STILL_SPEED: f64 = 2e-3;
+
+/// What a reset's settling asks of an engine, its loose degrees of freedom by the engine's
+/// own index.
+pub trait Settling {
+    /// Multiplies the speed of degree of freedom `dof` by `factor`.
+    fn scale_speed(&mut self, dof: usize, factor: f64);
+    /// The speed of degree of freedom `dof`, rad/s or m/s.
+    fn speed(&self, dof: usize) -> f64;
+    /// One physics step, the servos holding home.
+    fn settle_step(&mut self);
+}
+
+/// A reset's settling, the same in every engine: `settle_s` of steps of `dt`, the loose degrees
+/// of freedom `dofs` with a time constant damped at it until [`SETTLE_RELEASE_S`] before the
+/// end, then on until every one of them has been still for `aurl_gym::ur::STILL_SECONDS`,
+/// for at most [`SETTLE_MAX_S`].
+pub fn settle(scene: &mut impl Settling, dofs: &[(usize, Option<f64>)], settle_s: f64, dt: f64) {
+    let steps = (settle_s / dt).round() as usize;
+    let most = (SETTLE_MAX_S.max(settle_s) / dt).round() as usize;
+    let still_steps = (aurl_gym::ur::STILL_SECONDS / dt).round() as usize;
+    let damped = ((settle_s - SETTLE_RELEASE_S).max(0.0) / dt).round() as usize;
+    let mut still_for = 0;
+    for step in 0..most {
+        if step < damped {
+            for &(dof, tau) in dofs {
+                if let Some(tau) = tau {
+                    scene.scale_speed(dof, (-dt / tau).exp());
+                }
+            }
+        }
+        scene.settle_step();
+        let still = dofs
+            .iter()
+            .all(|&(dof, _)| scene.speed(dof).abs() < STILL_SPEED);
+        still_for = if still { still_for + 1 } else { 0 };
+        if step + 1 >= steps && still_for >= still_steps {
+            break;
+        }
+    }
+}

@@ -10,7 +10,7 @@ use aurl_gym::{
     Assets, ContactSummary, Episode, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec,
     Tool, Trajectory, UR10_CB3,
 };
-use aurl_scene::loose::{ROPE_TILT, SETTLE_MAX_S, SETTLE_RELEASE_S, STILL_SPEED, loose_joint};
+use aurl_scene::loose::{ROPE_TILT, STILL_SPEED, Settling, loose_joint, settle as settle_loose};
 use aurl_scene::{JointKind, Physics, Scene};
 use aurl_sound::{
     SceneBody, SceneSite, SoundModel, SoundParams, SoundScene, StrikeBodies, fnv1a64,
@@ -223,15 +223,6 @@ impl LoadedScene {
         self.world.arm.expect("a task's scene has the arm")
     }
 
-    fn velocities(&self) -> Vec<f64> {
-        self.world
-            .multibody()
-            .generalized_velocity()
-            .iter()
-            .copied()
-            .collect()
-    }
-
     /// Turns the rope's first joint so that the rope hangs along gravity, then by `tilt`.
     fn hang_rope(&mut self, tilt: [f64; 2]) {
         let Some((dofs, body)) = self.loose.rope else {
@@ -251,6 +242,26 @@ impl LoadedScene {
             (dofs.dof + 1, turn.y),
             (dofs.dof + 2, turn.z),
         ]);
+    }
+}
+
+impl Settling for LoadedScene {
+    fn scale_speed(&mut self, dof: usize, factor: f64) {
+        let mb = self
+            .world
+            .physics
+            .multibody_joints
+            .get_multibody_mut(self.world.multibody)
+            .expect("one multibody");
+        mb.generalized_velocity_mut()[dof] *= factor;
+    }
+
+    fn speed(&self, dof: usize) -> f64 {
+        self.world.multibody().generalized_velocity()[dof]
+    }
+
+    fn settle_step(&mut self) {
+        self.world.step();
     }
 }
 
@@ -395,39 +406,9 @@ impl RobotBackend for RapierBackend {
         ];
         scene.hang_rope(tilt);
         scene.world.set_servo_reference(&task.home, &[0.0; 6]);
-        let dt = physics.timestep;
-        let steps = (settle / dt).round() as usize;
-        let most = (SETTLE_MAX_S.max(settle) / dt).round() as usize;
-        let still_steps = (aurl_gym::ur::STILL_SECONDS / dt).round() as usize;
-        let damped = ((settle - SETTLE_RELEASE_S).max(0.0) / dt).round() as usize;
-        let mut still_for = 0;
-        for step in 0..most {
-            if step < damped {
-                let mb = scene
-                    .world
-                    .physics
-                    .multibody_joints
-                    .get_multibody_mut(scene.world.multibody)
-                    .expect("one multibody");
-                let mut v = mb.generalized_velocity_mut();
-                for &(dof, tau) in &scene.loose.settle_dofs {
-                    if let Some(tau) = tau {
-                        v[dof] *= (-dt / tau).exp();
-                    }
-                }
-            }
-            scene.physics_step();
-            let v = scene.velocities();
-            let still = scene
-                .loose
-                .settle_dofs
-                .iter()
-                .all(|&(dof, _)| v[dof].abs() < STILL_SPEED);
-            still_for = if still { still_for + 1 } else { 0 };
-            if step + 1 >= steps && still_for >= still_steps {
-                break;
-            }
-        }
+        let dofs = std::mem::take(&mut scene.loose.settle_dofs);
+        settle_loose(scene, &dofs, settle, physics.timestep);
+        scene.loose.settle_dofs = dofs;
         scene.check_stable()?;
         scene.time = 0.0;
         self.episode = Some((seed, rng));

@@ -10,12 +10,12 @@ use crate::SimError;
 use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
 use aurl_gym::Assets;
-use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, STILL_SECONDS, run_episode};
+use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, run_episode};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec, Tool,
     Trajectory, UR10_CB3,
 };
-use aurl_scene::loose::{ROPE_TILT, SETTLE_MAX_S, SETTLE_RELEASE_S, STILL_SPEED, loose_joint};
+use aurl_scene::loose::{ROPE_TILT, STILL_SPEED, Settling, loose_joint, settle as settle_loose};
 use aurl_sound::{SoundModel, SoundParams, StrikeBodies, fnv1a64};
 use mujoco_rs::prelude::*;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -66,7 +66,7 @@ struct LooseParts {
     /// The rope's first ball joint (qpos address) and the body it hangs from.
     rope: Option<(usize, usize)>,
     /// Every loose degree of freedom (dof address) with the time constant, s, at which a
-    /// reset's settling takes its speed away ([`SETTLE_RELEASE_S`]), if it is damped.
+    /// reset's settling takes its speed away (`aurl_scene::loose::settle`), if it is damped.
     settle_dofs: Vec<(usize, Option<f64>)>,
 }
 
@@ -325,6 +325,20 @@ impl LoadedScene {
     }
 }
 
+impl Settling for LoadedScene {
+    fn scale_speed(&mut self, dof: usize, factor: f64) {
+        self.data.qvel_mut()[dof] *= factor;
+    }
+
+    fn speed(&self, dof: usize) -> f64 {
+        self.data.qvel()[dof]
+    }
+
+    fn settle_step(&mut self) {
+        self.data.step();
+    }
+}
+
 impl Plant for LoadedScene {
     type Error = SimError;
 
@@ -428,30 +442,9 @@ impl RobotBackend for SimBackend {
         scene.hang_rope(tilt);
         scene.set_servo_reference(&task.home, &[0.0; 6]);
         let dt = scene.model.opt().timestep;
-        let steps = (settle / dt).round() as usize;
-        let most = (SETTLE_MAX_S.max(settle) / dt).round() as usize;
-        let still_steps = (STILL_SECONDS / dt).round() as usize;
-        let damped = ((settle - SETTLE_RELEASE_S).max(0.0) / dt).round() as usize;
-        let mut still_for = 0;
-        for step in 0..most {
-            if step < damped {
-                for &(dof, tau) in &scene.loose.settle_dofs {
-                    if let Some(tau) = tau {
-                        scene.data.qvel_mut()[dof] *= (-dt / tau).exp();
-                    }
-                }
-            }
-            scene.data.step();
-            let still = scene
-                .loose
-                .settle_dofs
-                .iter()
-                .all(|&(dof, _)| scene.data.qvel()[dof].abs() < STILL_SPEED);
-            still_for = if still { still_for + 1 } else { 0 };
-            if step + 1 >= steps && still_for >= still_steps {
-                break;
-            }
-        }
+        let dofs = std::mem::take(&mut scene.loose.settle_dofs);
+        settle_loose(scene, &dofs, settle, dt);
+        scene.loose.settle_dofs = dofs;
         scene.check_stable()?;
         scene.data.set_time(0.0);
         self.episode = Some((seed, rng));
