@@ -107,32 +107,53 @@ pub fn run(args: RolloutArgs) -> Result<()> {
     };
     let bar = super::progress::counter("rollouts", "episodes");
     let progress = super::progress::reporter(&bar);
-    let summary = if args.backend.backend == BackendKind::Ur10 {
-        let metadata =
-            aurl_learn::dataset::read_metadata(&aurl_learn::dataset::Layout::new(&args.dataset))?;
-        let spec = match metadata.spec() {
-            Ok(spec) => spec,
-            Err(e) => bail!("{}: {e}", args.dataset.display()),
-        };
-        let real = args.backend.real_config(&spec)?;
-        rollouts(
-            &plan,
-            &methods,
-            || RealBackend::connect(real.clone()),
-            &progress,
-        )?
-    } else {
-        let config = SimConfig {
-            keep_contact_samples: false,
-            assets: args.backend.assets(),
-            ..SimConfig::default()
-        };
-        rollouts(
-            &plan,
-            &methods,
-            || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
-            &progress,
-        )?
+    let summary = match args.backend.backend {
+        BackendKind::Ur10 => {
+            let metadata = aurl_learn::dataset::read_metadata(&aurl_learn::dataset::Layout::new(
+                &args.dataset,
+            ))?;
+            let spec = match metadata.spec() {
+                Ok(spec) => spec,
+                Err(e) => bail!("{}: {e}", args.dataset.display()),
+            };
+            let real = args.backend.real_config(&spec)?;
+            rollouts(
+                &plan,
+                &methods,
+                || RealBackend::connect(real.clone()),
+                &progress,
+            )?
+        }
+        BackendKind::Sim => {
+            let config = SimConfig {
+                keep_contact_samples: false,
+                assets: args.backend.assets(),
+                ..SimConfig::default()
+            };
+            rollouts(
+                &plan,
+                &methods,
+                || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
+                &progress,
+            )?
+        }
+        BackendKind::Rapier => {
+            let config = aurl_sim_rapier::RapierConfig {
+                keep_contact_samples: false,
+                assets: args.backend.assets(),
+                ..Default::default()
+            };
+            rollouts(
+                &plan,
+                &methods,
+                || {
+                    Ok::<_, aurl_sim_rapier::RapierError>(aurl_sim_rapier::RapierBackend::new(
+                        config.clone(),
+                    ))
+                },
+                &progress,
+            )?
+        }
     };
     bar.finish_and_clear();
     println!(
