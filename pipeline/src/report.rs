@@ -348,8 +348,10 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
             .map(|r| r.fingerprint)
             .unwrap_or_else(|e| format!("unreadable: {e}"));
         let backend = aurl_learn::dataset::read_metadata(&aurl_learn::dataset::Layout::new(d))
-            .map(|m| match m.backend_settings["mujoco"].as_str() {
-                Some(version) => format!("{} (MuJoCo {version})", m.backend),
+            // A simulator says its engine's version under its own name ("mujoco": "3.17.0",
+            // "rapier": "rapier3d-f64 0.36.1").
+            .map(|m| match m.backend_settings[m.backend.as_str()].as_str() {
+                Some(version) => format!("{} ({version})", m.backend),
                 None => m.backend.clone(),
             })
             .unwrap_or_else(|e| format!("unreadable: {e}"));
