@@ -403,3 +403,53 @@ fn a_rapier_dataset_verifies_and_trains() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `aurl sim --backend rapier` reports the same episode as `aurl sim` does on MuJoCo, where the
+/// motion decides it: the upright board's one strike, at the same time and speed.
+#[test]
+fn aurl_sim_runs_either_engine() {
+    let report = |backend: &str| -> serde_json::Value {
+        let out = Command::new(AURL)
+            .args(["sim", "--backend", backend, "--task", "striking-vertical"])
+            .args([
+                "--action",
+                "0.1,0.6,0.6,-0.3,1.5,1.5,3.7",
+                "--seed",
+                "3",
+                "--json",
+            ])
+            .env("RUST_LOG", "error")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{backend}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let (mujoco, rapier) = (report("sim"), report("rapier"));
+    let figure = |r: &serde_json::Value, key: &str| r["contacts"][key].as_f64().unwrap();
+    assert_eq!(figure(&rapier, "strikes"), 1.0, "{rapier}");
+    assert_eq!(
+        rapier["audio"].as_array().unwrap().len(),
+        2,
+        "two microphones"
+    );
+    let (tm, tr) = (
+        figure(&mujoco, "first_strike"),
+        figure(&rapier, "first_strike"),
+    );
+    assert!(
+        (tm - tr).abs() < 0.02,
+        "first strike {tr} s on rapier, {tm} s on MuJoCo"
+    );
+    let (vm, vr) = (
+        figure(&mujoco, "max_approach_speed"),
+        figure(&rapier, "max_approach_speed"),
+    );
+    assert!(
+        (vm - vr).abs() < 0.15 * vm,
+        "approach {vr} m/s on rapier, {vm} on MuJoCo"
+    );
+}
