@@ -46,6 +46,22 @@ fn dataset(command: &str, dir: &Path, extra: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// Runs `aurl ARGS...` with only its errors logged; fails the test with its stderr if it fails.
+fn aurl_ok(args: &[&str]) -> std::process::Output {
+    let out = Command::new(AURL)
+        .args(args)
+        .env("RUST_LOG", "error")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "aurl {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn rows(dir: &Path) -> usize {
     std::fs::read_dir(dir.join("episodes")).map_or(0, |d| {
         d.flatten()
@@ -329,68 +345,43 @@ fn the_simulator_makes_the_golden_datasets_bytes() {
 #[test]
 fn a_rapier_dataset_verifies_and_trains() {
     let dir = scratch("rapier");
-    let out = Command::new(AURL)
-        .args([
-            "collect",
-            "--backend",
-            "rapier",
-            "--task",
-            "striking-vertical",
-        ])
-        .args([
-            "--actions",
-            "6",
-            "--repeats",
-            "2",
-            "--seed",
-            "4",
-            "--jobs",
-            "2",
-            "--out",
-        ])
-        .arg(&dir)
-        .env("RUST_LOG", "error")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (d, model) = (dir.to_str().unwrap(), dir.join("sup"));
+    aurl_ok(&[
+        "collect",
+        "--backend",
+        "rapier",
+        "--task",
+        "striking-vertical",
+        "--actions",
+        "6",
+        "--repeats",
+        "2",
+        "--seed",
+        "4",
+        "--jobs",
+        "2",
+        "--out",
+        d,
+    ]);
     assert_eq!(rows(&dir), 12);
     let metadata: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("dataset.json")).unwrap()).unwrap();
     assert_eq!(metadata["backend"], "rapier", "{metadata}");
-    for (command, extra) in [("verify", &[][..]), ("split", &["--test-actions", "2"][..])] {
-        let out = dataset(command, &dir, extra);
-        assert!(
-            out.status.success(),
-            "{command}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let model = dir.join("sup");
-    let out = Command::new(AURL)
-        .args([
-            "supervised",
-            "--epochs",
-            "2",
-            "--batch",
-            "8",
-            "--threads",
-            "1",
-            "--dataset",
-        ])
-        .arg(&dir)
-        .arg("--out")
-        .arg(&model)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    aurl_ok(&["dataset", "verify", d]);
+    aurl_ok(&["dataset", "split", d, "--test-actions", "2"]);
+    aurl_ok(&[
+        "supervised",
+        "--epochs",
+        "2",
+        "--batch",
+        "8",
+        "--threads",
+        "1",
+        "--dataset",
+        d,
+        "--out",
+        model.to_str().unwrap(),
+    ]);
     // One prediction per test episode (2 actions x 2 repeats), and a finite score.
     let predictions = std::fs::read_to_string(model.join("predictions.csv")).unwrap();
     assert_eq!(predictions.lines().count(), 1 + 4, "{predictions}");
@@ -409,23 +400,18 @@ fn a_rapier_dataset_verifies_and_trains() {
 #[test]
 fn aurl_sim_runs_either_engine() {
     let report = |backend: &str| -> serde_json::Value {
-        let out = Command::new(AURL)
-            .args(["sim", "--backend", backend, "--task", "striking-vertical"])
-            .args([
-                "--action",
-                "0.1,0.6,0.6,-0.3,1.5,1.5,3.7",
-                "--seed",
-                "3",
-                "--json",
-            ])
-            .env("RUST_LOG", "error")
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{backend}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = aurl_ok(&[
+            "sim",
+            "--backend",
+            backend,
+            "--task",
+            "striking-vertical",
+            "--action",
+            "0.1,0.6,0.6,-0.3,1.5,1.5,3.7",
+            "--seed",
+            "3",
+            "--json",
+        ]);
         serde_json::from_slice(&out.stdout).unwrap()
     };
     let (mujoco, rapier) = (report("sim"), report("rapier"));

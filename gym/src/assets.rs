@@ -83,6 +83,23 @@ impl Assets {
         task.cell_file()
     }
 
+    /// The files a task's scene is made of: the robot, its tool, its cell.
+    pub fn scene_paths(task: &crate::TaskSpec) -> [String; 3] {
+        [
+            Self::robot_path().to_string(),
+            Self::tool_path(task.tool),
+            Self::cell_path(task.id),
+        ]
+    }
+
+    /// Where the assets come from, as a dataset's description records it.
+    pub fn label(&self) -> String {
+        match self {
+            Assets::Embedded => "embedded".to_string(),
+            Assets::Dir(d) => d.display().to_string(),
+        }
+    }
+
     /// The task's sound parameters (with `sound/sensor.toml` and `sound/materials.toml`).
     pub fn sound_path(task: TaskId) -> String {
         task.sound_file()

@@ -16,19 +16,22 @@ pub const ARM_BODIES: [&str; 7] = [
     "tool0",
 ];
 
+/// The text of the asset `relative`, or an error that names its file.
+pub fn read(assets: &Assets, relative: &str) -> Result<String, SceneError> {
+    assets
+        .read_text(relative)
+        .map_err(|error| SceneError::Read {
+            path: assets.path_of(relative),
+            error,
+        })
+}
+
 /// The scene of `task` from `assets`.
 ///
 /// URDF has no collision filtering, so the arm's collision shapes are given the tools'
 /// convention: they touch the work cell (class 1) and nothing else.
 pub fn assemble(task: &TaskSpec, assets: &Assets) -> Result<Scene, SceneError> {
-    let read = |relative: &str| {
-        assets
-            .read_text(relative)
-            .map_err(|error| SceneError::Read {
-                path: assets.path_of(relative),
-                error,
-            })
-    };
+    let read = |relative: &str| read(assets, relative);
     let cell_path = Assets::cell_path(task.id);
     let tool_path = Assets::tool_path(task.tool);
     let mut cell = mjcf::parse(&read(&cell_path)?, &cell_path)?;

@@ -22,7 +22,7 @@ mod numbers;
 mod physics;
 pub mod urdf;
 
-pub use assemble::{ARM_BODIES, assemble};
+pub use assemble::{ARM_BODIES, assemble, read};
 pub use inertia::Inertial;
 pub use numbers::without_comments;
 pub use physics::Physics;

@@ -15,6 +15,18 @@ pub struct Physics {
     pub armature: [f64; 6],
 }
 
+impl Physics {
+    /// What a dataset records of the settings.
+    pub fn describe(&self) -> serde_json::Value {
+        serde_json::json!({
+            "timestep_s": self.timestep,
+            "servo_kp": self.servo_kp,
+            "servo_kv": self.servo_kv,
+            "armature": self.armature,
+        })
+    }
+}
+
 impl Default for Physics {
     fn default() -> Self {
         Self {

@@ -3,23 +3,10 @@
 //! names the file, and none panics. The damage is seeded: cut spans, doubled spans, numbers
 //! made non-finite, negative or huge, attributes and tags renamed.
 
-use aurl_gym::Assets;
+use aurl_gym::{Assets, TaskId};
 use aurl_scene::{Scene, SceneError, mjcf, urdf};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const FILES: [&str; 10] = [
-    "ur10.urdf",
-    "tools/rattle.xml",
-    "tools/tambourine.xml",
-    "tools/fly_swatter.xml",
-    "tools/rope_ball.xml",
-    "cells/rattling.xml",
-    "cells/shaking.xml",
-    "cells/swatting.xml",
-    "cells/striking-horizontal.xml",
-    "cells/striking-vertical.xml",
-];
 
 fn damage(text: &str, rng: &mut ChaCha8Rng) -> String {
     let mut t = text.to_string();
@@ -70,7 +57,16 @@ fn damaged_descriptions_read_or_are_refused_by_name_and_never_panic() {
     let mut rng = ChaCha8Rng::seed_from_u64(22);
     let mut refused = 0;
     let mut total = 0;
-    for file in FILES {
+    // Every task's scene files, each once.
+    let mut files: Vec<String> = TaskId::ALL
+        .iter()
+        .flat_map(|task| Assets::scene_paths(&task.spec()))
+        .collect();
+    files.sort();
+    files.dedup();
+    assert_eq!(files.len(), 1 + 4 + 5, "the robot, four tools, five cells");
+    for file in &files {
+        let file = file.as_str();
         let text = Assets::Embedded.read_text(file).unwrap();
         read(file, &text).unwrap_or_else(|e| panic!("the shipped {file}: {e}"));
         for _ in 0..300 {

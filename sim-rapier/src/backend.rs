@@ -345,34 +345,16 @@ impl RobotBackend for RapierBackend {
             None
         };
         let mut text = String::new();
-        for p in [
-            Assets::robot_path().to_string(),
-            Assets::tool_path(task.tool),
-            Assets::cell_path(task.id),
-        ] {
-            text.push_str(&self.config.assets.read_text(&p).map_err(|error| {
-                aurl_scene::SceneError::Read {
-                    path: self.config.assets.path_of(&p),
-                    error,
-                }
-            })?);
+        for p in &Assets::scene_paths(task) {
+            text.push_str(&aurl_scene::read(&self.config.assets, p)?);
         }
-        let physics = &self.config.physics;
         Ok(serde_json::json!({
             "rapier": RAPIER_VERSION,
             "scene_fnv1a64": format!("{:016x}", fnv1a64(&text)),
-            "physics": {
-                "timestep_s": physics.timestep,
-                "servo_kp": physics.servo_kp,
-                "servo_kv": physics.servo_kv,
-                "armature": physics.armature,
-            },
+            "physics": self.config.physics.describe(),
             "start_latency_s": self.config.start_latency,
             "settle_s": self.config.settle_seconds,
-            "assets": match &self.config.assets {
-                Assets::Embedded => "embedded".to_string(),
-                Assets::Dir(d) => d.display().to_string(),
-            },
+            "assets": self.config.assets.label(),
             "sound": sound,
         }))
     }

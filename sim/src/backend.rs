@@ -387,30 +387,17 @@ impl RobotBackend for SimBackend {
         };
         // The scene's descriptions, hashed: a dataset made with other robot, tool or cell files
         // is another dataset.
-        let paths = [
-            Assets::robot_path().to_string(),
-            Assets::tool_path(task.tool),
-            Assets::cell_path(task.id),
-        ];
         let mut text = String::new();
-        for p in &paths {
+        for p in &Assets::scene_paths(task) {
             text.push_str(&scene::read_asset(&self.config.assets, p)?);
         }
         Ok(serde_json::json!({
             "mujoco": mujoco_rs::mujoco_version(),
             "scene_fnv1a64": format!("{:016x}", fnv1a64(&text)),
-            "physics": {
-                "timestep_s": self.config.physics.timestep,
-                "servo_kp": self.config.physics.servo_kp,
-                "servo_kv": self.config.physics.servo_kv,
-                "armature": self.config.physics.armature,
-            },
+            "physics": self.config.physics.describe(),
             "start_latency_s": self.config.start_latency,
             "settle_s": self.config.settle_seconds,
-            "assets": match &self.config.assets {
-                Assets::Embedded => "embedded".to_string(),
-                Assets::Dir(d) => d.display().to_string(),
-            },
+            "assets": self.config.assets.label(),
             "sound": sound,
         }))
     }

@@ -214,11 +214,7 @@ impl CellCollision {
         read: impl Fn(&str) -> Result<String, E>,
         margin_m: f64,
     ) -> Result<CellCollision, CollisionError> {
-        let paths = [
-            aurl_gym::task::ROBOT_FILE.to_string(),
-            spec.tool.file(),
-            spec.id.cell_file(),
-        ];
+        let paths = aurl_gym::Assets::scene_paths(spec);
         let mut texts = Vec::new();
         for p in &paths {
             texts.push(read(p).map_err(|e| CollisionError::Malformed(format!("{p}: {e}")))?);
