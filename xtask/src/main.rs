@@ -2,7 +2,9 @@
 //!
 //! - `cargo xtask setup`: provision the official MuJoCo 3.17.0 library (idempotent); with
 //!   `--torch`, also PyTorch 2.9.0 into `.venv-torch/`, whose libtorch the `tch` feature links.
-//! - `cargo xtask demo [ARGS]`: set up, then run `aurl demo` (release build).
+//! - `cargo xtask demo [ARGS]`: set up, then build the workspace as the tests build it (the dev
+//!   profile, with the GPU code path) and run its `aurl demo`, so that `test` after it compiles
+//!   only the tests.
 //! - `cargo xtask test [ARGS]`: set up (MuJoCo, and a Python virtual environment with numpy and
 //!   soundfile for the tests that load a dataset the way Python users do, and Mesa's software
 //!   Vulkan, lavapipe, on which the GPU backend's tests run), then run the whole test suite,
@@ -20,7 +22,10 @@
 //! `.mujoco/3.17.0/`, where `.cargo/config.toml` points mujoco-rs and the run path.
 //! A user with their own install sets `MUJOCO_DYNAMIC_LINK_DIR` and `setup` leaves it alone.
 
+mod shared_build;
+
 use anyhow::{Context, Result, bail};
+use shared_build::SHARED_BUILD;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -49,9 +54,23 @@ fn main() -> Result<()> {
         }
         "demo" => {
             provision_mujoco(&root)?;
-            let mut cargo_args = vec!["run", "--release", "--quiet", "--", "demo"];
-            cargo_args.extend(rest.iter().map(String::as_str));
-            cargo(&root, &cargo_args)
+            // The test suite's own build (profile, packages and features), so that `test`
+            // after `demo` compiles only the tests themselves.
+            let mut build_args = vec!["build", "--quiet"];
+            build_args.extend(SHARED_BUILD);
+            cargo(&root, &build_args)?;
+            let target = std::env::var_os("CARGO_TARGET_DIR")
+                .map_or_else(|| root.join("target"), PathBuf::from);
+            let aurl = target.join("debug").join("aurl");
+            let status = Command::new(&aurl)
+                .arg("demo")
+                .args(&rest)
+                .status()
+                .with_context(|| format!("could not run {}", aurl.display()))?;
+            if !status.success() {
+                bail!("aurl demo failed ({status})");
+            }
+            Ok(())
         }
         "test" => {
             provision_mujoco(&root)?;
@@ -100,14 +119,20 @@ fn main() -> Result<()> {
             // (The suite on `flex` and then `tests/devices.rs` with the GPU features took
             // longer: 18 + 32 minutes of build on 2 cores, against 41 for one, because burn and
             // aurl's learning crates are compiled twice; the GPU crates dominate either way.)
-            let mut cargo_args = vec!["test", "--workspace"];
-            if lavapipe {
-                cargo_args.extend(["--features", "aurl/wgpu"]);
-            }
+            // Without lavapipe the suite still builds with wgpu (the demo's build), and skips
+            // the tests that would run on it.
+            let mut cargo_args = vec!["test"];
+            cargo_args.extend(SHARED_BUILD);
             if torch {
                 cargo_args.extend(["--features", "aurl/tch"]);
             }
             cargo_args.extend(rest.iter().map(String::as_str));
+            if !lavapipe {
+                if !cargo_args.contains(&"--") {
+                    cargo_args.push("--");
+                }
+                cargo_args.extend(["--skip", "wgpu::"]);
+            }
             let runtime_dir = root.join("target").join("xdg-runtime");
             if lavapipe && std::env::var_os("XDG_RUNTIME_DIR").is_none() {
                 // wgpu's Vulkan instance wants a runtime directory, which a CI shell lacks.

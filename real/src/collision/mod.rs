@@ -2,7 +2,8 @@
 //! rigid parts (its MJCF geoms fixed to the flange), swept along the motion the controller
 //! model makes of a program, tick by tick, must keep `margin_m` from everything of the cell (its
 //! MJCF: table, stand, boards, box, floor, including the parts the simulator does not collide,
-//! since on the real cell they are solid). Distances are parry3d's.
+//! since on the real cell they are solid). Distances are parry3d-f64's: double precision, and
+//! the parry that the rapier backend builds too.
 //!
 //! What the tool is meant to touch (a swatter's shaft and blade, the rope ball, the beads and
 //! jingles) moves on joints and is left out: striking the cell is the task. The shapes fixed to
@@ -18,8 +19,8 @@ const REACH_M: f64 = 1.6;
 
 use aurl_gym::robot::JointVector;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use parry3d::math::{Pose, Vector};
-use parry3d::shape::SharedShape;
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::shape::SharedShape;
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -83,21 +84,20 @@ impl Shape {
             nalgebra::Translation3::identity(),
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
         );
-        let f = |x: f64| x as f32;
         match self.primitive {
             aurl_scene::Shape::Cylinder {
                 radius,
                 half_length,
-            } => (SharedShape::cylinder(f(half_length), f(radius)), upright),
+            } => (SharedShape::cylinder(half_length, radius), upright),
             aurl_scene::Shape::Capsule {
                 radius,
                 half_length,
-            } => (SharedShape::capsule_y(f(half_length), f(radius)), upright),
+            } => (SharedShape::capsule_y(half_length, radius), upright),
             aurl_scene::Shape::Sphere { radius } => {
-                (SharedShape::ball(f(radius)), Isometry3::identity())
+                (SharedShape::ball(radius), Isometry3::identity())
             }
             aurl_scene::Shape::Box { half } => (
-                SharedShape::cuboid(f(half[0]), f(half[1]), f(half[2])),
+                SharedShape::cuboid(half[0], half[1], half[2]),
                 Isometry3::identity(),
             ),
             aurl_scene::Shape::Plane => (
@@ -112,8 +112,8 @@ fn to_parry(p: &Isometry3<f64>) -> Pose {
     let t = p.translation.vector;
     let q = p.rotation.quaternion();
     Pose::from_parts(
-        Vector::new(t.x as f32, t.y as f32, t.z as f32),
-        parry3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
+        Vector::new(t.x, t.y, t.z),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
     )
 }
 
@@ -267,7 +267,7 @@ impl CellCollision {
         let mut out = Vec::new();
         for (m, pose) in self.moving(q) {
             for c in &self.cell {
-                let d = parry3d::query::distance(
+                let d = parry3d_f64::query::distance(
                     &to_parry(&pose),
                     m.shape.as_ref(),
                     &to_parry(&c.local),
@@ -279,7 +279,7 @@ impl CellCollision {
                         m.name, c.name
                     ))
                 })?;
-                out.push((m.name.clone(), c.name.clone(), f64::from(d.distance)));
+                out.push((m.name.clone(), c.name.clone(), d.distance));
             }
         }
         Ok(out)
