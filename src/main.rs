@@ -37,6 +37,9 @@ enum Command {
     /// Computes a dataset's mel features by a preset into a cache beside it (reused while the
     /// dataset and preset are unchanged), with per-channel statistics.
     Features(cli::features::FeaturesArgs),
+    /// How far two datasets of one task sound apart (a simulator's and a robot's, say): per
+    /// clip, per pair of the same action, and on each side's scale of repeats.
+    Gap(cli::gap::GapArgs),
     /// The real UR10: `check` reads the controller's state and moves nothing.
     Robot(cli::robot::RobotArgs),
     /// The learning side's networks: `summary` lists their layers, shapes and parameters.
@@ -94,6 +97,7 @@ fn main() -> Result<()> {
         Command::Collect(args) => cli::collect::run(args),
         Command::Dataset(args) => cli::dataset::run(args),
         Command::Features(args) => cli::features::run(args),
+        Command::Gap(args) => cli::gap::run(args),
         Command::Robot(args) => cli::robot::run(args),
         Command::Model(args) => cli::model::run(args),
         Command::Twin(args) => cli::twin::run(args),

@@ -8,6 +8,8 @@
 //! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.
 //! - [`features`]: resampling and mel spectrograms by the paper's or the reference code's
 //!   preset, equal to torchaudio's.
+//! - [`gap`]: how far two datasets of one task sound apart (a simulator's against a robot's,
+//!   say), clip by clip and pair by pair, with each side's repeat scale.
 //! - [`import`]: the public AuRL dataset (a folder per sample with `audio-clip.wav` and
 //!   `params.pt`) into a dataset, so that real recordings go through the same pipeline.
 //! - [`recording`]: a WAV checked as a model will hear it (rate, microphones, length, full
@@ -21,6 +23,7 @@
 pub mod collect;
 pub mod dataset;
 pub mod features;
+pub mod gap;
 pub mod import;
 pub mod record;
 pub mod recording;

@@ -9,6 +9,8 @@
 //! the simulated backend, which the search needs (a real robot's run would spend the search's
 //! episodes on the arm).
 
+pub mod gap_report;
+mod html;
 pub mod plot;
 pub mod protocol;
 pub mod report;

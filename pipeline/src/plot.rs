@@ -1,6 +1,6 @@
 //! PNG plots (plotters, with an embedded font so that no system font library is needed): audio
-//! (per channel, the waveform and a spectrogram), loss curves, the data-scaling figure and
-//! Tables 1 and 2 as bar charts.
+//! (per channel, the waveform and a spectrogram), loss curves, the data-scaling figure,
+//! Tables 1 and 2 as bar charts, and histograms of a figure over two datasets.
 
 use anyhow::{Result, anyhow};
 use aurl_gym::Audio;
@@ -166,6 +166,85 @@ pub fn plot_loss(path: &Path, title: &str, x_label: &str, points: &[(f64, f64)])
         c.configure_mesh().x_desc(x_label).y_desc("loss").draw()?;
         c.draw_series(LineSeries::new(finite, BLUE.stroke_width(1)))?;
     }
+    written(&root, path)
+}
+
+/// Bins of a histogram.
+const HISTOGRAM_BINS: usize = 24;
+
+/// Overlaid histograms of one figure over several sets of values (two datasets' clips, say),
+/// each set's counts as a fraction of its size so that sets of other sizes compare; the bins
+/// span every set's finite values.
+pub fn plot_histogram(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    sets: &[(&str, &[f64])],
+) -> Result<()> {
+    register_font();
+    let finite = |v: &[f64]| {
+        v.iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .collect::<Vec<f64>>()
+    };
+    let all: Vec<f64> = sets.iter().flat_map(|(_, v)| finite(v)).collect();
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if all.is_empty() {
+        (0.0, 1.0)
+    } else if hi - lo < 1e-12 {
+        (lo - 0.5, hi + 0.5)
+    } else {
+        (lo, hi)
+    };
+    let width = (hi - lo) / HISTOGRAM_BINS as f64;
+    let fractions: Vec<Vec<f64>> = sets
+        .iter()
+        .map(|(_, v)| {
+            let v = finite(v);
+            let mut counts = [0.0; HISTOGRAM_BINS];
+            for x in &v {
+                let bin = (((x - lo) / width) as usize).min(HISTOGRAM_BINS - 1);
+                counts[bin] += 1.0;
+            }
+            counts.iter().map(|c| c / v.len().max(1) as f64).collect()
+        })
+        .collect();
+    let top = fractions
+        .iter()
+        .flatten()
+        .copied()
+        .fold(0.0f64, f64::max)
+        .max(1e-3);
+    let root = BitMapBackend::new(path, (640, 360)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(34)
+        .y_label_area_size(54)
+        .build_cartesian_2d(lo..hi, 0.0..top * 1.1)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("fraction")
+        .draw()?;
+    for (k, ((name, _), counts)) in sets.iter().zip(&fractions).enumerate() {
+        let colour = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(counts.iter().enumerate().map(|(b, &f)| {
+                let x0 = lo + b as f64 * width;
+                Rectangle::new([(x0, 0.0), (x0 + width, f)], colour.mix(0.45).filled())
+            }))?
+            .label(name.to_string())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     written(&root, path)
 }
 

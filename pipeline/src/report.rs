@@ -6,23 +6,17 @@
 //! remake the numbers. The page and everything it shows sit in one folder (`media/` beside
 //! it), so the folder can be copied or served as it is; it loads nothing from the network.
 
+use crate::html::{STYLE, escape, media};
 use crate::plot::plot_audio;
 use crate::protocol::Outcome;
 use anyhow::{Context, Result};
 use aurl_learn::eval::tables::{Table, label};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Rollouts shown per task: of those whose sounds the protocol keeps.
 const SHOWN: usize = 3;
 const _: () = assert!(SHOWN <= crate::protocol::KEPT_SOUNDS);
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
 
 /// The backticks that fence `text` in Markdown: one more than its longest run of backticks (at
 /// least `min`), so that no run inside closes the fence.
@@ -161,14 +155,6 @@ fn html_table(t: &Table) -> String {
     out
 }
 
-/// Copies `from` into the report's media folder as `name`; the page's relative path.
-fn media(dir: &Path, from: &Path, name: &str) -> Result<String> {
-    let to = dir.join("media").join(name);
-    std::fs::copy(from, &to)
-        .with_context(|| format!("copying {} into the report", from.display()))?;
-    Ok(format!("media/{name}"))
-}
-
 /// Writes the report into `ROOT/report/` and returns the page's path.
 pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
     let dir = outcome.root.join("report");
@@ -181,7 +167,7 @@ pub fn write(outcome: &Outcome, command: &str) -> Result<PathBuf> {
     let scale = format!("{:?}", outcome.protocol.scale).to_lowercase();
     let _ = write!(
         html,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>aurl: the paper's experiments in simulation ({scale})</title>\n<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;line-height:1.4}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}td:first-child,th:first-child{{text-align:left}}img{{max-width:100%}}.no{{color:#a00}}.yes{{color:#070}}pre{{background:#f4f4f4;padding:1em;overflow:auto}}</style></head><body>\n<h1>aurl: the paper's experiments in simulation</h1>\n<p>Scale <b>{scale}</b>: {} on {}. Every number here was measured in this run, in the simulator; nothing was tuned towards the paper's figures, which stand apart, labelled. Remade by <code>{}</code>.</p>\n",
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>aurl: the paper's experiments in simulation ({scale})</title>\n{STYLE}</head><body>\n<h1>aurl: the paper's experiments in simulation</h1>\n<p>Scale <b>{scale}</b>: {} on {}. Every number here was measured in this run, in the simulator; nothing was tuned towards the paper's figures, which stand apart, labelled. Remade by <code>{}</code>.</p>\n",
         escape(&format!(
             "{} unique actions x {} repeats per task, {} test actions, seeds {:?}",
             outcome.protocol.actions,

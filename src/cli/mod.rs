@@ -7,6 +7,7 @@ pub mod demo;
 pub mod device;
 pub mod evaluate;
 pub mod features;
+pub mod gap;
 pub mod listen;
 pub mod model;
 pub mod predict;

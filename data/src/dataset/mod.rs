@@ -31,6 +31,7 @@ mod verify;
 pub use lock::DatasetLock;
 pub use merge::merge;
 pub use split::{Split, read_split, split};
+pub(crate) use verify::verify_locked;
 pub use verify::{Report, verify};
 
 use aurl_gym::ContactSummary;

@@ -76,6 +76,16 @@ pub const PAPER_TABLE_2: [(&str, PerTask); 6] = [
     (label::AURL_AA, [0.97, 7.68, 4.98, 2.18, 2.13]),
 ];
 
+/// The paper's figure for `method` (a [`label`]) on `task` in `table`; `None` where the paper
+/// has no such row or column.
+pub fn paper_figure(table: &[(&str, PerTask)], method: &str, task: TaskId) -> Option<f64> {
+    let column = PAPER_TASKS.iter().position(|&t| t == task)?;
+    table
+        .iter()
+        .find(|(m, _)| *m == method)
+        .map(|(_, row)| row[column])
+}
+
 /// One method's figure on one task at one seed, and the file it comes from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Entry {
@@ -352,6 +362,17 @@ impl Table {
 mod tests {
     use super::*;
     use crate::train::run::predictions::{PredictionRow, Predictions};
+
+    #[test]
+    fn a_paper_figure_by_row_and_task() {
+        let random = |t| paper_figure(&PAPER_TABLE_2, label::RANDOM, t);
+        assert_eq!(random(TaskId::Rattling), Some(4.95));
+        assert_eq!(random(TaskId::StrikingVertical), Some(3.36));
+        assert_eq!(
+            paper_figure(&PAPER_TABLE_2, label::SEARCH, TaskId::Rattling),
+            None
+        );
+    }
 
     fn scratch(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("aurl-tables-{}", std::process::id()));

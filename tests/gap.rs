@@ -1,0 +1,119 @@
+//! `aurl gap` as a user runs it: on the two committed small datasets (the same rattling
+//! collection on MuJoCo and on rapier, `tests/fixtures/gap/make.sh`), and on the AuRL fixture's
+//! import against a simulated one. Its files and its page are complete, the page opens in
+//! headless chromium without an error, and bad input is refused by name.
+
+mod browser;
+mod cli;
+
+use cli::{assert_fails_naming, aurl, scratch, succeed};
+use std::path::{Path, PathBuf};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/gap")
+        .join(name)
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn two_engines_datasets_compare_into_files_and_a_page_that_opens() {
+    let out = scratch("gap", "engines");
+    let (a, b) = (fixture("mujoco"), fixture("rapier"));
+    let printed = succeed(&[
+        "gap",
+        path(&a),
+        path(&b),
+        "--out",
+        path(&out),
+        "--jobs",
+        "2",
+    ]);
+    // The same seed draws the same actions on both engines.
+    assert!(
+        printed.contains("actions paired: 2 (2 exactly"),
+        "{printed}"
+    );
+    assert!(printed.contains("in Table 2's terms"), "{printed}");
+    assert!(printed.contains("(Table 2, Random)"), "{printed}");
+    let gap: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("gap.json")).unwrap()).unwrap();
+    assert_eq!(gap["task"], "rattling");
+    assert_eq!(gap["pairs"].as_array().unwrap().len(), 2 * 2 * 2);
+    assert_eq!(gap["a"]["backend"], "mujoco");
+    assert_eq!(gap["b"]["backend"], "rapier");
+    for side in ["a", "b"] {
+        assert!(
+            gap[side]["repeats"]["std"].as_f64().unwrap() > 0.0,
+            "{side}"
+        );
+    }
+    let clips = std::fs::read_to_string(out.join("clips.csv")).unwrap();
+    assert_eq!(clips.lines().count(), 1 + 4 + 4);
+    let pairs = std::fs::read_to_string(out.join("pairs.csv")).unwrap();
+    assert_eq!(pairs.lines().count(), 1 + 8);
+
+    let page = out.join("index.html");
+    let referenced = browser::assert_references_exist(&page);
+    assert!(referenced > 20, "{referenced} references");
+    let html = std::fs::read_to_string(&page).unwrap();
+    for section in [
+        "Each side's scale",
+        "Table 2's terms",
+        "Per clip",
+        "Paired examples",
+    ] {
+        assert!(html.contains(section), "{section}");
+    }
+    if let Some(chromium) = browser::chromium() {
+        let (seen, errors) = browser::open_in_browser(&chromium, &page);
+        assert!(errors.is_empty(), "errors in the browser: {errors:#?}");
+        assert!(seen["images"].as_u64().unwrap() >= 10, "{seen}");
+        // Three examples, each with both sounds.
+        assert_eq!(seen["audio"].as_u64().unwrap(), 6, "{seen}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn the_aurl_recordings_import_compares_with_a_simulated_collection() {
+    let imported = scratch("gap", "imported");
+    succeed(&[
+        "dataset",
+        "import-aurl",
+        path(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/aurl/rattling")),
+        path(&imported),
+        "--task",
+        "rattling",
+    ]);
+    let printed = succeed(&["gap", path(&imported), path(&fixture("mujoco"))]);
+    // Independent collections: every action paired with its nearest, none exactly.
+    assert!(printed.contains("(0 exactly"), "{printed}");
+    assert!(printed.contains("aurl-recordings"), "{printed}");
+    let _ = std::fs::remove_dir_all(&imported);
+}
+
+#[test]
+fn a_missing_dataset_or_two_tasks_are_refused_by_name() {
+    let missing = scratch("gap", "missing");
+    let o = aurl(["gap", path(&missing), path(&fixture("mujoco"))]);
+    assert_fails_naming(&o, "a missing dataset", &[path(&missing)]);
+    let shaking = scratch("gap", "shaking");
+    succeed(&[
+        "collect",
+        "--task",
+        "shaking",
+        "--actions",
+        "2",
+        "--repeats",
+        "2",
+        "--out",
+        path(&shaking),
+    ]);
+    let o = aurl(["gap", path(&shaking), path(&fixture("mujoco"))]);
+    assert_fails_naming(&o, "two tasks", &["shaking", "rattling", "one task"]);
+    let _ = std::fs::remove_dir_all(&shaking);
+}
