@@ -34,6 +34,8 @@ pub struct RapierConfig {
     pub stop_when_still: bool,
     /// Synthesize the microphones' audio; without it episodes carry contact events only.
     pub sound: bool,
+    /// Sound parameters that differ from the task's files (`--sound FILE`).
+    pub sound_override: Option<aurl_sound::SoundOverride>,
 }
 
 impl Default for RapierConfig {
@@ -46,6 +48,7 @@ impl Default for RapierConfig {
             keep_contact_samples: true,
             stop_when_still: true,
             sound: true,
+            sound_override: None,
         }
     }
 }
@@ -180,7 +183,7 @@ impl RapierBackend {
                 "the rope-ball tool has no joint rope_j0".into(),
             ));
         }
-        let params = SoundParams::load(&config.assets, task.id)?;
+        let params = SoundParams::resolve(&config.assets, task.id, config.sound_override.as_ref())?;
         let strikes = params.task.strikes.clone();
         let names: Vec<&str> = scene.bodies.iter().map(|b| b.name.as_str()).collect();
         if let Some(pattern) = strikes.unmatched(&names) {
@@ -340,7 +343,11 @@ impl RobotBackend for RapierBackend {
     /// jitter and the task's sound parameters with their hash (`null` with sound off).
     fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, RapierError> {
         let sound = if self.config.sound {
-            Some(SoundParams::describe(&self.config.assets, task.id)?)
+            Some(SoundParams::describe(
+                &self.config.assets,
+                task.id,
+                self.config.sound_override.as_ref(),
+            )?)
         } else {
             None
         };

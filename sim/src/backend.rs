@@ -40,6 +40,8 @@ pub struct SimConfig {
     /// Synthesize the microphones' audio (`assets/ur10_urdf/sound/`); without it episodes
     /// carry contact events only.
     pub sound: bool,
+    /// Sound parameters that differ from the task's files (`--sound FILE`).
+    pub sound_override: Option<aurl_sound::SoundOverride>,
 }
 
 impl Default for SimConfig {
@@ -52,6 +54,7 @@ impl Default for SimConfig {
             keep_contact_samples: true,
             stop_when_still: true,
             sound: true,
+            sound_override: None,
         }
     }
 }
@@ -223,7 +226,7 @@ impl SimBackend {
         }
         let data = MjData::new(model.clone());
         let recorder = ContactRecorder::new(&model);
-        let params = SoundParams::load(&config.assets, task.id)?;
+        let params = SoundParams::resolve(&config.assets, task.id, config.sound_override.as_ref())?;
         let strikes = params.task.strikes.clone();
         let bodies: Vec<&str> = (0..model.nbody() as usize)
             .filter_map(|b| model.id_to_name(MjtObjBase::mjOBJ_BODY, b))
@@ -381,7 +384,11 @@ impl RobotBackend for SimBackend {
     /// from the configuration and the assets: no scene is loaded for it.
     fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, SimError> {
         let sound = if self.config.sound {
-            Some(SoundParams::describe(&self.config.assets, task.id)?)
+            Some(SoundParams::describe(
+                &self.config.assets,
+                task.id,
+                self.config.sound_override.as_ref(),
+            )?)
         } else {
             None
         };

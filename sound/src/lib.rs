@@ -28,11 +28,13 @@
 
 pub mod excitation;
 pub mod modal;
+pub mod overrides;
 pub mod params;
 mod scene;
 pub mod sensor;
 
 use aurl_gym::contact_grouping::to_body_frame;
+pub use overrides::SoundOverride;
 pub use params::{SoundParams, StrikeBodies};
 pub use scene::{SceneBody, SceneSite, SoundScene};
 
@@ -122,9 +124,27 @@ impl SoundParams {
 }
 
 impl SoundParams {
-    /// What a dataset records of the task's sound: its parameters with their hash.
-    pub fn describe(assets: &Assets, task: TaskId) -> Result<serde_json::Value, SoundError> {
+    /// The task's parameters from `assets`, with `overrides` applied where there are some.
+    pub fn resolve(
+        assets: &Assets,
+        task: TaskId,
+        overrides: Option<&SoundOverride>,
+    ) -> Result<Self, SoundError> {
         let params = SoundParams::load(assets, task)?;
+        match overrides {
+            Some(o) => o.apply(&params),
+            None => Ok(params),
+        }
+    }
+
+    /// What a dataset records of the task's sound: its parameters (overrides applied) with
+    /// their hash.
+    pub fn describe(
+        assets: &Assets,
+        task: TaskId,
+        overrides: Option<&SoundOverride>,
+    ) -> Result<serde_json::Value, SoundError> {
+        let params = SoundParams::resolve(assets, task, overrides)?;
         let text = serde_json::to_string(&params).unwrap_or_default();
         Ok(serde_json::json!({
             "params_fnv1a64": format!("{:016x}", fnv1a64(&text)),

@@ -241,8 +241,10 @@ impl StrikeBodies {
 }
 
 /// Everything the sound model of one task needs, resolved: the task's file with the shared
-/// sensor and materials.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// sensor and materials. (Read back only through an override, `overrides`, which checks every
+/// field.)
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SoundParams {
     pub sensor: Sensor,
     pub materials: BTreeMap<String, Material>,

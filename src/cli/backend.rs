@@ -8,7 +8,7 @@ use aurl_real::collision::CellCollision;
 use aurl_real::emulator::SOUND_CARD_PORT;
 use aurl_sim::Assets;
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -65,6 +65,10 @@ pub struct BackendArgs {
     /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
     #[arg(long)]
     pub assets: Option<PathBuf>,
+    /// Sound parameters that differ from the task's files: a sound override (`aurl
+    /// calibrate`'s, say; "Sim to real" in the README). Simulators only.
+    #[arg(long)]
+    pub sound: Option<PathBuf>,
 }
 
 impl BackendArgs {
@@ -88,6 +92,32 @@ impl BackendArgs {
         self.assets.clone().map_or(Assets::Embedded, Assets::Dir)
     }
 
+    /// MuJoCo's configuration for collecting: the assets and sound override asked for, contact
+    /// samples not kept.
+    pub fn sim_config(&self) -> Result<aurl_sim::SimConfig> {
+        Ok(aurl_sim::SimConfig {
+            keep_contact_samples: false,
+            assets: self.assets(),
+            sound_override: self.sound_override()?,
+            ..aurl_sim::SimConfig::default()
+        })
+    }
+
+    /// rapier's, likewise.
+    pub fn rapier_config(&self) -> Result<aurl_sim_rapier::RapierConfig> {
+        Ok(aurl_sim_rapier::RapierConfig {
+            keep_contact_samples: false,
+            assets: self.assets(),
+            sound_override: self.sound_override()?,
+            ..aurl_sim_rapier::RapierConfig::default()
+        })
+    }
+
+    /// The `--sound` override, read (`real_config` refuses one for a robot).
+    pub fn sound_override(&self) -> Result<Option<aurl_sound::SoundOverride>> {
+        read_sound_override(self.sound.as_deref())
+    }
+
     /// The real backend's configuration for `task`: its ports, sound card, and the collision
     /// model of the robot, the task's tool and its cell from the same files the simulator
     /// reads.
@@ -95,6 +125,9 @@ impl BackendArgs {
         let Some(host) = &self.host else {
             bail!("--backend ur10 needs --host");
         };
+        if self.sound.is_some() {
+            bail!("--sound: a robot's sound is its own; the override is for the simulators");
+        }
         if let Some(s) = self.settle_s
             && !(s.is_finite() && (0.0..=60.0).contains(&s))
         {
@@ -125,6 +158,11 @@ impl BackendArgs {
         config.timeout = Duration::from_secs(2);
         Ok(config)
     }
+}
+
+/// Reads a `--sound FILE` override, if one is given.
+pub fn read_sound_override(path: Option<&Path>) -> Result<Option<aurl_sound::SoundOverride>> {
+    Ok(path.map(aurl_sound::SoundOverride::read).transpose()?)
 }
 
 /// Parses `--workspace XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX`.

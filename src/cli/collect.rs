@@ -8,8 +8,8 @@ use anyhow::Result;
 use aurl_learn::collect::{Plan, collect};
 use aurl_learn::dataset::Shard;
 use aurl_real::backend::RealBackend;
-use aurl_sim::{SimBackend, SimConfig};
-use aurl_sim_rapier::{RapierBackend, RapierConfig};
+use aurl_sim::SimBackend;
+use aurl_sim_rapier::RapierBackend;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -121,11 +121,6 @@ pub fn run(args: CollectArgs) -> Result<()> {
         jobs,
         command,
     };
-    let config = SimConfig {
-        keep_contact_samples: false,
-        assets: args.backend.assets(),
-        ..SimConfig::default()
-    };
     let bar = super::progress::counter(spec.name, "episodes");
     let start = Instant::now();
     let progress = super::progress::reporter(&bar);
@@ -139,18 +134,17 @@ pub fn run(args: CollectArgs) -> Result<()> {
                 &progress,
             )?
         }
-        BackendKind::Sim => collect(
-            &args.out,
-            &plan,
-            || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
-            &progress,
-        )?,
+        BackendKind::Sim => {
+            let config = args.backend.sim_config()?;
+            collect(
+                &args.out,
+                &plan,
+                || Ok::<_, aurl_sim::SimError>(SimBackend::new(config.clone())),
+                &progress,
+            )?
+        }
         BackendKind::Rapier => {
-            let config = RapierConfig {
-                keep_contact_samples: false,
-                assets: args.backend.assets(),
-                ..RapierConfig::default()
-            };
+            let config = args.backend.rapier_config()?;
             collect(
                 &args.out,
                 &plan,

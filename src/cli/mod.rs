@@ -46,6 +46,9 @@ pub struct EpisodeArgs {
     /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
     #[arg(long)]
     pub assets: Option<PathBuf>,
+    /// Sound parameters that differ from the task's files (a sound override).
+    #[arg(long)]
+    pub sound: Option<PathBuf>,
     /// The physics engine: MuJoCo, or the same scene on rapier3d.
     #[arg(long, value_enum, default_value_t = Engine::Sim)]
     pub backend: Engine,
@@ -77,6 +80,7 @@ impl EpisodeArgs {
             Engine::Rapier => sim::simulate(
                 &mut aurl_sim_rapier::RapierBackend::new(aurl_sim_rapier::RapierConfig {
                     assets: config.assets,
+                    sound_override: config.sound_override,
                     ..Default::default()
                 }),
                 &spec,
@@ -102,6 +106,7 @@ impl EpisodeArgs {
         if let Some(dir) = &self.assets {
             config.assets = Assets::Dir(dir.clone());
         }
+        config.sound_override = backend::read_sound_override(self.sound.as_deref())?;
         Ok((spec, action, config))
     }
 }

@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use aurl_learn::eval::rollout::{MethodActions, RolloutPlan, rollouts};
 use aurl_learn::train::run::predictions;
 use aurl_real::backend::RealBackend;
-use aurl_sim::{SimBackend, SimConfig};
+use aurl_sim::SimBackend;
 use clap::Args;
 use std::path::{Path, PathBuf};
 
@@ -125,11 +125,7 @@ pub fn run(args: RolloutArgs) -> Result<()> {
             )?
         }
         BackendKind::Sim => {
-            let config = SimConfig {
-                keep_contact_samples: false,
-                assets: args.backend.assets(),
-                ..SimConfig::default()
-            };
+            let config = args.backend.sim_config()?;
             rollouts(
                 &plan,
                 &methods,
@@ -138,11 +134,7 @@ pub fn run(args: RolloutArgs) -> Result<()> {
             )?
         }
         BackendKind::Rapier => {
-            let config = aurl_sim_rapier::RapierConfig {
-                keep_contact_samples: false,
-                assets: args.backend.assets(),
-                ..Default::default()
-            };
+            let config = args.backend.rapier_config()?;
             rollouts(
                 &plan,
                 &methods,

@@ -36,6 +36,9 @@ pub struct SearchArgs {
     /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
     #[arg(long)]
     assets: Option<PathBuf>,
+    /// Sound parameters that differ from the task's files (a sound override).
+    #[arg(long)]
+    sound: Option<PathBuf>,
 }
 
 impl SearchArgs {
@@ -70,6 +73,7 @@ pub fn run(args: SearchArgs) -> Result<()> {
     let config = SimConfig {
         keep_contact_samples: false,
         assets: args.assets.clone().map_or(Assets::Embedded, Assets::Dir),
+        sound_override: super::backend::read_sound_override(args.sound.as_deref())?,
         ..SimConfig::default()
     };
     let bar = super::progress::counter("search", "desired sounds");

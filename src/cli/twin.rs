@@ -42,6 +42,10 @@ pub struct TwinArgs {
     /// Read the robot, tool, cell and sound descriptions from this copy of assets/ur10_urdf.
     #[arg(long)]
     assets: Option<PathBuf>,
+    /// Sound parameters that differ from the task's files (a sound override): a robot that
+    /// sounds unlike the simulator's defaults.
+    #[arg(long)]
+    sound: Option<PathBuf>,
 }
 
 /// Parses `KIND@SECONDS[#EPISODE]`.
@@ -116,6 +120,7 @@ pub fn run(args: TwinArgs) -> Result<()> {
     if let Some(dir) = &args.assets {
         sim.assets = Assets::Dir(dir.clone());
     }
+    sim.sound_override = super::backend::read_sound_override(args.sound.as_deref())?;
     let sim = twin_sim_config(sim, DEFAULT_PRE_ROLL_S);
     let mut config = if args.e_series {
         EmulatorConfig::e_series(spec.home)
