@@ -40,6 +40,9 @@ enum Command {
     /// How far two datasets of one task sound apart (a simulator's and a robot's, say): per
     /// clip, per pair of the same action, and on each side's scale of repeats.
     Gap(cli::gap::GapArgs),
+    /// Fits sound parameters to a dataset's recordings (a robot's) by a derivative-free
+    /// search, into a sound override that collect, listen and twin take (`--sound FILE`).
+    Calibrate(cli::calibrate::CalibrateArgs),
     /// The real UR10: `check` reads the controller's state and moves nothing.
     Robot(cli::robot::RobotArgs),
     /// The learning side's networks: `summary` lists their layers, shapes and parameters.
@@ -98,6 +101,7 @@ fn main() -> Result<()> {
         Command::Dataset(args) => cli::dataset::run(args),
         Command::Features(args) => cli::features::run(args),
         Command::Gap(args) => cli::gap::run(args),
+        Command::Calibrate(args) => cli::calibrate::run(args),
         Command::Robot(args) => cli::robot::run(args),
         Command::Model(args) => cli::model::run(args),
         Command::Twin(args) => cli::twin::run(args),

@@ -4,6 +4,10 @@
 //! stack; the `aurl` command links everything. `aurl-learn` re-exports every module under the
 //! same names.
 //!
+//! - [`calibrate`]: sound parameters fitted to recordings by the simplex method
+//!   ([`nelder_mead`]), resumably.
+//! - [`cem`]: the cross-entropy method, the derivative-free minimiser of the search and the
+//!   calibration.
 //! - [`collect`]: draws unique actions and records their repeats into a dataset, resumably.
 //! - [`dataset`]: the dataset's files (WAV per episode, manifest, metadata), written atomically.
 //! - [`features`]: resampling and mel spectrograms by the paper's or the reference code's
@@ -20,11 +24,14 @@
 //! - [`similarity`]: the paper's envelope-DTW audio distance, used to compare repeats, to
 //!   evaluate rollouts (Table 2) and as a reward.
 
+pub mod calibrate;
+pub mod cem;
 pub mod collect;
 pub mod dataset;
 pub mod features;
 pub mod gap;
 pub mod import;
+pub mod nelder_mead;
 pub mod record;
 pub mod recording;
 pub mod similarity;

@@ -13,4 +13,7 @@ pub mod eval;
 pub mod train;
 
 pub(crate) use data::workers;
-pub use data::{collect, dataset, features, gap, import, record, recording, similarity, torchfile};
+pub use data::{
+    calibrate, cem, collect, dataset, features, gap, import, record, recording, similarity,
+    torchfile,
+};

@@ -27,6 +27,7 @@
 //! The MuJoCo backend (`aurl-sim`) is one such backend.
 
 pub mod excitation;
+pub mod knobs;
 pub mod modal;
 pub mod overrides;
 pub mod params;

@@ -1,5 +1,6 @@
 pub mod backend;
 pub mod benchmark;
+pub mod calibrate;
 pub mod collect;
 pub mod command_line;
 pub mod dataset;

@@ -314,7 +314,7 @@ impl PairFigures {
 }
 
 /// Both clips padded with silence to the longer's length (they are at one rate already).
-fn same_length(a: &Audio, b: &Audio) -> (Audio, Audio) {
+pub fn same_length(a: &Audio, b: &Audio) -> (Audio, Audio) {
     let len = a.len().max(b.len());
     let pad = |x: &Audio| Audio {
         sample_rate: x.sample_rate,

@@ -5,11 +5,12 @@
 //! and rolled out afresh (Table 2), so that the minimum over its noisy evaluations never
 //! flatters it. It says how close any method that predicts an action from sound could come.
 //!
-//! CEM works in the box-normalised action space ([0, 1] per dimension): each generation draws
-//! `population` points from independent normals (mean 0.5 and spread 0.3 at first), clamped
-//! to the box and projected into the task's space (integer dimensions rounded half-up), runs
-//! each from a reset and keeps the best `elite` fraction, whose mean and spread become the next
-//! generation's (the spread never below [`MIN_SPREAD`], so integer dimensions can still move).
+//! CEM ([`crate::cem`]) works in the box-normalised action space ([0, 1] per dimension): each
+//! generation draws `population` points from independent normals (mean 0.5 and spread 0.3 at
+//! first), clamped to the box and projected into the task's space (integer dimensions rounded
+//! half-up), runs each from a reset and keeps the best `elite` fraction, whose mean and spread
+//! become the next generation's (the spread never below [`MIN_SPREAD`], so integer dimensions
+//! can still move).
 //! Seeded: the candidates and every reset are functions of the seed and the episode. Derivative-
 //! free by necessity: the simulator's sound is not differentiable in the action.
 //!
@@ -19,6 +20,7 @@
 //! search resume where it stopped.
 
 use super::{EvalError, TestSet, backends, claim_origin};
+use crate::cem::Cem;
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetLock, read_manifest};
 use crate::record::{Expected, as_recorded, record_episode};
@@ -30,7 +32,6 @@ use crate::workers::for_each_parallel;
 use aurl_gym::{Audio, RobotBackend, Space, TaskSpec};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -123,53 +124,41 @@ pub fn search_one<B: RobotBackend>(
     let dim = space.names.len();
     let stream = config.seed ^ SEARCH_STREAM;
     let mut rng = ChaCha8Rng::seed_from_u64(episode_seed(stream, episode));
-    let (mut mean, mut spread) = (vec![0.5; dim], vec![0.3; dim]);
+    let method = Cem {
+        budget: config.budget,
+        population: config.population,
+        elites: config.elites(),
+        initial_mean: vec![0.5; dim],
+        initial_spread: vec![0.3; dim],
+        min_spread: MIN_SPREAD,
+    };
+    // The best action as it ran, in the task's units (its normalised form, which the method
+    // keeps, would come back through two roundings).
     let mut best: Option<(f64, Vec<f64>)> = None;
-    let mut evaluations = Vec::with_capacity(config.budget);
-    while evaluations.len() < config.budget {
-        let size = config.population.min(config.budget - evaluations.len());
-        let mut generation = Vec::with_capacity(size);
-        for _ in 0..size {
-            let u: Vec<f64> = (0..dim)
-                .map(|i| {
-                    let normal = Normal::new(mean[i], spread[i]).expect("a finite spread");
-                    normal.sample(&mut rng)
-                })
-                .collect();
-            let action = action_of(space, &u);
-            let seed = episode_seed(stream, episode * config.budget + evaluations.len());
-            let (_, audio) =
-                record_episode(backend, spec, &action, seed, expected).map_err(|source| {
-                    EvalError::Episode {
-                        method: "search".into(),
-                        episode,
-                        source,
-                    }
-                })?;
-            let audio = as_recorded(&audio).map_err(EvalError::Config)?;
-            let d = audio_distance(&audio, desired, spec)?;
-            evaluations.push(d);
-            if best.as_ref().is_none_or(|(b, _)| d < *b) {
-                best = Some((d, action.clone()));
-            }
-            generation.push((d, space.normalise(&action)));
+    let minimum = method.minimise(&mut rng, |u, index| {
+        let action = action_of(space, u);
+        let seed = episode_seed(stream, episode * config.budget + index);
+        let (_, audio) =
+            record_episode(backend, spec, &action, seed, expected).map_err(|source| {
+                EvalError::Episode {
+                    method: "search".into(),
+                    episode,
+                    source,
+                }
+            })?;
+        let audio = as_recorded(&audio).map_err(EvalError::Config)?;
+        let d = audio_distance(&audio, desired, spec)?;
+        if best.as_ref().is_none_or(|(b, _)| d < *b) {
+            best = Some((d, action.clone()));
         }
-        generation.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let elites = &generation[..config.elites().min(generation.len())];
-        for i in 0..dim {
-            let m = elites.iter().map(|(_, u)| u[i]).sum::<f64>() / elites.len() as f64;
-            let v =
-                elites.iter().map(|(_, u)| (u[i] - m).powi(2)).sum::<f64>() / elites.len() as f64;
-            mean[i] = m;
-            spread[i] = v.sqrt().max(MIN_SPREAD);
-        }
-    }
+        Ok::<_, EvalError>((d, space.normalise(&action)))
+    })?;
     let (distance, action) = best.expect("a budget of at least one generation");
     Ok(Found {
         config: config.clone(),
         action,
         distance,
-        evaluations,
+        evaluations: minimum.values,
     })
 }
 
