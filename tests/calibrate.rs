@@ -7,12 +7,7 @@
 
 mod cli;
 
-use cli::{assert_fails_naming, aurl, scratch, succeed};
-use std::path::Path;
-
-fn path(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use cli::{arg, assert_fails_naming, aurl, scratch, succeed};
 
 #[test]
 fn hidden_sound_parameters_are_found_again_and_a_rerun_resumes() {
@@ -38,9 +33,9 @@ fn hidden_sound_parameters_are_found_again_and_a_rerun_resumes() {
         "--seed",
         "7",
         "--sound",
-        path(&hidden),
+        arg(&hidden),
         "--out",
-        path(&robot),
+        arg(&robot),
     ]);
     let fit = dir.join("fit.toml");
     let command = [
@@ -48,13 +43,13 @@ fn hidden_sound_parameters_are_found_again_and_a_rerun_resumes() {
         "--task",
         "striking-vertical",
         "--to",
-        path(&robot),
+        arg(&robot),
         "--params",
         "gain,loss:plywood",
         "--budget",
         "40",
         "--out",
-        path(&fit),
+        arg(&fit),
     ];
     let printed = succeed(&command);
     let report: serde_json::Value =
@@ -104,9 +99,9 @@ fn hidden_sound_parameters_are_found_again_and_a_rerun_resumes() {
         "striking-vertical",
         "--random",
         "--sound",
-        path(&fit),
+        arg(&fit),
         "-o",
-        path(&dir.join("fitted.wav")),
+        arg(&dir.join("fitted.wav")),
     ]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -124,16 +119,16 @@ fn a_parameter_the_task_lacks_or_recordings_of_another_task_are_refused_by_name(
         "--repeats",
         "1",
         "--out",
-        path(&data),
+        arg(&data),
     ]);
     let o = aurl([
         "calibrate",
         "--task",
         "striking-vertical",
         "--to",
-        path(&data),
+        arg(&data),
         "--out",
-        path(&dir.join("fit.toml")),
+        arg(&dir.join("fit.toml")),
     ]);
     assert_fails_naming(
         &o,
@@ -145,11 +140,11 @@ fn a_parameter_the_task_lacks_or_recordings_of_another_task_are_refused_by_name(
         "--task",
         "shaking",
         "--to",
-        path(&data),
+        arg(&data),
         "--params",
         "loss:steel",
         "--out",
-        path(&dir.join("fit.toml")),
+        arg(&dir.join("fit.toml")),
     ]);
     assert_fails_naming(&o, "a parameter the task lacks", &["loss:steel", "gain"]);
     let _ = std::fs::remove_dir_all(&dir);

@@ -6,7 +6,7 @@
 mod browser;
 mod cli;
 
-use cli::{assert_fails_naming, aurl, scratch, succeed};
+use cli::{arg, assert_fails_naming, aurl, scratch, succeed};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
@@ -15,23 +15,11 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
-fn path(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 #[test]
 fn two_engines_datasets_compare_into_files_and_a_page_that_opens() {
     let out = scratch("gap", "engines");
     let (a, b) = (fixture("mujoco"), fixture("rapier"));
-    let printed = succeed(&[
-        "gap",
-        path(&a),
-        path(&b),
-        "--out",
-        path(&out),
-        "--jobs",
-        "2",
-    ]);
+    let printed = succeed(&["gap", arg(&a), arg(&b), "--out", arg(&out), "--jobs", "2"]);
     // The same seed draws the same actions on both engines.
     assert!(
         printed.contains("actions paired: 2 (2 exactly"),
@@ -84,12 +72,12 @@ fn the_aurl_recordings_import_compares_with_a_simulated_collection() {
     succeed(&[
         "dataset",
         "import-aurl",
-        path(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/aurl/rattling")),
-        path(&imported),
+        arg(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tests/fixtures/aurl/rattling")),
+        arg(&imported),
         "--task",
         "rattling",
     ]);
-    let printed = succeed(&["gap", path(&imported), path(&fixture("mujoco"))]);
+    let printed = succeed(&["gap", arg(&imported), arg(&fixture("mujoco"))]);
     // Independent collections: every action paired with its nearest, none exactly.
     assert!(printed.contains("(0 exactly"), "{printed}");
     assert!(printed.contains("aurl-recordings"), "{printed}");
@@ -99,8 +87,8 @@ fn the_aurl_recordings_import_compares_with_a_simulated_collection() {
 #[test]
 fn a_missing_dataset_or_two_tasks_are_refused_by_name() {
     let missing = scratch("gap", "missing");
-    let o = aurl(["gap", path(&missing), path(&fixture("mujoco"))]);
-    assert_fails_naming(&o, "a missing dataset", &[path(&missing)]);
+    let o = aurl(["gap", arg(&missing), arg(&fixture("mujoco"))]);
+    assert_fails_naming(&o, "a missing dataset", &[arg(&missing)]);
     let shaking = scratch("gap", "shaking");
     succeed(&[
         "collect",
@@ -111,9 +99,9 @@ fn a_missing_dataset_or_two_tasks_are_refused_by_name() {
         "--repeats",
         "2",
         "--out",
-        path(&shaking),
+        arg(&shaking),
     ]);
-    let o = aurl(["gap", path(&shaking), path(&fixture("mujoco"))]);
+    let o = aurl(["gap", arg(&shaking), arg(&fixture("mujoco"))]);
     assert_fails_naming(&o, "two tasks", &["shaking", "rattling", "one task"]);
     let _ = std::fs::remove_dir_all(&shaking);
 }

@@ -5,12 +5,8 @@
 
 mod cli;
 
-use cli::{assert_fails_naming, aurl, scratch, succeed};
+use cli::{arg, assert_fails_naming, aurl, scratch, succeed};
 use std::path::Path;
-
-fn path(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     std::fs::create_dir_all(dir).unwrap();
@@ -38,7 +34,7 @@ fn an_override_changes_the_sound_and_the_dataset_says_so() {
         let mut args = vec![
             "listen", "--task", "rattling", "--random", "--seed", "3", "-o",
         ];
-        args.push(path(&out));
+        args.push(arg(&out));
         args.extend(extra);
         succeed(&args);
         std::fs::read(out).unwrap()
@@ -58,7 +54,7 @@ fn an_override_changes_the_sound_and_the_dataset_says_so() {
             "--repeats",
             "1",
             "--out",
-            path(&data),
+            arg(&data),
             "--sound",
             sound,
         ])
@@ -88,7 +84,7 @@ fn a_mistaken_override_or_one_for_a_robot_is_refused_by_name() {
         "rattling",
         "--random",
         "-o",
-        path(&dir.join("x.wav")),
+        arg(&dir.join("x.wav")),
         "--sound",
         &typo,
     ]);
@@ -100,7 +96,7 @@ fn a_mistaken_override_or_one_for_a_robot_is_refused_by_name() {
         "rattling",
         "--random",
         "--sound",
-        path(&missing),
+        arg(&missing),
     ]);
     assert_fails_naming(&o, "a missing file", &["missing.toml"]);
     let fine = write(&dir, "fine.toml", "[sensor]\nnoise_floor_dbfs = -70.0\n");
@@ -111,7 +107,7 @@ fn a_mistaken_override_or_one_for_a_robot_is_refused_by_name() {
         "--actions",
         "1",
         "--out",
-        path(&dir.join("robot")),
+        arg(&dir.join("robot")),
         "--backend",
         "ur10",
         "--host",

@@ -86,12 +86,12 @@ pub fn minimise<E>(
                 simplex[dim] = (c, contracted);
             } else {
                 let best_point = simplex[0].1.clone();
-                for k in 1..=dim {
-                    let shrunk = along(&best_point, &simplex[k].1, 0.5);
+                for vertex in simplex.iter_mut().skip(1) {
+                    let shrunk = along(&best_point, &vertex.1, 0.5);
                     let Some(s) = eval(&shrunk, &mut values)? else {
                         return Ok(finish(best, values));
                     };
-                    simplex[k] = (s, shrunk);
+                    *vertex = (s, shrunk);
                 }
             }
         }

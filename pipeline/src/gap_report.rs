@@ -184,12 +184,7 @@ pub fn write(gap: &Gap, dir: &Path, paper_random: Option<f64>, command: &str) ->
     }
     html.push_str("</table>\n<p>Random pairs: two different actions' recordings (the first repeat of one against the second of the other) on that side's scale of repeats. How far apart a wrong action sounds, in repeats; the paper's Random row of Table 2 is this figure on the real robot.</p>\n");
 
-    let exact = gap.action_pairs.iter().filter(|p| p.exact).count();
-    let farthest = gap
-        .action_pairs
-        .iter()
-        .map(|p| p.distance)
-        .fold(0.0, f64::max);
+    let (exact, farthest) = gap.matching();
     let _ = writeln!(
         html,
         "<h2>The gap in Table 2's terms</h2>\n<p>{} actions paired ({exact} exactly; the farthest pair {farthest:.4} apart in the normalised action space), {} pairs of clips.</p>\n<table><tr><th>judged</th><th>mean normalised distance</th></tr><tr><td>A's sound of each action on B's scale</td><td>{}</td></tr><tr><td>B's sound of each action on A's scale</td><td>{}</td></tr></table>\n<p>As Table 2 judges a rollout: 0 is as close as one of that side's repeats. Beside that side's random pairs, it says whether the other side's sound of the right action is nearer than a wrong action.</p>",

@@ -36,11 +36,7 @@ pub fn run(args: GapArgs) -> Result<()> {
     print!("{}", describe(&gap));
     if let Some(out) = &args.out {
         gap::files::write(&gap, out)?;
-        let paper_random = gap
-            .task
-            .parse::<TaskId>()
-            .ok()
-            .and_then(|t| paper_figure(&PAPER_TABLE_2, label::RANDOM, t));
+        let paper_random = paper_random(&gap.task);
         let command = super::command_line::CommandLine::aurl(&["gap"])
             .word(args.a.display())
             .word(args.b.display())
@@ -58,6 +54,12 @@ pub fn run(args: GapArgs) -> Result<()> {
     Ok(())
 }
 
+/// The paper's real-robot Random row of Table 2 for `task`, where it has one.
+fn paper_random(task: &str) -> Option<f64> {
+    let task: TaskId = task.parse().ok()?;
+    paper_figure(&PAPER_TABLE_2, label::RANDOM, task)
+}
+
 fn spread(d: Option<&Distribution>) -> String {
     d.map_or_else(
         || "-".into(),
@@ -70,8 +72,7 @@ fn spread(d: Option<&Distribution>) -> String {
 pub fn describe(gap: &Gap) -> String {
     use std::fmt::Write;
     let mut text = String::new();
-    let task: Option<TaskId> = gap.task.parse().ok();
-    let paper_random = task.and_then(|t| paper_figure(&PAPER_TABLE_2, label::RANDOM, t));
+    let paper_random = paper_random(&gap.task);
     writeln!(
         text,
         "{}: {} microphone(s), compared at {} Hz",
@@ -112,12 +113,7 @@ pub fn describe(gap: &Gap) -> String {
         )
         .unwrap();
     }
-    let exact = gap.action_pairs.iter().filter(|p| p.exact).count();
-    let farthest = gap
-        .action_pairs
-        .iter()
-        .map(|p| p.distance)
-        .fold(0.0, f64::max);
+    let (exact, farthest) = gap.matching();
     writeln!(
         text,
         "actions paired: {} ({exact} exactly, the farthest {farthest:.4} apart in the normalised space), {} pairs of clips",

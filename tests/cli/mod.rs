@@ -16,6 +16,11 @@ pub fn scratch(prefix: &str, name: &str) -> PathBuf {
     dir
 }
 
+/// A path as a command-line word (the tests' paths are UTF-8).
+pub fn arg(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}
+
 /// `aurl ARGS...`, with its output.
 pub fn aurl<I, S>(args: I) -> Output
 where

@@ -369,6 +369,18 @@ pub struct Gap {
 }
 
 impl Gap {
+    /// The action pairs that matched exactly, and the farthest pair's distance in the
+    /// normalised action space.
+    pub fn matching(&self) -> (usize, f64) {
+        let exact = self.action_pairs.iter().filter(|p| p.exact).count();
+        let farthest = self
+            .action_pairs
+            .iter()
+            .map(|p| p.distance)
+            .fold(0.0, f64::max);
+        (exact, farthest)
+    }
+
     /// A's sound of each action judged on B's scale, as Table 2 judges a rollout against the
     /// recording it should reproduce: the mean over pairs (and the reverse below).
     pub fn a_on_b(&self) -> Option<f64> {
