@@ -84,6 +84,89 @@ fn the_aurl_recordings_import_compares_with_a_simulated_collection() {
     let _ = std::fs::remove_dir_all(&imported);
 }
 
+/// The learner's view: a model trained on A (here the simulator's defaults) scored on A's and
+/// on B's (the same actions, another sound) test splits.
+#[test]
+fn a_model_trained_on_one_side_is_scored_on_both_test_splits() {
+    let dir = scratch("gap", "learner");
+    std::fs::create_dir_all(&dir).unwrap();
+    let louder = dir.join("louder.toml");
+    std::fs::write(&louder, "[sensor]\nfull_scale_velocity_m_s = 0.1\n").unwrap();
+    let (a, b, model, out) = (
+        dir.join("a"),
+        dir.join("b"),
+        dir.join("sup"),
+        dir.join("gap"),
+    );
+    for (data, sound) in [(&a, None), (&b, Some(&louder))] {
+        let mut words = vec![
+            "collect",
+            "--task",
+            "rattling",
+            "--actions",
+            "6",
+            "--repeats",
+            "2",
+            "--seed",
+            "4",
+            "--out",
+            arg(data),
+        ];
+        if let Some(s) = sound {
+            words.extend(["--sound", arg(s)]);
+        }
+        succeed(&words);
+        succeed(&["dataset", "split", arg(data), "--test-actions", "2"]);
+    }
+    succeed(&[
+        "supervised",
+        "--epochs",
+        "2",
+        "--batch",
+        "8",
+        "--threads",
+        "1",
+        "--dataset",
+        arg(&a),
+        "--out",
+        arg(&model),
+    ]);
+    let given = format!("sup={}", arg(&model));
+    let printed = succeed(&[
+        "gap",
+        arg(&a),
+        arg(&b),
+        "--out",
+        arg(&out),
+        "--model",
+        &given,
+    ]);
+    assert_eq!(
+        printed.matches("the learner: sup on").count(),
+        2,
+        "{printed}"
+    );
+    let learner: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("learner.json")).unwrap()).unwrap();
+    let rows = learner.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for row in rows {
+        assert_eq!(row["test_episodes"], 4, "{row}");
+        assert!(row["mse"].as_f64().is_some_and(f64::is_finite), "{row}");
+    }
+    // In-domain, the score is the evaluation's own.
+    let own: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(model.join("result.json")).unwrap()).unwrap();
+    let in_domain = rows[0]["mse"].as_f64().unwrap();
+    assert!(
+        (in_domain - own["mse"].as_f64().unwrap()).abs() < 1e-6,
+        "{in_domain} {own}"
+    );
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("The learner's view"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_missing_dataset_or_two_tasks_are_refused_by_name() {
     let missing = scratch("gap", "missing");

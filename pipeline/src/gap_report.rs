@@ -1,6 +1,7 @@
 //! The page of `aurl gap --out DIR`: two datasets of one task side by side, standing alone
 //! like the protocol's report (`DIR/index.html`, everything it shows in `DIR/media/`). It has
 //! each side's scale of repeats beside the paper's real robot, the gap in Table 2's terms,
+//! the learner's view (models scored on both test splits, where `--model` gives some),
 //! every figure's distribution on both sides as a histogram, and paired examples: the same
 //! action's nearest, middle and farthest pair, both sounds playable, their waveforms and
 //! spectrograms side by side.
@@ -10,6 +11,7 @@ use crate::plot::{plot_audio, plot_histogram};
 use anyhow::Result;
 use aurl_gym::Audio;
 use aurl_learn::dataset::Layout;
+use aurl_learn::eval::transfer::Transfer;
 use aurl_learn::gap::{Distribution, Gap, PairFigures, stats};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -138,7 +140,13 @@ fn examples(gap: &Gap) -> Vec<(&'static str, &PairFigures)> {
 /// Writes the page into `dir` (its media folder made again) and returns its path.
 /// `paper_random` is the paper's real-robot Random row of Table 2 for the task, where it has
 /// one.
-pub fn write(gap: &Gap, dir: &Path, paper_random: Option<f64>, command: &str) -> Result<PathBuf> {
+pub fn write(
+    gap: &Gap,
+    learner: &[Transfer],
+    dir: &Path,
+    paper_random: Option<f64>,
+    command: &str,
+) -> Result<PathBuf> {
     let media_dir = dir.join("media");
     if media_dir.exists() {
         std::fs::remove_dir_all(&media_dir)?;
@@ -193,6 +201,21 @@ pub fn write(gap: &Gap, dir: &Path, paper_random: Option<f64>, command: &str) ->
         number(gap.a_on_b()),
         number(gap.b_on_a()),
     );
+
+    if !learner.is_empty() {
+        html.push_str("<h2>The learner's view</h2>\n<p>Each trained model (<code>aurl gap --model</code>) scored on both datasets' test splits, as Table 1 scores it on its own: the mean squared error of the action it hears, in its train split's normalised units. A model that does as well on the other side has learnt what carries over.</p>\n<table><tr><th>model</th><th>test split of</th><th>episodes</th><th>MSE</th></tr>\n");
+        for t in learner {
+            let _ = writeln!(
+                html,
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td></tr>",
+                escape(&t.model),
+                escape(&t.dataset.display().to_string()),
+                t.test_episodes,
+                t.mse
+            );
+        }
+        html.push_str("</table>\n");
+    }
 
     html.push_str("<h2>Per clip</h2>\n<table><tr><th>figure</th><th>A: median [p10, p90]</th><th>B: median [p10, p90]</th><th>histogram</th></tr>\n");
     let (values_a, values_b) = (clip_values(&gap.clips_a), clip_values(&gap.clips_b));

@@ -2,12 +2,16 @@
 //! written as `gap.json`, `clips.csv`, `pairs.csv` and a page (`index.html`) that stands
 //! alone.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use aurl_gym::TaskId;
 use aurl_learn::eval::tables::{PAPER_TABLE_2, label, paper_figure};
+use aurl_learn::eval::transfer::{Transfer, score_on};
 use aurl_learn::gap::{self, Distribution, Gap};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// The learner's view's file beside the gap's.
+const LEARNER_JSON: &str = "learner.json";
 
 #[derive(Args)]
 pub struct GapArgs {
@@ -22,6 +26,24 @@ pub struct GapArgs {
     /// Parallel workers.
     #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
     jobs: usize,
+    /// A trained model (`aurl probe`'s or `aurl supervised`'s OUT, as NAME=DIR) to score on
+    /// both datasets' test splits: the learner's view. Repeatable.
+    #[arg(long = "model")]
+    models: Vec<String>,
+}
+
+/// Each `--model NAME=DIR` scored on both sides' test splits.
+fn learner(args: &GapArgs) -> Result<Vec<Transfer>> {
+    let mut scores = Vec::new();
+    for given in &args.models {
+        let (name, dir) = given
+            .split_once('=')
+            .with_context(|| format!("--model {given}: NAME=DIR"))?;
+        for side in [&args.a, &args.b] {
+            scores.push(score_on(name, Path::new(dir), side)?);
+        }
+    }
+    Ok(scores)
 }
 
 pub fn run(args: GapArgs) -> Result<()> {
@@ -33,16 +55,30 @@ pub fn run(args: GapArgs) -> Result<()> {
         &super::progress::reporter(&bar),
     )?;
     bar.finish_and_clear();
+    let learner = learner(&args)?;
     print!("{}", describe(&gap));
+    for t in &learner {
+        println!(
+            "the learner: {} on {}'s test split, {} episodes: MSE {:.4}",
+            t.model,
+            t.dataset.display(),
+            t.test_episodes,
+            t.mse
+        );
+    }
     if let Some(out) = &args.out {
         gap::files::write(&gap, out)?;
+        aurl_gym::write_atomic(
+            &out.join(LEARNER_JSON),
+            serde_json::to_string_pretty(&learner)?.as_bytes(),
+        )?;
         let paper_random = paper_random(&gap.task);
         let command = super::command_line::CommandLine::aurl(&["gap"])
             .word(args.a.display())
             .word(args.b.display())
             .path("out", out)
             .to_string();
-        let page = aurl_pipeline::gap_report::write(&gap, out, paper_random, &command)?;
+        let page = aurl_pipeline::gap_report::write(&gap, &learner, out, paper_random, &command)?;
         println!(
             "wrote {}, {} and {} beside {}",
             gap::files::GAP_JSON,

@@ -8,10 +8,13 @@
 //!   method's closest-sounding action for each desired sound, scored as a method's prediction.
 //! - [`tables`]: Tables 1 and 2, recomputed from the predictions and rollouts over seeds, with
 //!   the paper's real-robot figures beside them.
+//! - [`transfer`]: a trained model scored on another dataset's test split (the gap's
+//!   learner's view).
 
 pub mod rollout;
 pub mod search;
 pub mod tables;
+pub mod transfer;
 
 use crate::dataset::DatasetError;
 use crate::record::EpisodeError;

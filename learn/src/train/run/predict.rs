@@ -99,6 +99,11 @@ impl Predictor {
         &self.card.scaler
     }
 
+    /// The task whose actions it hears.
+    pub fn task(&self) -> &'static str {
+        self.spec.name
+    }
+
     /// The recordings the model was trained on: what [`Predictor::predict`] takes.
     pub fn recording(&self) -> RecordingFormat {
         self.card.recording.unwrap_or(RecordingFormat {
