@@ -2,8 +2,8 @@
 //! simulator with a louder converter and a lossier board, `--sound`) is recorded, and the
 //! calibration, from the task's values, must find them again: the gain within 2 % and the
 //! loss factor within 5 %, the objective falling at least tenfold. Then the same command
-//! resumes from its log without scoring anything again, and writes the same override, which
-//! `--sound` takes.
+//! resumes from its log without scoring anything again and writes the same override, a larger
+//! budget goes on from the log's end, and the override is one `--sound` takes.
 
 mod cli;
 
@@ -83,12 +83,16 @@ fn hidden_sound_parameters_are_found_again_and_a_rerun_resumes() {
     let again = succeed(&command);
     assert!(again.contains("40 candidates (0 new)"), "{again}");
     assert_eq!(std::fs::read(&fit).unwrap(), written);
-    // Another calibration into the same log is refused, naming it.
+    // A larger budget goes on from the log; another calibration into it is refused, naming it.
+    let mut more = command.to_vec();
+    more[8] = "44";
+    let extended = succeed(&more);
+    assert!(extended.contains("44 candidates (4 new)"), "{extended}");
     let mut other = command.to_vec();
-    other[8] = "30";
+    other[6] = "gain";
     assert_fails_naming(
         &aurl(&other),
-        "another budget",
+        "other parameters",
         &["fit.toml.log.jsonl", "another calibration"],
     );
 

@@ -22,7 +22,7 @@
 //! Every candidate is appended to a log beside the result as it is scored; a run started
 //! again with the same settings replays the log (the simplex's moves depend only on the values
 //! it has seen) and goes on from its end, so a killed calibration loses at most
-//! the candidate it was scoring.
+//! the candidate it was scoring, and one given a larger budget goes on where the last stopped.
 
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetError, DatasetLock, Layout, Metadata, read_manifest, read_metadata};
@@ -427,7 +427,12 @@ fn read_log(log: &Path, plan: &CalibrationPlan) -> Result<Vec<Logged>, Calibrate
     };
     let logged_plan: CalibrationPlan = serde_json::from_str(header)
         .map_err(|e| bad(format!("line 1: not a calibration's settings: {e}")))?;
-    if &logged_plan != plan {
+    // The budget only says how far to go: a larger one goes on from the log's end.
+    let same_but_budget = CalibrationPlan {
+        budget: plan.budget,
+        ..logged_plan.clone()
+    };
+    if &same_but_budget != plan {
         return Err(bad(format!(
             "the log is of another calibration ({}); remove it or give the same settings",
             serde_json::to_string(&logged_plan).unwrap_or_default()
