@@ -369,19 +369,8 @@ fn a_rapier_dataset_verifies_and_trains() {
     assert_eq!(metadata["backend"], "rapier", "{metadata}");
     aurl_ok(&["dataset", "verify", d]);
     aurl_ok(&["dataset", "split", d, "--test-actions", "2"]);
-    aurl_ok(&[
-        "supervised",
-        "--epochs",
-        "2",
-        "--batch",
-        "8",
-        "--threads",
-        "1",
-        "--dataset",
-        d,
-        "--out",
-        model.to_str().unwrap(),
-    ]);
+    let train = cli::supervised_args(&dir, &model);
+    aurl_ok(&train.iter().map(String::as_str).collect::<Vec<_>>());
     // One prediction per test episode (2 actions x 2 repeats), and a finite score.
     let predictions = std::fs::read_to_string(model.join("predictions.csv")).unwrap();
     assert_eq!(predictions.lines().count(), 1 + 4, "{predictions}");

@@ -118,19 +118,8 @@ fn a_model_trained_on_one_side_is_scored_on_both_test_splits() {
         succeed(&words);
         succeed(&["dataset", "split", arg(data), "--test-actions", "2"]);
     }
-    succeed(&[
-        "supervised",
-        "--epochs",
-        "2",
-        "--batch",
-        "8",
-        "--threads",
-        "1",
-        "--dataset",
-        arg(&a),
-        "--out",
-        arg(&model),
-    ]);
+    let train = cli::supervised_args(&a, &model);
+    succeed(&train.iter().map(String::as_str).collect::<Vec<_>>());
     let given = format!("sup={}", arg(&model));
     let printed = succeed(&[
         "gap",

@@ -149,6 +149,25 @@ pub fn losses(run: &Path) -> Vec<f64> {
         .collect()
 }
 
+/// `aurl supervised` (Sup) of a small, one-thread run of 2 epochs on `data` into `out`.
+pub fn supervised_args(data: &Path, out: &Path) -> Vec<String> {
+    [
+        "supervised",
+        "--epochs",
+        "2",
+        "--batch",
+        "8",
+        "--threads",
+        "1",
+        "--dataset",
+        arg(data),
+        "--out",
+        arg(out),
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
 /// `aurl pretrain` of a small, one-thread run of `epochs` epochs.
 pub fn pretrain_args(data: &Path, run: &Path, epochs: usize) -> Vec<String> {
     [
