@@ -27,7 +27,7 @@
 use crate::collect::episode_seed;
 use crate::dataset::{DatasetError, DatasetLock, Layout, Metadata, read_manifest, read_metadata};
 use crate::features::resample;
-use crate::gap::{self, GapError};
+use crate::gap;
 use crate::nelder_mead;
 use crate::record::{EpisodeError, Expected, as_recorded, record_episode};
 use crate::recording::read_dataset_recording;
@@ -50,7 +50,11 @@ pub enum CalibrateError {
     #[error(transparent)]
     Dataset(#[from] DatasetError),
     #[error(transparent)]
-    Gap(#[from] GapError),
+    Recording(#[from] crate::recording::RecordingError),
+    #[error(transparent)]
+    Feature(#[from] crate::features::FeatureError),
+    #[error(transparent)]
+    Resample(#[from] crate::features::ResampleError),
     #[error("episode {clip} of the calibration: {source}")]
     Episode {
         clip: usize,
@@ -162,8 +166,7 @@ impl Target {
             .into_iter()
             .take(plan.clips)
         {
-            let audio = read_dataset_recording(&layout.audio(record.episode), &(&metadata).into())
-                .map_err(GapError::from)?;
+            let audio = read_dataset_recording(&layout.audio(record.episode), &(&metadata).into())?;
             clips.push((record.action, record.seed, audio));
         }
         if clips.is_empty() {
@@ -211,18 +214,16 @@ fn score<B: RobotBackend>(
                     &simulated.channels,
                     simulated.sample_rate,
                     recorded.sample_rate,
-                )
-                .map_err(GapError::from)?,
+                )?,
                 sample_rate: recorded.sample_rate,
                 channel_names: simulated.channel_names,
             }
         };
         let (simulated, recorded) = first_rings(&aligned(&simulated, recorded), recorded);
         let recorded = &recorded;
-        mel += gap::spectral::log_mel_l1_db(&simulated, recorded, &target.spec)
-            .map_err(GapError::from)?;
+        mel += gap::spectral::log_mel_l1_db(&simulated, recorded, &target.spec)?;
         let (a, b) = gap::same_length(&simulated, recorded);
-        mss += gap::spectral::multiscale_distance(&a, &b).map_err(GapError::from)?;
+        mss += gap::spectral::multiscale_distance(&a, &b)?;
     }
     let n = target.clips.len() as f64;
     let (mel, mss) = (mel / n, mss / n);

@@ -13,7 +13,6 @@ use aurl_gym::Audio;
 use aurl_learn::dataset::Layout;
 use aurl_learn::eval::transfer::Transfer;
 use aurl_learn::gap::{Distribution, Gap, PairFigures, stats};
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -95,27 +94,6 @@ fn spread(d: Option<&Distribution>) -> String {
 
 fn number(v: Option<f64>) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.2}"))
-}
-
-/// Every clip figure's values on one side, by name (modes flattened).
-fn clip_values(clips: &[aurl_learn::gap::ClipFigures]) -> BTreeMap<String, Vec<f64>> {
-    let mut values: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    for clip in clips {
-        for (name, v) in stats::clip_columns(clip) {
-            values.entry(name).or_default().extend(v);
-        }
-        for mode in clip.modes.iter().flatten() {
-            values
-                .entry("mode_frequency_hz".into())
-                .or_default()
-                .push(mode.frequency_hz);
-            values
-                .entry("mode_decay_per_s".into())
-                .or_default()
-                .extend(mode.decay_per_s);
-        }
-    }
-    values
 }
 
 /// The pairs of clips nearest, in the middle and farthest by the envelope distance on B's
@@ -218,7 +196,10 @@ pub fn write(
     }
 
     html.push_str("<h2>Per clip</h2>\n<table><tr><th>figure</th><th>A: median [p10, p90]</th><th>B: median [p10, p90]</th><th>histogram</th></tr>\n");
-    let (values_a, values_b) = (clip_values(&gap.clips_a), clip_values(&gap.clips_b));
+    let (values_a, values_b) = (
+        stats::clip_values(&gap.clips_a),
+        stats::clip_values(&gap.clips_b),
+    );
     let names: std::collections::BTreeSet<&String> =
         gap.a.figures.keys().chain(gap.b.figures.keys()).collect();
     for name in names {
@@ -245,12 +226,7 @@ pub fn write(
     html.push_str("</table>\n");
 
     html.push_str("<h2>Per pair of the same action, B against A</h2>\n<table><tr><th>figure</th><th>median [p10, p90]</th><th>histogram</th></tr>\n");
-    let mut pair_values: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    for pair in &gap.pairs {
-        for (name, v) in stats::pair_columns(pair) {
-            pair_values.entry(name).or_default().extend(v);
-        }
-    }
+    let pair_values = stats::pair_values(&gap.pairs);
     for (name, d) in &gap.pair_figures {
         let png = format!("pair-{}.png", name.replace('.', "-"));
         plot_histogram(

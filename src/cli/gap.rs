@@ -39,9 +39,7 @@ fn learner(args: &GapArgs) -> Result<Vec<Transfer>> {
         let (name, dir) = given
             .split_once('=')
             .with_context(|| format!("--model {given}: NAME=DIR"))?;
-        for side in [&args.a, &args.b] {
-            scores.push(score_on(name, Path::new(dir), side)?);
-        }
+        scores.extend(score_on(name, Path::new(dir), &[&args.a, &args.b])?);
     }
     Ok(scores)
 }

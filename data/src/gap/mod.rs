@@ -441,8 +441,12 @@ pub fn compare(
         &side_a.action_values(),
         &side_b.action_values(),
     );
-    let figures_of = |clips: &[ClipFigures]| -> BTreeMap<usize, ClipFigures> {
-        clips.iter().map(|c| (c.episode, c.clone())).collect()
+    let figures_of = |clips: &[ClipFigures]| -> BTreeMap<usize, usize> {
+        clips
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.episode, i))
+            .collect()
     };
     let (by_episode_a, by_episode_b) = (figures_of(&clips_a), figures_of(&clips_b));
     let found: Mutex<Vec<PairFigures>> = Mutex::new(Vec::new());
@@ -463,8 +467,8 @@ pub fn compare(
                 for (audio_b, eb) in &clips_of_b {
                     figures.push(PairFigures::of(
                         pair,
-                        (audio_a, &by_episode_a[ea]),
-                        (audio_b, &by_episode_b[eb]),
+                        (audio_a, &clips_a[by_episode_a[ea]]),
+                        (audio_b, &clips_b[by_episode_b[eb]]),
                         &spec,
                         [repeats_a, repeats_b],
                     )?);
@@ -486,7 +490,7 @@ pub fn compare(
         task: spec.name.to_string(),
         microphones: side_a.metadata.microphones.clone(),
         rate,
-        pair_figures: stats::pair_distributions(&pairs),
+        pair_figures: stats::distributions(&stats::pair_values(&pairs)),
         a: a_summary,
         b: b_summary,
         action_pairs,
@@ -572,6 +576,6 @@ fn summary(
         episodes: clips.len(),
         repeats,
         random_pairs,
-        figures: stats::clip_distributions(clips),
+        figures: stats::distributions(&stats::clip_values(clips)),
     })
 }

@@ -100,27 +100,24 @@ pub fn pair_columns(pair: &PairFigures) -> Vec<(String, Option<f64>)> {
     columns
 }
 
-/// Every column's distribution over `rows`.
-fn distributions<T>(
+/// Every column's values over `rows`, by name.
+fn values<T>(
     rows: &[T],
     columns: impl Fn(&T) -> Vec<(String, Option<f64>)>,
-) -> BTreeMap<String, Distribution> {
+) -> BTreeMap<String, Vec<f64>> {
     let mut values: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     for row in rows {
         for (name, value) in columns(row) {
-            let column = values.entry(name).or_default();
-            column.extend(value);
+            values.entry(name).or_default().extend(value);
         }
     }
     values
-        .into_iter()
-        .filter_map(|(name, v)| Distribution::of(&v).map(|d| (name, d)))
-        .collect()
 }
 
-/// The clip figures' distributions, and every fitted mode's frequency and decay's.
-pub fn clip_distributions(clips: &[ClipFigures]) -> BTreeMap<String, Distribution> {
-    let mut all = distributions(clips, clip_columns);
+/// The clip figures' values by name, and every fitted mode's frequency and decay (what the
+/// distributions and the page's histograms are of).
+pub fn clip_values(clips: &[ClipFigures]) -> BTreeMap<String, Vec<f64>> {
+    let mut all = values(clips, clip_columns);
     let modes = || clips.iter().flat_map(|c| c.modes.iter().flatten());
     let frequencies: Vec<f64> = modes().map(|m| m.frequency_hz).collect();
     let decays: Vec<f64> = modes().filter_map(|m| m.decay_per_s).collect();
@@ -128,15 +125,24 @@ pub fn clip_distributions(clips: &[ClipFigures]) -> BTreeMap<String, Distributio
         ("mode_frequency_hz", frequencies),
         ("mode_decay_per_s", decays),
     ] {
-        if let Some(d) = Distribution::of(&v) {
-            all.insert(name.into(), d);
+        if !v.is_empty() {
+            all.insert(name.into(), v);
         }
     }
     all
 }
 
-pub fn pair_distributions(pairs: &[PairFigures]) -> BTreeMap<String, Distribution> {
-    distributions(pairs, pair_columns)
+/// The pair figures' values by name.
+pub fn pair_values(pairs: &[PairFigures]) -> BTreeMap<String, Vec<f64>> {
+    values(pairs, pair_columns)
+}
+
+/// Each named set of values' distribution (sets without a finite value left out).
+pub fn distributions(values: &BTreeMap<String, Vec<f64>>) -> BTreeMap<String, Distribution> {
+    values
+        .iter()
+        .filter_map(|(name, v)| Distribution::of(v).map(|d| (name.clone(), d)))
+        .collect()
 }
 
 #[cfg(test)]

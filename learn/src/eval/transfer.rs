@@ -25,10 +25,21 @@ pub struct Transfer {
     pub mse: f64,
 }
 
-/// The model in `model_dir` (named `name`) scored on the test split of the dataset at
-/// `dataset`.
-pub fn score_on(name: &str, model_dir: &Path, dataset: &Path) -> Result<Transfer, EvalError> {
+/// The model in `model_dir` (named `name`) scored on the test split of each dataset of
+/// `datasets`, in their order.
+pub fn score_on(
+    name: &str,
+    model_dir: &Path,
+    datasets: &[&Path],
+) -> Result<Vec<Transfer>, EvalError> {
     let predictor = Predictor::open(model_dir, &Device::flex())?;
+    datasets
+        .iter()
+        .map(|d| score_one(name, &predictor, d))
+        .collect()
+}
+
+fn score_one(name: &str, predictor: &Predictor, dataset: &Path) -> Result<Transfer, EvalError> {
     let _reader = DatasetLock::shared(dataset)?;
     let layout = Layout::new(dataset);
     let metadata = read_metadata(&layout)?;
