@@ -9,7 +9,7 @@ use crate::dataset::{
 };
 use crate::record::{Expected, record_episode};
 use crate::workers::for_each_parallel;
-use aurl_gym::{RobotBackend, TaskSpec};
+use aurl_gym::{Draws, RobotBackend, TaskSpec, Variation};
 use rand::SeedableRng;
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -53,6 +53,8 @@ pub struct Plan {
     pub jobs: usize,
     /// The command line, for the metadata.
     pub command: String,
+    /// Parameters drawn afresh for every episode (`--randomize`), if any.
+    pub variation: Option<Variation>,
 }
 
 /// `n` distinct actions drawn uniformly from the task's action space (integer dimensions
@@ -172,7 +174,19 @@ where
         shard: plan.shard,
         software: format!("aurl {}", env!("CARGO_PKG_VERSION")),
         command: plan.command.clone(),
+        variation: plan.variation.clone(),
     };
+    // Every drawn name is one the backend can apply, before anything is written (and the
+    // defaults back again).
+    if let Some(variation) = &plan.variation {
+        let vary = |backend: &mut B, draws: &Draws| {
+            backend
+                .vary(&plan.spec, variation, draws)
+                .map_err(|e| CollectError::Config(format!("--randomize: {e}")))
+        };
+        vary(&mut backends[0], &variation.draw(plan.seed))?;
+        vary(&mut backends[0], &Draws::new())?;
+    }
     let planned = |episode: usize| Planned {
         action: actions[episode / plan.repeats].clone(),
         seed: Some(episode_seed(plan.seed, episode)),
@@ -210,6 +224,19 @@ fn run_episode<B: RobotBackend>(
     let (action_id, repeat) = (episode / plan.repeats, episode % plan.repeats);
     let action = &actions[action_id];
     let seed = episode_seed(plan.seed, episode);
+    let variation = plan.variation.as_ref().map(|v| (v, v.draw(seed)));
+    if let Some((variation, draws)) = &variation {
+        backend
+            .vary(&plan.spec, variation, draws)
+            .map_err(|e| CollectError::Episode {
+                episode,
+                action_id,
+                repeat,
+                stage: "vary",
+                fault: None,
+                source: Box::new(e),
+            })?;
+    }
     let expected = Expected {
         sample_rate: metadata.sample_rate,
         microphones: metadata.microphones.len(),
@@ -241,6 +268,7 @@ fn run_episode<B: RobotBackend>(
         peak_dbfs: Vec::new(),
         contacts: backend.summarize(&result),
         source: None,
+        variation: variation.map(|(_, draws)| draws),
     };
     write_episode(layout, &mut record, &audio)?;
     Ok(())

@@ -345,6 +345,7 @@ fn plan(src: &Path, options: &ImportOptions) -> Result<Plan, ImportError> {
         shard: Shard::WHOLE,
         software: format!("aurl {}", env!("CARGO_PKG_VERSION")),
         command: options.command.clone(),
+        variation: None,
     };
     let summary = ImportSummary {
         folders: folders.len(),
@@ -508,6 +509,7 @@ fn import_episode(
             samples: sample.frames,
             channels: sample.channels,
         }),
+        variation: None,
     };
     write_episode(layout, &mut record, &audio)?;
     Ok(())

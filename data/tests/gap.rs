@@ -127,6 +127,7 @@ fn dataset(name: &str, gain: f32, pitch: f64, task: TaskId) -> PathBuf {
         shard: Shard::new(0, 1).unwrap(),
         jobs: 2,
         command: "gap test".into(),
+        variation: None,
     };
     collect(
         &dir,

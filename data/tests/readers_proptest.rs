@@ -28,6 +28,7 @@ fn good_metadata() -> Metadata {
         shard: Shard::new(1, 4).unwrap(),
         software: "aurl 0.1.0".into(),
         command: "aurl collect --task swatting".into(),
+        variation: None,
     }
 }
 

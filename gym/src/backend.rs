@@ -4,6 +4,7 @@ use crate::episode::{ContactSummary, Episode};
 use crate::primitive::Trajectory;
 use crate::task::TaskSpec;
 use crate::ur::Fault;
+use crate::variation::{Draws, Variation, VaryError};
 
 /// A backend's error, as the collector and the rollouts need it: its message and source, and
 /// whether it is the robot stopping (a fault: no episode was recorded, and what stopped it
@@ -50,6 +51,28 @@ pub trait RobotBackend {
         if let Err(stop) = self.stop() {
             tracing::error!("stopping the arm after {what} failed: {stop}");
         }
+    }
+
+    /// Sets the parameters `draws` gives (`variation`'s, for one episode) on `task`'s scene,
+    /// in place of its defaults, for the episode of the next reset only: any reset without a
+    /// `vary` before it is at the defaults again, exactly, so that nothing drawn for one
+    /// episode leaks into another. A name that matches nothing in the scene, or a value out
+    /// of its parameter's range, is refused before anything changes. A backend with nothing
+    /// to vary (a real robot) refuses, which is the default.
+    fn vary(
+        &mut self,
+        task: &TaskSpec,
+        variation: &Variation,
+        draws: &Draws,
+    ) -> Result<(), VaryError> {
+        let _ = (task, variation);
+        if draws.is_empty() {
+            return Ok(());
+        }
+        Err(VaryError::Unsupported {
+            backend: self.name().to_string(),
+            what: "its parameters per episode".into(),
+        })
     }
 
     /// What a dataset of `task` records about how its episodes are made (settings, model

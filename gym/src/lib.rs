@@ -8,6 +8,7 @@
 //! - [`Env`]: gymnasium's reset/step shape over any backend.
 //! - [`ur`]: the UR controller's motion semantics, its force stop, the faults that end an
 //!   episode, and the URScript a motion becomes, shared by every backend.
+//! - [`variation`]: domain randomisation as data: what is drawn per episode, and the draws.
 //! - [`wav`]: [`Audio`] to and from WAV files, atomically.
 //!
 //! This crate depends on nothing else of aurl; the arrows point into it.
@@ -22,6 +23,7 @@ pub mod robot;
 pub mod space;
 pub mod task;
 pub mod ur;
+pub mod variation;
 pub mod wav;
 
 pub use assets::Assets;
@@ -36,6 +38,7 @@ pub use robot::{JOINT_NAMES, JointVector, RobotLimits, UR10_CB3};
 pub use space::{Space, SpaceError};
 pub use task::{TaskId, TaskSpec, Tool, UnknownTask};
 pub use ur::Fault;
+pub use variation::{Draws, Variation, VaryError};
 pub use wav::{
     WavError, WavFormat, WavInfo, decode_wav, encode_wav, probe_wav, read_wav, read_wav_with,
     wav_file_bytes, write_atomic, write_wav,

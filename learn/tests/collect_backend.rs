@@ -124,6 +124,7 @@ fn plan(actions: usize) -> Plan {
         shard: Shard::new(0, 1).unwrap(),
         jobs: 1,
         command: "test".into(),
+        variation: None,
     }
 }
 

@@ -11,6 +11,7 @@ use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
 use aurl_gym::Assets;
 use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, run_episode};
+use aurl_gym::variation::{Draw, Draws, Quantity, Spread, Target, Variation, VaryError};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec, Tool,
     Trajectory, UR10_CB3,
@@ -73,6 +74,13 @@ struct LooseParts {
     settle_dofs: Vec<(usize, Option<f64>)>,
 }
 
+/// The scene's own model and sound, kept while a variation's stand in for them.
+struct Defaults {
+    model: Arc<MjModel>,
+    /// `None` where the variation left the sound model as it was.
+    sound: Option<SoundModel>,
+}
+
 struct LoadedScene {
     task: TaskId,
     model: Arc<MjModel>,
@@ -82,6 +90,10 @@ struct LoadedScene {
     loose: LooseParts,
     recorder: ContactRecorder,
     sound: Option<SoundModel>,
+    /// The task's sound parameters, which a variation's sound draws change.
+    params: SoundParams,
+    /// What a variation replaced, while one is in force: putting them back is the defaults.
+    defaults: Option<Defaults>,
     /// What the episode's contact summary counts as strikes (read with sound on or off).
     strikes: StrikeBodies,
     /// Physics steps per controller period.
@@ -93,6 +105,8 @@ pub struct SimBackend {
     config: SimConfig,
     scene: Option<LoadedScene>,
     episode: Option<(u64, ChaCha8Rng)>,
+    /// A variation was put in force for the next reset; any other reset restores the defaults.
+    varied: bool,
 }
 
 impl SimBackend {
@@ -101,6 +115,7 @@ impl SimBackend {
             config,
             scene: None,
             episode: None,
+            varied: false,
         }
     }
 
@@ -239,7 +254,11 @@ impl SimBackend {
         }
         let sound = if config.sound {
             let scene = scene::sound_scene(&model);
-            Some(SoundModel::new(&scene, params, f64::from(SAMPLE_RATE))?)
+            Some(SoundModel::new(
+                &scene,
+                params.clone(),
+                f64::from(SAMPLE_RATE),
+            )?)
         } else {
             None
         };
@@ -252,6 +271,8 @@ impl SimBackend {
             loose,
             recorder,
             sound,
+            params,
+            defaults: None,
             strikes,
             steps_per_tick,
         })
@@ -259,6 +280,94 @@ impl SimBackend {
 }
 
 impl LoadedScene {
+    /// The scene's own model and sound again, if a variation replaced them.
+    fn restore(&mut self) {
+        if let Some(defaults) = self.defaults.take() {
+            self.data.swap_model(defaults.model.clone());
+            self.model = defaults.model;
+            if defaults.sound.is_some() {
+                self.sound = defaults.sound;
+            }
+        }
+    }
+
+    /// Puts `draws` in force in place of the defaults: the physical ones on a copy of the
+    /// model, the sound ones (and moved microphones) in a sound model of their own. Nothing
+    /// changes unless all of them apply.
+    fn vary(&mut self, draws: &[Draw], sound_on: bool) -> Result<(), VaryError> {
+        self.restore();
+        if draws.is_empty() {
+            return Ok(());
+        }
+        let (physics, sound): (Vec<&Draw>, Vec<&Draw>) = draws
+            .iter()
+            .partition(|d| matches!(d.target, Target::Physics(_)));
+        let microphones: Vec<&str> = self
+            .params
+            .task
+            .microphones
+            .iter()
+            .map(|m| m.site.as_str())
+            .collect();
+        let model = if physics.is_empty() {
+            self.model.clone()
+        } else {
+            Arc::new(crate::variation::varied_model(
+                &self.model,
+                &physics,
+                &microphones,
+            )?)
+        };
+        let sound_draws: Vec<(&str, Spread, f64)> = sound
+            .iter()
+            .map(|d| (d.name.as_str(), d.spread, d.value))
+            .collect();
+        let params = if sound_draws.is_empty() {
+            None
+        } else {
+            Some(
+                aurl_sound::knobs::varied(&self.params, &sound_draws).map_err(|e| {
+                    VaryError::Parameter {
+                        parameter: sound_draws
+                            .iter()
+                            .map(|d| d.0)
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        why: format!(
+                            "{e} (and the physical parameters {})",
+                            aurl_gym::variation::PHYSICS_PARAMETERS.join(", ")
+                        ),
+                    }
+                })?,
+            )
+        };
+        let moved = physics.iter().any(|d| {
+            matches!(
+                d.target,
+                Target::Physics(Quantity::MicrophonePosition { .. })
+            )
+        });
+        let sound = match (sound_on, &params) {
+            (true, _) if params.is_some() || moved => Some(
+                SoundModel::new(
+                    &scene::sound_scene(&model),
+                    params.unwrap_or_else(|| self.params.clone()),
+                    f64::from(SAMPLE_RATE),
+                )
+                .map_err(|e| VaryError::Backend(Box::new(SimError::Sound(e))))?,
+            ),
+            _ => None,
+        };
+        let default_model = std::mem::replace(&mut self.model, model.clone());
+        self.data.swap_model(model);
+        let default_sound = sound.and_then(|s| self.sound.replace(s));
+        self.defaults = Some(Defaults {
+            model: default_model,
+            sound: default_sound,
+        });
+        Ok(())
+    }
+
     fn set_servo_reference(&mut self, q: &JointVector, qd: &JointVector) {
         let ctrl = self.data.ctrl_mut();
         for j in 0..6 {
@@ -409,6 +518,30 @@ impl RobotBackend for SimBackend {
         }))
     }
 
+    /// Applies the draws to a copy of the compiled model (`crate::variation`) and, where sound
+    /// parameters or microphones are drawn, to a sound model of their own; the default model
+    /// and sound model are kept to go back to.
+    fn vary(
+        &mut self,
+        task: &TaskSpec,
+        variation: &Variation,
+        draws: &Draws,
+    ) -> Result<(), VaryError> {
+        let draws = variation
+            .resolve(draws)
+            .map_err(|why| VaryError::Parameter {
+                parameter: "draws".into(),
+                why,
+            })?;
+        let sound_on = self.config.sound;
+        let scene = self
+            .load(task)
+            .map_err(|e| VaryError::Backend(Box::new(e)))?;
+        scene.vary(&draws, sound_on)?;
+        self.varied = !draws.is_empty();
+        Ok(())
+    }
+
     /// Counts as strikes the impacts on the bodies the task's sound file names (`strikes`).
     fn summarize(&self, episode: &Episode) -> Option<aurl_gym::ContactSummary> {
         let loaded = self.scene.as_ref().map(|s| (s.task, &s.strikes));
@@ -421,7 +554,11 @@ impl RobotBackend for SimBackend {
     fn reset(&mut self, task: &TaskSpec, seed: u64) -> Result<(), SimError> {
         let settle = self.config.settle_seconds;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let varied = std::mem::take(&mut self.varied);
         let scene = self.load(task)?;
+        if !varied {
+            scene.restore();
+        }
         scene.data.reset();
         for j in 0..6 {
             scene.data.qpos_mut()[scene.arm_qpos[j]] = task.home[j];

@@ -10,6 +10,7 @@
 pub mod backend;
 pub mod contacts;
 pub mod scene;
+mod variation;
 
 pub use aurl_gym::Assets;
 pub use backend::{SimBackend, SimConfig};

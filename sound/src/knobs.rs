@@ -13,6 +13,7 @@
 use crate::SoundError;
 use crate::overrides::SoundOverride;
 use crate::params::{SoundParams, StructureKind};
+use aurl_gym::variation::Spread;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use std::path::Path;
@@ -124,7 +125,7 @@ pub fn chosen(params: &SoundParams, names: Option<&[String]>) -> Result<Vec<Knob
         let knob = all.iter().find(|k| &k.name == name).ok_or_else(|| {
             let known: Vec<&str> = all.iter().map(|k| k.name.as_str()).collect();
             SoundError::Invalid(format!(
-                "no parameter {name:?} to fit for this task; it has {}",
+                "no sound parameter {name:?} for this task; it has {}",
                 known.join(", ")
             ))
         })?;
@@ -190,6 +191,23 @@ pub fn override_for(
         doc["structure"] = Value::Array(structures);
     }
     SoundOverride::from_value(path, doc)
+}
+
+/// `params` with each of `draws` (a sound parameter's name, how its draw changes the
+/// default, the draw) applied to the parameter's value in `params`: one episode's draws of a
+/// domain randomisation. A name this task does not have is refused, listing those it has.
+pub fn varied(
+    params: &SoundParams,
+    draws: &[(&str, Spread, f64)],
+) -> Result<SoundParams, SoundError> {
+    let names: Vec<String> = draws.iter().map(|(name, ..)| name.to_string()).collect();
+    let knobs = chosen(params, Some(&names))?;
+    let values: Vec<f64> = knobs
+        .iter()
+        .zip(draws)
+        .map(|(knob, (_, spread, draw))| spread.apply(knob.default, *draw))
+        .collect();
+    override_for(params, &knobs, &values, Path::new("--randomize"))?.apply(params)
 }
 
 #[cfg(test)]

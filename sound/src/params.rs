@@ -252,9 +252,4 @@ pub struct SoundParams {
 }
 
 /// Whether `name` matches a body pattern (an exact name, or a prefix ending in `*`).
-pub fn matches(pattern: &str, name: &str) -> bool {
-    match pattern.strip_suffix('*') {
-        Some(prefix) => name.starts_with(prefix),
-        None => pattern == name,
-    }
-}
+pub use aurl_gym::variation::matches;

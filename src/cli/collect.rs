@@ -42,6 +42,12 @@ pub struct CollectArgs {
     /// collisions with the cell) and print the URScript; connect to nothing, move nothing.
     #[arg(long)]
     dry_run: bool,
+    /// Draw these parameters afresh for every episode (domain randomisation): a TOML file of
+    /// masses, frictions, contact softness and rebound, joint stiffness and damping,
+    /// microphone positions and sound parameters ("Sim to real" in the README). Each row
+    /// records its draws. MuJoCo only.
+    #[arg(long)]
+    randomize: Option<PathBuf>,
     #[command(flatten)]
     backend: BackendArgs,
 }
@@ -120,6 +126,11 @@ pub fn run(args: CollectArgs) -> Result<()> {
         shard: args.shard,
         jobs,
         command,
+        variation: args
+            .randomize
+            .as_deref()
+            .map(aurl_gym::Variation::read)
+            .transpose()?,
     };
     let bar = super::progress::counter(spec.name, "episodes");
     let start = Instant::now();
@@ -191,6 +202,7 @@ mod tests {
             shard: Shard::new(1, 3).unwrap(),
             jobs: 2,
             command: String::new(),
+            variation: None,
         };
         let line = command_line(&plan, Path::new("/data/rattling"));
         let args: CollectArgs = crate::cli::command_line::parse(&line, 1);

@@ -53,6 +53,10 @@ pub struct EpisodeArgs {
     /// The physics engine: MuJoCo, or the same scene on rapier3d.
     #[arg(long, value_enum, default_value_t = Engine::Sim)]
     pub backend: Engine,
+    /// Draw the parameters this randomisation file names, as `aurl collect --randomize` draws
+    /// them for an episode of this seed: with a row's seed, that episode again (MuJoCo only).
+    #[arg(long)]
+    pub randomize: Option<PathBuf>,
 }
 
 /// A simulator backend, named as `aurl collect --backend` names it.
@@ -70,26 +74,33 @@ impl EpisodeArgs {
     pub fn simulate(&self) -> Result<(TaskSpec, aurl_gym::Episode, sim::EpisodeReport)> {
         let (spec, action, config) = self.resolve()?;
         let strikes = aurl_sound::StrikeBodies::of(&config.assets, spec.id)?;
-        let (episode, report) = match self.backend {
-            Engine::Sim => sim::simulate(
-                &mut aurl_sim::SimBackend::new(config),
-                &spec,
-                &action,
-                self.seed,
-                &strikes,
-            )?,
-            Engine::Rapier => sim::simulate(
-                &mut aurl_sim_rapier::RapierBackend::new(aurl_sim_rapier::RapierConfig {
-                    assets: config.assets,
-                    sound_override: config.sound_override,
-                    ..Default::default()
-                }),
-                &spec,
-                &action,
-                self.seed,
-                &strikes,
-            )?,
+        let variation = self
+            .randomize
+            .as_deref()
+            .map(aurl_gym::Variation::read)
+            .transpose()?
+            .map(|v| {
+                let draws = v.draw(self.seed);
+                (v, draws)
+            });
+        let (episode, mut report) = match self.backend {
+            Engine::Sim => {
+                let mut backend = aurl_sim::SimBackend::new(config);
+                vary(&mut backend, &spec, variation.as_ref())?;
+                sim::simulate(&mut backend, &spec, &action, self.seed, &strikes)?
+            }
+            Engine::Rapier => {
+                let mut backend =
+                    aurl_sim_rapier::RapierBackend::new(aurl_sim_rapier::RapierConfig {
+                        assets: config.assets,
+                        sound_override: config.sound_override,
+                        ..Default::default()
+                    });
+                vary(&mut backend, &spec, variation.as_ref())?;
+                sim::simulate(&mut backend, &spec, &action, self.seed, &strikes)?
+            }
         };
+        report.variation = variation.map(|(_, draws)| draws);
         Ok((spec, episode, report))
     }
 
@@ -110,6 +121,20 @@ impl EpisodeArgs {
         config.sound_override = backend::read_sound_override(self.sound.as_deref())?;
         Ok((spec, action, config))
     }
+}
+
+/// Puts `variation`'s draws in force on `backend`, where there are any.
+fn vary<B: aurl_gym::RobotBackend>(
+    backend: &mut B,
+    spec: &TaskSpec,
+    variation: Option<&(aurl_gym::Variation, aurl_gym::Draws)>,
+) -> Result<()> {
+    if let Some((variation, draws)) = variation {
+        backend
+            .vary(spec, variation, draws)
+            .context("--randomize")?;
+    }
+    Ok(())
 }
 
 /// Parses a task name or alias, with the list of valid ones in the error.

@@ -77,6 +77,9 @@ pub struct EpisodeReport {
     pub strikes: Vec<Strike>,
     /// The microphones' levels (empty without sound).
     pub audio: Vec<ChannelReport>,
+    /// The parameters `--randomize` drew for this seed (factors and offsets, by name).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub variation: Option<aurl_gym::Draws>,
     pub wall_ms: f64,
 }
 
@@ -120,6 +123,7 @@ impl EpisodeReport {
                 .as_ref()
                 .map(ChannelReport::of)
                 .unwrap_or_default(),
+            variation: None,
             wall_ms,
         }
     }
@@ -133,6 +137,10 @@ impl EpisodeReport {
         );
         if let Some(fault) = &self.fault {
             println!("  ended early: {fault}");
+        }
+        if let Some(draws) = &self.variation {
+            let drawn: Vec<String> = draws.iter().map(|(k, v)| format!("{k} {v:.6}")).collect();
+            println!("  drawn: {}", drawn.join(", "));
         }
         println!(
             "  contacts: {} impacts, {} sustained; {} strikes on the sounding body ({} more than {} s after the program's end), total impulse {:.4} N s",

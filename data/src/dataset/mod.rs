@@ -205,6 +205,10 @@ pub struct Metadata {
     /// The software that wrote it, and the command line.
     pub software: String,
     pub command: String,
+    /// The parameters drawn per episode (`aurl collect --randomize`), whose draws each row
+    /// holds; absent for a collection at the defaults.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variation: Option<aurl_gym::Variation>,
 }
 
 checked_serde!(Metadata);
@@ -241,6 +245,11 @@ impl Metadata {
             MAX_SAMPLE_RATE as usize,
         )?;
         within("clip_samples", self.clip_samples, 1, MAX_CLIP_SAMPLES)?;
+        if let Some(variation) = &self.variation {
+            variation
+                .check()
+                .map_err(|(parameter, why)| format!("variation: {parameter}: {why}"))?;
+        }
         Ok(())
     }
 
@@ -272,7 +281,7 @@ impl Metadata {
     /// (which resume and merge check their own ways) and the command.
     pub fn differences(&self, other: &Metadata) -> Vec<&'static str> {
         let mut d = Vec::new();
-        let checks: [(&'static str, bool); 12] = [
+        let checks: [(&'static str, bool); 13] = [
             (
                 "format",
                 self.format == other.format && self.version == other.version,
@@ -291,6 +300,7 @@ impl Metadata {
             ("repeats", self.repeats == other.repeats),
             ("seed", self.seed == other.seed),
             ("software", self.software == other.software),
+            ("variation", self.variation == other.variation),
         ];
         for (name, same) in checks {
             if !same {
@@ -361,6 +371,10 @@ pub struct Record {
     /// Where an imported episode came from; absent for collected ones.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<Source>,
+    /// The episode's draws of the collection's variation (its factors and offsets, by
+    /// parameter); absent at the defaults.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variation: Option<aurl_gym::Draws>,
 }
 
 checked_serde!(Record);
@@ -375,6 +389,14 @@ impl Record {
         within("repeat", self.repeat, 0, MAX_REPEATS - 1)?;
         within("action", self.action.len(), 1, MAX_ACTION_DIMS)?;
         within("peak_dbfs", self.peak_dbfs.len(), 0, MAX_CHANNELS)?;
+        if let Some(draws) = &self.variation {
+            within(
+                "variation",
+                draws.len(),
+                1,
+                aurl_gym::variation::MAX_PARAMETERS,
+            )?;
+        }
         if self.audio != Layout::audio_name(self.episode) {
             return Err(format!(
                 "audio {:?}: episode {}'s audio is {}",

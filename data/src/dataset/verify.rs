@@ -163,6 +163,7 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
             }
             None => {}
         }
+        check_draws(&metadata, &record, &mut report.problems);
         check_wav(&layout, &metadata, &record, &mut report.problems);
         if report.problems.len() == before {
             report.good += 1;
@@ -203,6 +204,29 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
         }
     }
     Ok(report)
+}
+
+/// The episode's draws: those the collection's variation gives its seed, exactly (a row can be
+/// replayed from them), and none where nothing was varied.
+fn check_draws(metadata: &Metadata, record: &Record, problems: &mut Vec<String>) {
+    let name = Layout::record_name(record.episode);
+    match (&metadata.variation, &record.variation, record.seed) {
+        (None, None, _) => {}
+        (None, Some(_), _) => problems.push(format!(
+            "{name}: variation: draws in a dataset collected at the defaults"
+        )),
+        (Some(_), _, None) => problems.push(format!(
+            "{name}: variation: a varied episode without the seed its draws come from"
+        )),
+        (Some(variation), found, Some(seed)) => {
+            let expected = variation.draw(seed);
+            if found.as_ref() != Some(&expected) {
+                problems.push(format!(
+                    "{name}: variation: {found:?}; the dataset's variation draws {expected:?} for seed {seed}"
+                ));
+            }
+        }
+    }
 }
 
 /// The episode's WAV: present, the dataset's size, the row's checksum, the metadata's rate,

@@ -455,6 +455,7 @@ impl Run<'_> {
                 shard: Shard::WHOLE,
                 jobs,
                 command: String::new(),
+                variation: None,
             };
             let dir = stages.dir(&name);
             plan.command = commands.collect(&plan, &dir);

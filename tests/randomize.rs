@@ -1,0 +1,471 @@
+//! Domain randomisation (`aurl collect --randomize FILE`): each draw acts on the model where it
+//! says (and MuJoCo's derived constants follow it), the impact meets the drawn mass, a moved
+//! microphone is where it was moved to, the defaults come back exactly between episodes (a
+//! randomised and then plain collection on one backend equals a plain one byte for byte), the
+//! rows record the draws and `verify` holds them to the file, and a mistake is refused by name.
+
+mod cli;
+
+use aurl_gym::{Draws, Episode, RobotBackend, TaskId, TaskSpec, Trajectory, Variation, VaryError};
+use aurl_learn::collect::{Plan, collect};
+use aurl_learn::dataset::{Shard, verify};
+use aurl_sim::{SimBackend, SimConfig};
+use cli::{arg, assert_fails_naming, aurl, scratch, succeed, tree};
+use mujoco_rs::prelude::*;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+/// Every kind of parameter, on the swatting scene.
+const SWATTING: &str = r#"
+[randomize]
+"mass:swatter_blade" = { scale = [0.8, 1.25] }
+"friction:swat_board" = { scale = [0.7, 1.4] }
+"contact-timeconst:swatter_blade" = { scale = [0.8, 1.25] }
+"contact-dampratio:swatter_blade" = { scale = [0.6, 1.0] }
+"joint-stiffness:swatter_bend*" = { scale = [0.7, 1.4] }
+"joint-damping:swatter_bend*" = { scale = [0.5, 2.0] }
+"mic-y:mic_board_left" = { offset = [-0.01, 0.01] }
+"gain" = { scale = [0.8, 1.25] }
+"loss:polypropylene" = { scale = [0.5, 2.0] }
+"#;
+
+fn variation(text: &str) -> Variation {
+    Variation::parse(Path::new("test.toml"), text).unwrap()
+}
+
+fn fixed(name: &str, spread: &str, value: f64) -> Variation {
+    variation(&format!(
+        "[randomize]\n\"{name}\" = {{ {spread} = [{value}, {value}] }}\n"
+    ))
+}
+
+fn manifest(dir: &Path) -> Vec<aurl_learn::dataset::Record> {
+    use aurl_learn::dataset::{Layout, read_manifest, read_metadata};
+    let layout = Layout::new(dir);
+    read_manifest(&layout, &read_metadata(&layout).unwrap()).unwrap()
+}
+
+fn backend() -> SimBackend {
+    SimBackend::new(SimConfig {
+        keep_contact_samples: false,
+        ..SimConfig::default()
+    })
+}
+
+fn id(model: &MjModel, kind: MjtObjBase, name: &str) -> usize {
+    model.name_to_id(kind, name).unwrap()
+}
+
+/// Where the rows below read.
+struct Ids {
+    blade: usize,
+    swatter: usize,
+    board_geom: usize,
+    blade_geom: usize,
+    joint: usize,
+    dof: usize,
+}
+
+/// One row a parameter: what the draw's array holds afterwards, against the default's.
+#[test]
+fn each_draw_acts_where_it_says_and_the_defaults_come_back() {
+    let spec = TaskId::Swatting.spec();
+    let mut sim = backend();
+    sim.reset(&spec, 1).unwrap();
+    let default = sim.model().unwrap().clone();
+    let body = |m: &MjModel, n| id(m, MjtObjBase::mjOBJ_BODY, n);
+    let geom_of = |m: &MjModel, n| {
+        let b = body(m, n);
+        (0..m.ngeom() as usize)
+            .find(|&g| m.geom_bodyid()[g] as usize == b)
+            .unwrap()
+    };
+    let joint = |m: &MjModel| id(m, MjtObjBase::mjOBJ_JOINT, "swatter_bend2");
+    let dof = |m: &MjModel| m.jnt_dofadr()[joint(m)] as usize;
+    let site = |m: &MjModel| id(m, MjtObjBase::mjOBJ_SITE, "mic_board_left");
+    type Read = fn(&MjModel, &Ids) -> f64;
+    let rows: [(&str, &str, f64, Read, f64); 8] = [
+        // name, spread, draw, the value read, what it must become relative to the default's
+        (
+            "mass:swatter_blade",
+            "scale",
+            1.2,
+            |m, i| m.body_mass()[i.blade],
+            1.2,
+        ),
+        (
+            "mass:swatter_blade",
+            "scale",
+            1.2,
+            |m, i| m.body_inertia()[i.blade][1],
+            1.2,
+        ),
+        (
+            "friction:swat_board",
+            "scale",
+            0.75,
+            |m, i| m.geom_friction()[i.board_geom][0],
+            0.75,
+        ),
+        (
+            "contact-timeconst:swatter_blade",
+            "scale",
+            1.1,
+            |m, i| m.geom_solref()[i.blade_geom][0],
+            1.1,
+        ),
+        (
+            "contact-dampratio:swatter_blade",
+            "scale",
+            0.7,
+            |m, i| m.geom_solref()[i.blade_geom][1],
+            0.7,
+        ),
+        (
+            "joint-stiffness:swatter_bend*",
+            "scale",
+            1.3,
+            |m, i| m.jnt_stiffness()[i.joint],
+            1.3,
+        ),
+        (
+            "joint-damping:swatter_bend*",
+            "scale",
+            2.0,
+            |m, i| m.dof_damping()[i.dof],
+            2.0,
+        ),
+        // MuJoCo's derived constants follow the edit: the swatter's subtree weighs more (NaN:
+        // checked against the blade's added mass below).
+        (
+            "mass:swatter_blade",
+            "scale",
+            1.2,
+            |m, i| m.body_subtreemass()[i.swatter],
+            f64::NAN,
+        ),
+    ];
+    let read_at = |m: &MjModel, read: Read| {
+        let ids = Ids {
+            blade: body(m, "swatter_blade"),
+            swatter: body(m, "swatter"),
+            board_geom: geom_of(m, "swat_board"),
+            blade_geom: geom_of(m, "swatter_blade"),
+            joint: joint(m),
+            dof: dof(m),
+        };
+        read(m, &ids)
+    };
+    for (name, spread, value, read, ratio) in rows {
+        let v = fixed(name, spread, value);
+        sim.vary(&spec, &v, &v.draw(0)).unwrap();
+        sim.reset(&spec, 1).unwrap();
+        let (before, after) = (read_at(&default, read), read_at(sim.model().unwrap(), read));
+        if ratio.is_nan() {
+            let blade = default.body_mass()[body(&default, "swatter_blade")];
+            assert!(
+                (after - before - 0.2 * blade).abs() < 1e-12,
+                "{name}: subtree mass {before} -> {after}, the blade weighs {blade}"
+            );
+        } else {
+            assert!(
+                (after / before - ratio).abs() < 1e-12,
+                "{name}: {before} -> {after}, not times {ratio}"
+            );
+        }
+        // The next reset without a draw is at the defaults.
+        sim.reset(&spec, 1).unwrap();
+        assert_eq!(
+            read_at(sim.model().unwrap(), read).to_bits(),
+            before.to_bits(),
+            "{name}: the default is back"
+        );
+    }
+    let v = fixed("mic-y:mic_board_left", "offset", 0.01);
+    sim.vary(&spec, &v, &v.draw(0)).unwrap();
+    let (s0, s1) = (site(&default), site(sim.model().unwrap()));
+    assert_eq!(
+        sim.model().unwrap().site_pos()[s1][1],
+        default.site_pos()[s0][1] + 0.01
+    );
+}
+
+/// A moved microphone is where it was moved to when the episode runs.
+#[test]
+fn a_moved_microphone_is_at_its_new_place() {
+    let spec = TaskId::StrikingVertical.spec();
+    let where_is = |sim: &SimBackend| {
+        let m = sim.model().unwrap();
+        sim.data().unwrap().site_xpos()[id(m, MjtObjBase::mjOBJ_SITE, "mic_board_side")]
+    };
+    let mut plain = backend();
+    plain.reset(&spec, 4).unwrap();
+    let mut moved = backend();
+    let v = fixed("mic-z:mic_board_side", "offset", -0.02);
+    moved.vary(&spec, &v, &v.draw(0)).unwrap();
+    moved.reset(&spec, 4).unwrap();
+    let (a, b) = (where_is(&plain), where_is(&moved));
+    let shift = ((0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>()).sqrt();
+    assert!((shift - 0.02).abs() < 1e-9, "moved {shift} m, not 0.02");
+}
+
+/// The first strike of the ball on the board meets a heavier ball: the effective mass the
+/// impact records (the ball, with the rope behind it) rises by most of the ball's factor.
+#[test]
+fn the_impact_meets_the_drawn_mass() {
+    let spec = TaskId::StrikingVertical.spec();
+    // `aurl sim --task striking-vertical --random --seed 0`: one strike.
+    let action =
+        spec.sample_action(&mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0));
+    let t = aurl_gym::trajectory(&spec, &action).unwrap();
+    let first_strike_mass = |variation: Option<&Variation>| {
+        let mut sim = backend();
+        if let Some(v) = variation {
+            sim.vary(&spec, v, &v.draw(0)).unwrap();
+        }
+        sim.reset(&spec, 2).unwrap();
+        let episode = sim.execute(&t).unwrap();
+        let contacts = episode.contacts.unwrap();
+        let strikes = sim.strikes().unwrap().clone();
+        let first = contacts
+            .strikes(|name| strikes.contains(name))
+            .next()
+            .expect("the ball strikes the board");
+        first.effective_mass
+    };
+    let plain = first_strike_mass(None);
+    let heavy = first_strike_mass(Some(&fixed("mass:ball", "scale", 2.0)));
+    let ratio = heavy / plain;
+    eprintln!("first strike's effective mass: {plain:.5} kg, {heavy:.5} kg with the ball x2");
+    assert!(
+        (1.8..=2.0).contains(&ratio),
+        "effective mass {plain} kg -> {heavy} kg (x{ratio:.3}) for a ball twice as heavy"
+    );
+}
+
+/// `backend` shared between collections, so that one backend runs a randomised collection and
+/// then a plain one, as a long-lived worker would.
+struct Shared(Arc<Mutex<SimBackend>>);
+
+impl RobotBackend for Shared {
+    type Error = aurl_sim::SimError;
+    fn name(&self) -> &str {
+        "mujoco"
+    }
+    fn sample_rate(&self) -> u32 {
+        aurl_gym::SAMPLE_RATE
+    }
+    fn reset(&mut self, task: &TaskSpec, seed: u64) -> Result<(), Self::Error> {
+        self.0.lock().unwrap().reset(task, seed)
+    }
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<Episode, Self::Error> {
+        self.0.lock().unwrap().execute(trajectory)
+    }
+    fn describe(&self, task: &TaskSpec) -> Result<serde_json::Value, Self::Error> {
+        self.0.lock().unwrap().describe(task)
+    }
+    fn summarize(&self, episode: &Episode) -> Option<aurl_gym::ContactSummary> {
+        self.0.lock().unwrap().summarize(episode)
+    }
+    fn vary(&mut self, task: &TaskSpec, v: &Variation, draws: &Draws) -> Result<(), VaryError> {
+        self.0.lock().unwrap().vary(task, v, draws)
+    }
+}
+
+#[test]
+fn a_randomised_collection_records_its_draws_and_leaves_the_defaults_as_they_were() {
+    let dir = scratch("randomize", "collections");
+    let v = variation(SWATTING);
+    let plan = |variation: Option<Variation>| Plan {
+        spec: TaskId::Swatting.spec(),
+        actions: 3,
+        repeats: 2,
+        seed: 11,
+        shard: Shard::WHOLE,
+        jobs: 1,
+        command: "test".into(),
+        variation,
+    };
+    let shared = Arc::new(Mutex::new(backend()));
+    let share = || Ok::<_, aurl_sim::SimError>(Shared(shared.clone()));
+    let [varied, after, plain] = ["varied", "plain-after-varied", "plain"].map(|n| dir.join(n));
+    collect(&varied, &plan(Some(v.clone())), share, &|_, _| {}).unwrap();
+    collect(&after, &plan(None), share, &|_, _| {}).unwrap();
+    collect(
+        &plain,
+        &plan(None),
+        || Ok::<_, aurl_sim::SimError>(backend()),
+        &|_, _| {},
+    )
+    .unwrap();
+    let (a, p) = (tree(&after), tree(&plain));
+    let differ: Vec<&String> = p.keys().filter(|k| a.get(*k) != p.get(*k)).collect();
+    assert!(
+        differ.is_empty() && a.len() == p.len(),
+        "a plain collection after a randomised one differs in {differ:?}"
+    );
+
+    // The rows hold each episode's draws, which its seed gives; the sound is another.
+    let report = verify(&varied).unwrap();
+    assert!(report.is_ok(), "{:?}", report.problems);
+    let rows = manifest(&varied);
+    assert_eq!(rows.len(), 6);
+    let mut distinct = std::collections::BTreeSet::new();
+    for row in &rows {
+        let draws = row
+            .variation
+            .as_ref()
+            .expect("a varied row holds its draws");
+        assert_eq!(draws, &v.draw(row.seed.unwrap()));
+        assert_eq!(draws.len(), v.randomize.len());
+        distinct.insert(format!("{draws:?}"));
+    }
+    assert_eq!(distinct.len(), 6, "every episode draws its own parameters");
+    let (vt, pt) = (tree(&varied), tree(&plain));
+    assert_ne!(vt["episodes/000000.wav"], pt["episodes/000000.wav"]);
+
+    // A row whose draws are not its seed's is named.
+    let row = varied.join("episodes/000003.json");
+    let text = std::fs::read_to_string(&row).unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    json["variation"]["gain"] = serde_json::json!(1.0);
+    std::fs::write(&row, serde_json::to_string(&json).unwrap()).unwrap();
+    let report = verify(&varied).unwrap();
+    assert!(
+        report
+            .problems
+            .iter()
+            .any(|p| p.contains("000003") && p.contains("variation")),
+        "{:?}",
+        report.problems
+    );
+}
+
+#[test]
+fn the_command_line_draws_replays_and_refuses_by_name() {
+    let dir = scratch("randomize", "cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("vary.toml");
+    std::fs::write(&file, SWATTING).unwrap();
+    let other = dir.join("other.toml");
+    std::fs::write(&other, "[randomize]\ngain = { scale = [0.5, 2.0] }\n").unwrap();
+    let data = dir.join("data");
+    let collect = |with: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "collect",
+            "--task",
+            "swatting",
+            "--actions",
+            "2",
+            "--repeats",
+            "1",
+            "--seed",
+            "3",
+            "--out",
+            arg(&data),
+            "--randomize",
+            arg(with),
+        ];
+        args.extend(extra);
+        aurl(args)
+    };
+    assert!(collect(&file, &[]).status.success());
+    succeed(&["dataset", "verify", arg(&data)]);
+    assert_fails_naming(&collect(&other, &[]), "another file", &["variation"]);
+
+    // A row is replayed from its seed and the file: the same WAV.
+    let rows = manifest(&data);
+    let row = &rows[1];
+    let action: Vec<String> = row.action.iter().map(|a| a.to_string()).collect();
+    let seed = row.seed.unwrap().to_string();
+    let wav = dir.join("replay.wav");
+    let listened = succeed(&[
+        "listen",
+        "--task",
+        "swatting",
+        "--action",
+        &action.join(","),
+        "--seed",
+        &seed,
+        "--randomize",
+        arg(&file),
+        "-o",
+        arg(&wav),
+    ]);
+    assert!(
+        listened.contains("drawn: contact-dampratio:swatter_blade"),
+        "{listened}"
+    );
+    assert_eq!(
+        std::fs::read(&wav).unwrap(),
+        std::fs::read(data.join(&row.audio)).unwrap(),
+        "the replay is the episode"
+    );
+
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[randomize]\n\"mass:blade\" = { scale = [0.5, 2.0] }\n",
+    )
+    .unwrap();
+    let fresh = dir.join("fresh");
+    let o = aurl([
+        "collect",
+        "--task",
+        "swatting",
+        "--actions",
+        "1",
+        "--out",
+        arg(&fresh),
+        "--randomize",
+        arg(&bad),
+    ]);
+    assert_fails_naming(
+        &o,
+        "a body the scene lacks",
+        &["mass:blade", "swatter_blade"],
+    );
+    assert!(
+        !fresh.join("episodes").exists()
+            || std::fs::read_dir(fresh.join("episodes"))
+                .unwrap()
+                .next()
+                .is_none(),
+        "nothing written"
+    );
+    let o = aurl([
+        "collect",
+        "--task",
+        "swatting",
+        "--actions",
+        "1",
+        "--out",
+        arg(&dir.join("rapier")),
+        "--backend",
+        "rapier",
+        "--randomize",
+        arg(&file),
+    ]);
+    assert_fails_naming(&o, "rapier", &["rapier", "cannot vary"]);
+}
+
+/// The files under assets/randomize/ name only what their task's scene has, and an episode
+/// runs with their draws.
+#[test]
+fn the_shipped_files_apply_to_their_tasks() {
+    for task in TaskId::ALL {
+        let spec = task.spec();
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets/randomize")
+            .join(format!("{}.toml", spec.name));
+        let v = Variation::read(&path).unwrap();
+        let mut sim = backend();
+        sim.vary(&spec, &v, &v.draw(1))
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let action = spec
+            .sample_action(&mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1));
+        sim.reset(&spec, 1).unwrap();
+        let episode = sim.execute(&aurl_gym::trajectory(&spec, &action).unwrap());
+        assert!(episode.unwrap().audio.is_some(), "{}", spec.name);
+    }
+}
