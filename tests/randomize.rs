@@ -469,3 +469,32 @@ fn the_shipped_files_apply_to_their_tasks() {
         assert!(episode.unwrap().audio.is_some(), "{}", spec.name);
     }
 }
+
+/// One microphone drawn 6.02 dB more sensitive: its channel doubles, the other's samples stay
+/// as they were.
+#[test]
+fn a_microphone_s_gain_moves_its_channel_only() {
+    let spec = TaskId::Swatting.spec();
+    let t = aurl_gym::trajectory(&spec, &spec.action_space.high).unwrap();
+    let record = |v: Option<&Variation>| {
+        let mut sim = backend();
+        if let Some(v) = v {
+            sim.vary(&spec, v, &v.draw(0)).unwrap();
+        }
+        sim.reset(&spec, 3).unwrap();
+        sim.execute(&t).unwrap().audio.unwrap()
+    };
+    let plain = record(None);
+    let louder = record(Some(&fixed(
+        "mic-gain:mic_board_left",
+        "offset",
+        20.0 * 2f64.log10(),
+    )));
+    assert_eq!(plain.channels[1], louder.channels[1]);
+    let rms = |c: &[f32]| (c.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>()).sqrt();
+    let ratio = rms(&louder.channels[0]) / rms(&plain.channels[0]);
+    assert!(
+        (ratio - 2.0).abs() < 0.02,
+        "the left channel's level rose {ratio:.4} times"
+    );
+}

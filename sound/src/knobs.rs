@@ -8,6 +8,7 @@
 //! | `resonance` | the piezo's resonance, `sensor.resonance_hz` | half to twice the task's, log |
 //! | `loss:MATERIAL` | a sounding structure's material's internal `loss_factor` | a quarter to 4 times, log |
 //! | `mounting-loss:STRUCTURE` | a plate's `mounting_loss_factor` | 0 to 4 times the task's (at least to 0.05) |
+//! | `mic-gain:SITE` | one microphone's sensitivity against the sensor's, `gain_db` of its `[[microphone]]` (dB) | 12 dB either side |
 //! | `frequency-scale` | every mode's frequency, by this factor: plates' thickness (a thin plate's modes rise with it, and its mass per area with them), measured modes' frequencies | 0.8 to 1.25, log |
 
 use crate::SoundError;
@@ -104,6 +105,15 @@ pub fn available(params: &SoundParams) -> Vec<Knob> {
             });
         }
     }
+    for m in &params.task.microphones {
+        knobs.push(Knob {
+            name: format!("mic-gain:{}", m.site),
+            default: m.gain_db,
+            low: m.gain_db - 12.0,
+            high: m.gain_db + 12.0,
+            log: false,
+        });
+    }
     knobs.push(Knob::ratio("frequency-scale".into(), 1.0, 1.25));
     knobs
 }
@@ -150,6 +160,7 @@ pub fn override_for(
 ) -> Result<SoundOverride, SoundError> {
     let mut doc = json!({});
     let mut structures: Vec<Value> = Vec::new();
+    let mut microphones: Vec<Value> = Vec::new();
     let mut structure = |name: &str, key: &str, value: Value| match structures
         .iter_mut()
         .find(|e| e["name"] == name)
@@ -181,6 +192,8 @@ pub fn override_for(
                     doc["materials"][m]["loss_factor"] = json!(value);
                 } else if let Some(st) = name.strip_prefix("mounting-loss:") {
                     structure(st, "mounting_loss_factor", json!(value));
+                } else if let Some(site) = name.strip_prefix("mic-gain:") {
+                    microphones.push(json!({ "site": site, "gain_db": value }));
                 } else {
                     return Err(SoundError::Invalid(format!("no parameter {name:?}")));
                 }
@@ -189,6 +202,9 @@ pub fn override_for(
     }
     if !structures.is_empty() {
         doc["structure"] = Value::Array(structures);
+    }
+    if !microphones.is_empty() {
+        doc["microphone"] = Value::Array(microphones);
     }
     SoundOverride::from_value(path, doc)
 }
@@ -252,11 +268,25 @@ mod tests {
                 "loss:plywood".into(),
                 "frequency-scale".into(),
                 "mounting-loss:board".into(),
+                "mic-gain:mic_board_top".into(),
             ]),
         )
         .unwrap();
-        let o = override_for(&p, &knobs, &[0.5, 0.02, 1.1, 0.03], Path::new("fit.toml")).unwrap();
+        let o = override_for(
+            &p,
+            &knobs,
+            &[0.5, 0.02, 1.1, 0.03, -3.0],
+            Path::new("fit.toml"),
+        )
+        .unwrap();
         let q = o.apply(&p).unwrap();
+        let gains: Vec<(&str, f64)> = q
+            .task
+            .microphones
+            .iter()
+            .map(|m| (m.site.as_str(), m.gain_db))
+            .collect();
+        assert_eq!(gains, [("mic_board_top", -3.0), ("mic_board_side", 0.0)]);
         assert_eq!(q.sensor.full_scale_velocity_m_s, 0.5);
         assert_eq!(q.materials["plywood"].loss_factor, 0.02);
         let board = q

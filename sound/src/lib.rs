@@ -284,6 +284,8 @@ struct Microphone {
     audible: Vec<usize>,
     /// Mounted on a moving body (the tool): it hears the arm.
     on_tool: bool,
+    /// Its sensitivity against the sensor's, dB.
+    gain_db: f64,
 }
 
 /// One struck structure at one moment: from a simulated impact or drawn around one.
@@ -554,6 +556,12 @@ impl SoundModel {
         let mut mics = Vec::new();
         for m in &params.task.microphones {
             let what = format!("microphone {:?}", m.site);
+            if !(m.gain_db.is_finite() && m.gain_db.abs() <= 40.0) {
+                return Err(sound_error(format!(
+                    "{what}: gain_db {} is not within 40 dB of the sensor's",
+                    m.gain_db
+                )));
+            }
             let site = scene
                 .site(&m.site)
                 .ok_or_else(|| sound_error(format!("{what}: the scene has no such site")))?;
@@ -576,6 +584,7 @@ impl SoundModel {
                 shapes,
                 audible,
                 on_tool: !is_static[site_body],
+                gain_db: m.gain_db,
             });
         }
         if mics.is_empty() {
@@ -1150,9 +1159,11 @@ impl SoundModel {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let velocity = self.mic_velocity(events, joints, samples, &mut rng)?;
         let mut channels = velocity.clone();
-        let mut chains = (0..channels.len())
-            .map(|_| self.sensor_chain())
-            .collect::<Result<Vec<_>, _>>()?;
+        let mut chains = self
+            .mics
+            .iter()
+            .map(|m| Ok(self.sensor_chain()?.with_gain_db(m.gain_db)))
+            .collect::<Result<Vec<_>, SoundError>>()?;
         sensor::apply_channels(&mut chains, &mut channels);
         let clipped = sensor::digitize_channels(&mut channels, &self.params.sensor, &mut rng);
         for (n, mic) in clipped.iter().zip(&self.mics) {

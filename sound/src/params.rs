@@ -197,6 +197,14 @@ pub struct Microphone {
     pub site: String,
     /// The structure it is glued to.
     pub structure: String,
+    /// Its sensitivity against the sensor file's, dB (0: as the file says): two contact
+    /// microphones glued by hand differ by a few dB.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub gain_db: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// One task's sound file.

@@ -70,6 +70,14 @@ impl SensorChain {
         })
     }
 
+    /// This chain for a microphone `db` more sensitive than the sensor's (0 changes nothing).
+    pub fn with_gain_db(mut self, db: f64) -> Self {
+        if db != 0.0 {
+            self.gain = (f64::from(self.gain) * 10f64.powf(db / 20.0)) as f32;
+        }
+        self
+    }
+
     /// Surface velocity (m/s) to the converter's input (full-scale units), in place: linear,
     /// before noise, quantisation and clipping.
     pub fn apply(&mut self, signal: &mut [f32]) {
@@ -234,6 +242,29 @@ mod tests {
         // +6 dB at the disc's resonance, flat between.
         assert!((gain_at(3000.0) - 2.0).abs() < 0.05, "{}", gain_at(3000.0));
         assert!((gain_at(12000.0) - 1.0).abs() < 0.1, "{}", gain_at(12000.0));
+    }
+
+    /// A microphone 6.02 dB more sensitive doubles its chain's output; 0 dB changes no bit.
+    #[test]
+    fn a_microphone_s_gain_scales_its_chain() {
+        let run = |db: Option<f64>| {
+            let chain = SensorChain::new(&sensor(), 44100.0).unwrap();
+            let mut chain = match db {
+                Some(db) => chain.with_gain_db(db),
+                None => chain,
+            };
+            let mut x: Vec<f32> = (0..4410).map(|i| ((i as f32) * 0.37).sin()).collect();
+            chain.apply(&mut x);
+            x
+        };
+        let (plain, same, double) = (run(None), run(Some(0.0)), run(Some(20.0 * 2f64.log10())));
+        assert_eq!(plain, same);
+        for (a, b) in plain.iter().zip(&double) {
+            assert!(
+                (b - 2.0 * a).abs() <= 1e-6 * a.abs().max(1e-3),
+                "{a} -> {b}"
+            );
+        }
     }
 
     #[test]

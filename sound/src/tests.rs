@@ -73,6 +73,7 @@ fn params() -> SoundParams {
             .map(|site| MicParams {
                 site: site.into(),
                 structure: "board".into(),
+                gain_db: 0.0,
             })
             .to_vec(),
     };
