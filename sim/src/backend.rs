@@ -225,11 +225,7 @@ impl SimBackend {
                 loose.rope = Some((adr, model.body_parentid()[body] as usize));
             }
             let damping = part.settle_time_constant;
-            let dofs = match model.jnt_type()[id] {
-                MjtJoint::mjJNT_BALL => 3,
-                MjtJoint::mjJNT_FREE => 6,
-                _ => 1,
-            };
+            let dofs = scene::joint_dofs(model.jnt_type()[id]);
             loose
                 .settle_dofs
                 .extend((dof..dof + dofs).map(|d| (d, damping)));

@@ -131,6 +131,15 @@ pub fn assemble(task: &TaskSpec, assets: &Assets, physics: &Physics) -> Result<M
     Ok(cell)
 }
 
+/// The degrees of freedom a joint of `kind` moves in (its `qvel` entries).
+pub(crate) fn joint_dofs(kind: MjtJoint) -> usize {
+    match kind {
+        MjtJoint::mjJNT_BALL => 3,
+        MjtJoint::mjJNT_FREE => 6,
+        _ => 1,
+    }
+}
+
 /// The compiled scene as the sound model sees it (`aurl_sound::SoundScene`): every body by its
 /// MuJoCo name and index, fixed where it is welded to the world, and every site, both at the
 /// model's reference state (`qpos0`). MuJoCo's `xmat` is the row-major body-to-world rotation

@@ -152,32 +152,25 @@ fn apply(model: &mut MjModel, draw: &Draw, microphones: &[&str]) -> Result<(), V
         Quantity::JointStiffness(pattern) | Quantity::JointDamping(pattern) => {
             let joints = names(model, MjtObjBase::mjOBJ_JOINT, model.njnt());
             let found = matching(draw, pattern, &joints, "joint")?;
-            let stiffness = matches!(physics, Quantity::JointStiffness(_));
+            // A factor on nothing changes nothing: refused rather than silently ignored.
+            let scalable = |v: f64, what: &str, j: usize| {
+                if v == 0.0 && matches!(draw.spread, Spread::Scale(_)) {
+                    Err(parameter(
+                        draw,
+                        format!("joint {} has no {what} to scale", joints[j]),
+                    ))
+                } else {
+                    Ok(v)
+                }
+            };
             for j in found {
-                if stiffness {
-                    let k = model.jnt_stiffness()[j];
-                    if k == 0.0 && matches!(draw.spread, Spread::Scale(_)) {
-                        return Err(parameter(
-                            draw,
-                            format!("joint {} has no stiffness to scale", joints[j]),
-                        ));
-                    }
+                if matches!(physics, Quantity::JointStiffness(_)) {
+                    let k = scalable(model.jnt_stiffness()[j], "stiffness", j)?;
                     model.jnt_stiffness_mut()[j] = value(draw, k, 0.0, false, "a stiffness")?;
                 } else {
-                    let dofs = match model.jnt_type()[j] {
-                        MjtJoint::mjJNT_BALL => 3,
-                        MjtJoint::mjJNT_FREE => 6,
-                        _ => 1,
-                    };
                     let first = model.jnt_dofadr()[j] as usize;
-                    for dof in first..first + dofs {
-                        let c = model.dof_damping()[dof];
-                        if c == 0.0 && matches!(draw.spread, Spread::Scale(_)) {
-                            return Err(parameter(
-                                draw,
-                                format!("joint {} has no damping to scale", joints[j]),
-                            ));
-                        }
+                    for dof in first..first + crate::scene::joint_dofs(model.jnt_type()[j]) {
+                        let c = scalable(model.dof_damping()[dof], "damping", j)?;
                         model.dof_damping_mut()[dof] = value(draw, c, 0.0, false, "a damping")?;
                     }
                 }

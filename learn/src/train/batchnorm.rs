@@ -93,12 +93,15 @@ mod tests {
         let pool = Pool::new(vec![&cache]).unwrap();
         let stats = pool.stats();
         let device = Device::flex();
-        device.seed(3);
-        let encoder = EncoderConfig {
-            in_channels: 2,
-            width: 0.0625,
-        }
-        .init(&device);
+        // Drawn under the host generator's lock, as every draw of this crate's tests is, so
+        // that no test draws into another's seeded stream.
+        let encoder = aurl_models::seeded(&device, 3, |host| {
+            EncoderConfig {
+                in_channels: 2,
+                width: 0.0625,
+            }
+            .init(host)
+        });
         let all: Vec<usize> = (0..n).collect();
         let pairs: Vec<(usize, usize)> = all.iter().map(|&i| (i, i)).collect();
         let config = ViewConfig::whole(&stats);

@@ -179,7 +179,7 @@ mod tests {
         use burn::nn::LinearConfig;
         use burn::optim::GradientsParams;
         let device = Device::flex().autodiff();
-        let layer = LinearConfig::new(3, 2).init(&device);
+        let layer = aurl_models::seeded(&device, 0, |host| LinearConfig::new(3, 2).init(host));
         let (w0, b0) = (layer.weight.val(), layer.bias.as_ref().unwrap().val());
         let x = Tensor::<2>::from_floats([[1.0, 2.0, 3.0], [0.5, -1.0, 2.0]], &device);
         // d(sum of outputs)/d(bias) = the batch size for every output.

@@ -228,8 +228,9 @@ mod tests {
             seed: 3,
         };
         let (_, first) = fit(&x, &y, &config, &device).unwrap();
-        device.seed(77);
-        let _ = LinearConfig::new(40, 9).init(&device);
+        // Another seed and draw in between (under the generator's lock, so as not to draw into
+        // a test running beside this one).
+        let _ = seeded(&device, 77, |host| LinearConfig::new(40, 9).init(host));
         let (_, second) = fit(&x, &y, &config, &device).unwrap();
         assert_eq!(first, second);
     }
