@@ -402,6 +402,48 @@ fn the_command_line_draws_replays_and_refuses_by_name() {
         "the replay is the episode"
     );
 
+    // Shards of one randomised collection merge into it: the same rows, draws and WAVs.
+    let shards: Vec<std::path::PathBuf> = ["0/2", "1/2"]
+        .iter()
+        .map(|k| {
+            let out = dir.join(format!("shard{}", &k[..1]));
+            succeed(&[
+                "collect",
+                "--task",
+                "swatting",
+                "--actions",
+                "2",
+                "--repeats",
+                "1",
+                "--seed",
+                "3",
+                "--shard",
+                k,
+                "--out",
+                arg(&out),
+                "--randomize",
+                arg(&file),
+            ]);
+            out
+        })
+        .collect();
+    let merged = dir.join("merged");
+    succeed(&[
+        "dataset",
+        "merge",
+        arg(&shards[0]),
+        arg(&shards[1]),
+        "--out",
+        arg(&merged),
+    ]);
+    succeed(&["dataset", "verify", arg(&merged)]);
+    let (whole, joined) = (tree(&data), tree(&merged));
+    for (name, bytes) in &whole {
+        if name.starts_with("episodes/") || name == "manifest.jsonl" {
+            assert!(joined[name] == *bytes, "{name} differs once merged");
+        }
+    }
+
     let bad = dir.join("bad.toml");
     std::fs::write(
         &bad,
