@@ -2,7 +2,8 @@
 //! says (and MuJoCo's derived constants follow it), the impact meets the drawn mass, a moved
 //! microphone is where it was moved to, the defaults come back exactly between episodes (a
 //! randomised and then plain collection on one backend equals a plain one byte for byte), the
-//! rows record the draws and `verify` holds them to the file, and a mistake is refused by name.
+//! rows record the draws and `verify` holds them to the file, and a mistake is refused by name;
+//! rapier, whose world is built from the scene's description, does the same.
 
 mod cli;
 
@@ -475,20 +476,27 @@ fn the_command_line_draws_replays_and_refuses_by_name() {
                 .is_none(),
         "nothing written"
     );
-    let o = aurl([
+    // rapier draws the same parameters from the same seeds.
+    let rapier = dir.join("rapier");
+    succeed(&[
         "collect",
         "--task",
         "swatting",
         "--actions",
         "1",
+        "--repeats",
+        "1",
+        "--seed",
+        "3",
         "--out",
-        arg(&dir.join("rapier")),
+        arg(&rapier),
         "--backend",
         "rapier",
         "--randomize",
         arg(&file),
     ]);
-    assert_fails_naming(&o, "rapier", &["rapier", "cannot vary"]);
+    succeed(&["dataset", "verify", arg(&rapier)]);
+    assert_eq!(manifest(&rapier)[0].variation, manifest(&data)[0].variation);
 }
 
 /// The files under assets/randomize/ name only what their task's scene has, and an episode
@@ -539,4 +547,61 @@ fn a_microphone_s_gain_moves_its_channel_only() {
         (ratio - 2.0).abs() < 0.02,
         "the left channel's level rose {ratio:.4} times"
     );
+}
+
+/// On rapier: a varied episode sounds otherwise, the next plain one is a fresh backend's to the
+/// sample, and a heavier ball's strike meets its mass there too.
+#[test]
+fn rapier_varies_for_one_episode_and_comes_back() {
+    use aurl_sim_rapier::{RapierBackend, RapierConfig};
+    let rapier = || {
+        RapierBackend::new(RapierConfig {
+            keep_contact_samples: false,
+            ..RapierConfig::default()
+        })
+    };
+    let spec = TaskId::Swatting.spec();
+    let t = aurl_gym::trajectory(&spec, &spec.action_space.high).unwrap();
+    let v = variation(SWATTING);
+    let mut shared = rapier();
+    shared.vary(&spec, &v, &v.draw(4)).unwrap();
+    shared.reset(&spec, 4).unwrap();
+    let varied = shared.execute(&t).unwrap().audio.unwrap();
+    shared.reset(&spec, 4).unwrap();
+    let after = shared.execute(&t).unwrap().audio.unwrap();
+    let mut fresh = rapier();
+    fresh.reset(&spec, 4).unwrap();
+    let plain = fresh.execute(&t).unwrap().audio.unwrap();
+    assert!(after.channels == plain.channels, "the defaults came back");
+    assert!(
+        varied.channels != plain.channels,
+        "the draws changed the sound"
+    );
+
+    let spec = TaskId::StrikingVertical.spec();
+    let action =
+        spec.sample_action(&mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0));
+    let t = aurl_gym::trajectory(&spec, &action).unwrap();
+    let first_strike_mass = |variation: Option<&Variation>| {
+        let mut sim = rapier();
+        if let Some(v) = variation {
+            sim.vary(&spec, v, &v.draw(0)).unwrap();
+        }
+        sim.reset(&spec, 2).unwrap();
+        let contacts = sim.execute(&t).unwrap().contacts.unwrap();
+        let strikes = aurl_sound::StrikeBodies::of(&aurl_gym::Assets::Embedded, spec.id).unwrap();
+        contacts
+            .strikes(|name| strikes.contains(name))
+            .next()
+            .expect("the ball strikes the board")
+            .effective_mass
+    };
+    let (plain, heavy) = (
+        first_strike_mass(None),
+        first_strike_mass(Some(&fixed("mass:ball", "scale", 2.0))),
+    );
+    eprintln!(
+        "rapier: first strike's effective mass {plain:.5} kg, {heavy:.5} kg with the ball x2"
+    );
+    assert!((1.8..=2.0).contains(&(heavy / plain)), "{plain} -> {heavy}");
 }

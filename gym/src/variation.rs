@@ -297,6 +297,89 @@ impl Variation {
     }
 }
 
+impl Draw {
+    /// Whether it moves a microphone (the sound model then needs the scene again).
+    pub fn moves_microphone(&self) -> bool {
+        matches!(
+            self.target,
+            Target::Physics(Quantity::MicrophonePosition { .. })
+        )
+    }
+
+    /// The refusal of this draw, for `why`.
+    pub fn refused(&self, why: String) -> VaryError {
+        VaryError::Parameter {
+            parameter: self.name.clone(),
+            why,
+        }
+    }
+
+    /// The indices of `names` (an engine's bodies, joints or sites: its `what`s) that the
+    /// draw's `pattern` matches, or a refusal that lists what the scene has.
+    pub fn matching(
+        &self,
+        pattern: &str,
+        names: &[String],
+        what: &str,
+    ) -> Result<Vec<usize>, VaryError> {
+        let found: Vec<usize> = (0..names.len())
+            .filter(|&i| !names[i].is_empty() && matches(pattern, &names[i]))
+            .collect();
+        if found.is_empty() {
+            let mut known: Vec<&str> = names
+                .iter()
+                .map(String::as_str)
+                .filter(|n| !n.is_empty())
+                .collect();
+            known.truncate(40);
+            return Err(self.refused(format!(
+                "{pattern:?} matches no {what} of the scene; it has {}",
+                known.join(", ")
+            )));
+        }
+        Ok(found)
+    }
+
+    /// The value this draw gives `default` (`of`, for the message), refused if it is not
+    /// finite or falls below `floor` (or on it, where `strict`).
+    pub fn applied_to(
+        &self,
+        default: f64,
+        floor: f64,
+        strict: bool,
+        of: &str,
+    ) -> Result<f64, VaryError> {
+        let v = self.spread.apply(default, self.value);
+        if !v.is_finite() || v < floor || (strict && v == floor) {
+            return Err(self.refused(format!(
+                "the draw {} takes {of} from {default} to {v}, out of its range",
+                self.value
+            )));
+        }
+        Ok(v)
+    }
+
+    /// Refused where this draw scales a zero (`what` of `owner`), which would change nothing.
+    pub fn scalable(&self, v: f64, what: &str, owner: &str) -> Result<f64, VaryError> {
+        if v == 0.0 && matches!(self.spread, Spread::Scale(_)) {
+            return Err(self.refused(format!("{owner} has no {what} to scale")));
+        }
+        Ok(v)
+    }
+
+    /// Refused unless `site` is one of `microphones` (the task's).
+    pub fn check_microphone(&self, site: &str, microphones: &[&str]) -> Result<(), VaryError> {
+        if microphones.contains(&site) {
+            Ok(())
+        } else {
+            Err(self.refused(format!(
+                "{site:?} is not one of the task's microphones ({})",
+                microphones.join(", ")
+            )))
+        }
+    }
+}
+
 /// Why a backend could not vary its parameters as asked.
 #[derive(Debug, Error)]
 pub enum VaryError {

@@ -240,3 +240,32 @@ fn the_search_refuses_settings_it_cannot_search_with_before_it_moves_the_robot()
     }
     assert_eq!(backend.executed, 0);
 }
+
+/// A backend with nothing to vary (a robot's) refuses a randomised collection by name, before
+/// it executes anything or writes an episode.
+#[test]
+fn a_backend_that_cannot_vary_refuses_a_randomised_collection_before_it_moves() {
+    let dir = scratch("vary");
+    let variation = aurl_gym::Variation::parse(
+        std::path::Path::new("vary.toml"),
+        "[randomize]\n\"mass:ball\" = { scale = [0.9, 1.1] }\n",
+    )
+    .unwrap();
+    let stops = Arc::new(AtomicUsize::new(0));
+    let err = collect(
+        &dir,
+        &Plan {
+            variation: Some(variation),
+            ..plan(2)
+        },
+        || Ok(Scripted::new(44_100, 44_100, None, stops.clone())),
+        &|_, _| {},
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&err, CollectError::Config(why) if why.contains("--randomize") && why.contains("cannot vary")),
+        "{err}"
+    );
+    assert!(!dir.join("episodes/000000.wav").exists(), "nothing written");
+    let _ = std::fs::remove_dir_all(&dir);
+}

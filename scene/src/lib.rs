@@ -21,6 +21,7 @@ pub mod mjcf;
 mod numbers;
 mod physics;
 pub mod urdf;
+pub mod variation;
 
 pub use assemble::{ARM_BODIES, assemble, read};
 pub use inertia::Inertial;

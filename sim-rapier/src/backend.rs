@@ -6,6 +6,7 @@ use crate::RapierError;
 use crate::contacts::ContactRecorder;
 use crate::world::{JointDofs, World, position_and_rows};
 use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, run_episode};
+use aurl_gym::variation::{Draw, Draws, Variation, VaryError};
 use aurl_gym::{
     Assets, ContactSummary, Episode, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec,
     Tool, Trajectory, UR10_CB3,
@@ -73,10 +74,23 @@ struct LoadedScene {
     loose: LooseParts,
     recorder: ContactRecorder,
     sound: Option<SoundModel>,
+    /// The task's sound parameters, which a variation's sound draws change.
+    params: SoundParams,
+    /// The sound model of this episode's variation, where it drew sound parameters or moved
+    /// a microphone.
+    episode_sound: Option<SoundModel>,
     strikes: StrikeBodies,
     steps_per_tick: usize,
     /// The time of the state, s (rapier keeps none).
     time: f64,
+}
+
+/// A variation put in force for the next reset: the scene its world is built from, and its
+/// own sound model where it needs one.
+struct Varied {
+    task: TaskId,
+    scene: Scene,
+    sound: Option<SoundModel>,
 }
 
 /// The rapier backend. One instance owns one world; run one per worker thread.
@@ -84,6 +98,8 @@ pub struct RapierBackend {
     config: RapierConfig,
     scene: Option<LoadedScene>,
     episode: Option<(u64, ChaCha8Rng)>,
+    /// What the next reset builds its world from instead of the task's scene (`vary`).
+    varied: Option<Varied>,
 }
 
 /// The scene as the sound model sees it: every body at the reference configuration, fixed
@@ -124,6 +140,7 @@ impl RapierBackend {
             config,
             scene: None,
             episode: None,
+            varied: None,
         }
     }
 
@@ -195,7 +212,7 @@ impl RapierBackend {
         let sound = if config.sound {
             Some(SoundModel::new(
                 &sound_scene(&scene),
-                params,
+                params.clone(),
                 f64::from(SAMPLE_RATE),
             )?)
         } else {
@@ -209,6 +226,8 @@ impl RapierBackend {
             loose,
             recorder,
             sound,
+            params,
+            episode_sound: None,
             strikes,
             steps_per_tick,
             time: 0.0,
@@ -366,6 +385,54 @@ impl RobotBackend for RapierBackend {
         }))
     }
 
+    /// Builds the draws' scene (`aurl_scene::variation`) and, where sound parameters or
+    /// microphones are drawn, its own sound model, for the next reset's world.
+    fn vary(
+        &mut self,
+        task: &TaskSpec,
+        variation: &Variation,
+        draws: &Draws,
+    ) -> Result<(), VaryError> {
+        let draws = variation
+            .resolve(draws)
+            .map_err(|why| VaryError::Parameter {
+                parameter: "draws".into(),
+                why,
+            })?;
+        self.varied = None;
+        if draws.is_empty() {
+            return Ok(());
+        }
+        let sound_on = self.config.sound;
+        let loaded = self
+            .load(task)
+            .map_err(|e| VaryError::Backend(Box::new(e)))?;
+        let microphones: Vec<&str> = loaded
+            .params
+            .task
+            .microphones
+            .iter()
+            .map(|m| m.site.as_str())
+            .collect();
+        let scene = aurl_scene::variation::varied(&loaded.scene, &draws, &microphones)?;
+        let params = aurl_sound::knobs::varied(&loaded.params, &draws)?;
+        let sound = if sound_on && (params.is_some() || draws.iter().any(Draw::moves_microphone)) {
+            let params = params.unwrap_or_else(|| loaded.params.clone());
+            Some(
+                SoundModel::new(&sound_scene(&scene), params, f64::from(SAMPLE_RATE))
+                    .map_err(|e| VaryError::Backend(Box::new(RapierError::from(e))))?,
+            )
+        } else {
+            None
+        };
+        self.varied = Some(Varied {
+            task: task.id,
+            scene,
+            sound,
+        });
+        Ok(())
+    }
+
     /// Counts as strikes the impacts on the bodies the task's sound file names (`strikes`).
     fn summarize(&self, episode: &Episode) -> Option<ContactSummary> {
         let loaded = self.scene.as_ref().map(|s| (s.task, &s.strikes));
@@ -379,10 +446,17 @@ impl RobotBackend for RapierBackend {
         let settle = self.config.settle_seconds;
         let physics = self.config.physics.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let varied = self.varied.take().filter(|v| v.task == task.id);
         let scene = self.load(task)?;
         // A fresh world, so that nothing of the last episode (warm starts, contact caches)
-        // reaches the next one: one seed, one episode.
-        scene.world = World::build(&scene.scene, &physics)?;
+        // reaches the next one: one seed, one episode; built from the variation's scene for
+        // this reset only, if `vary` gave one.
+        let (world, sound) = match varied {
+            Some(v) => (World::build(&v.scene, &physics)?, v.sound),
+            None => (World::build(&scene.scene, &physics)?, None),
+        };
+        scene.world = world;
+        scene.episode_sound = sound;
         let arm = scene.arm();
         let mut moves: Vec<(usize, f64)> = (0..6).map(|j| (arm[j].dof, task.home[j])).collect();
         for &(dof, amplitude) in scene.loose.slides.iter().chain(&scene.loose.hinges) {
@@ -442,7 +516,7 @@ impl RobotBackend for RapierBackend {
         let (log, timing) = run_episode(scene, trajectory, &clock)?;
         let mut contacts = scene.recorder.finish();
         let sound_seed: u64 = rng.random();
-        let audio = match &scene.sound {
+        let audio = match scene.episode_sound.as_ref().or(scene.sound.as_ref()) {
             Some(sound) => {
                 let samples = (spec.clip_seconds * f64::from(SAMPLE_RATE)).round() as usize;
                 Some(sound.render(&contacts, &log, samples, sound_seed)?.audio)

@@ -11,7 +11,7 @@ use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
 use aurl_gym::Assets;
 use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, run_episode};
-use aurl_gym::variation::{Draw, Draws, Quantity, Spread, Target, Variation, VaryError};
+use aurl_gym::variation::{Draw, Draws, Target, Variation, VaryError};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec, Tool,
     Trajectory, UR10_CB3,
@@ -295,9 +295,10 @@ impl LoadedScene {
         if draws.is_empty() {
             return Ok(());
         }
-        let (physics, sound): (Vec<&Draw>, Vec<&Draw>) = draws
+        let physics: Vec<&Draw> = draws
             .iter()
-            .partition(|d| matches!(d.target, Target::Physics(_)));
+            .filter(|d| matches!(d.target, Target::Physics(_)))
+            .collect();
         let microphones: Vec<&str> = self
             .params
             .task
@@ -314,45 +315,18 @@ impl LoadedScene {
                 &microphones,
             )?)
         };
-        let sound_draws: Vec<(&str, Spread, f64)> = sound
-            .iter()
-            .map(|d| (d.name.as_str(), d.spread, d.value))
-            .collect();
-        let params = if sound_draws.is_empty() {
-            None
-        } else {
+        let params = aurl_sound::knobs::varied(&self.params, draws)?;
+        let sound = if sound_on && (params.is_some() || draws.iter().any(Draw::moves_microphone)) {
             Some(
-                aurl_sound::knobs::varied(&self.params, &sound_draws).map_err(|e| {
-                    VaryError::Parameter {
-                        parameter: sound_draws
-                            .iter()
-                            .map(|d| d.0)
-                            .collect::<Vec<_>>()
-                            .join(", "),
-                        why: format!(
-                            "{e} (and the physical parameters {})",
-                            aurl_gym::variation::PHYSICS_PARAMETERS.join(", ")
-                        ),
-                    }
-                })?,
-            )
-        };
-        let moved = physics.iter().any(|d| {
-            matches!(
-                d.target,
-                Target::Physics(Quantity::MicrophonePosition { .. })
-            )
-        });
-        let sound = match (sound_on, &params) {
-            (true, _) if params.is_some() || moved => Some(
                 SoundModel::new(
                     &scene::sound_scene(&model),
                     params.unwrap_or_else(|| self.params.clone()),
                     f64::from(SAMPLE_RATE),
                 )
                 .map_err(|e| VaryError::Backend(Box::new(SimError::Sound(e))))?,
-            ),
-            _ => None,
+            )
+        } else {
+            None
         };
         let default_model = std::mem::replace(&mut self.model, model.clone());
         self.data.swap_model(model);

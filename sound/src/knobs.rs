@@ -14,7 +14,7 @@
 use crate::SoundError;
 use crate::overrides::SoundOverride;
 use crate::params::{SoundParams, StructureKind};
-use aurl_gym::variation::Spread;
+use aurl_gym::variation::{Draw, PHYSICS_PARAMETERS, Target, VaryError};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use std::path::Path;
@@ -209,21 +209,40 @@ pub fn override_for(
     SoundOverride::from_value(path, doc)
 }
 
-/// `params` with each of `draws` (a sound parameter's name, how its draw changes the
-/// default, the draw) applied to the parameter's value in `params`: one episode's draws of a
-/// domain randomisation. A name this task does not have is refused, listing those it has.
-pub fn varied(
-    params: &SoundParams,
-    draws: &[(&str, Spread, f64)],
-) -> Result<SoundParams, SoundError> {
-    let names: Vec<String> = draws.iter().map(|(name, ..)| name.to_string()).collect();
-    let knobs = chosen(params, Some(&names))?;
+/// `params` with the sound parameters among `draws` (one episode's draws of a domain
+/// randomisation) applied to their values in `params`; `None` where none of them is a sound
+/// parameter. A name this task does not have is refused, listing those it has and the
+/// physical ones.
+pub fn varied(params: &SoundParams, draws: &[Draw]) -> Result<Option<SoundParams>, VaryError> {
+    let sound: Vec<&Draw> = draws
+        .iter()
+        .filter(|d| matches!(d.target, Target::Sound(_)))
+        .collect();
+    if sound.is_empty() {
+        return Ok(None);
+    }
+    let refused = |e: SoundError| VaryError::Parameter {
+        parameter: sound
+            .iter()
+            .map(|d| d.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        why: format!(
+            "{e} (and the physical parameters {})",
+            PHYSICS_PARAMETERS.join(", ")
+        ),
+    };
+    let names: Vec<String> = sound.iter().map(|d| d.name.clone()).collect();
+    let knobs = chosen(params, Some(&names)).map_err(refused)?;
     let values: Vec<f64> = knobs
         .iter()
-        .zip(draws)
-        .map(|(knob, (_, spread, draw))| spread.apply(knob.default, *draw))
+        .zip(&sound)
+        .map(|(knob, d)| d.spread.apply(knob.default, d.value))
         .collect();
-    override_for(params, &knobs, &values, Path::new("--randomize"))?.apply(params)
+    override_for(params, &knobs, &values, Path::new("--randomize"))
+        .and_then(|o| o.apply(params))
+        .map(Some)
+        .map_err(refused)
 }
 
 #[cfg(test)]

@@ -45,7 +45,7 @@ pub struct CollectArgs {
     /// Draw these parameters afresh for every episode (domain randomisation): a TOML file of
     /// masses, frictions, contact softness and rebound, joint stiffness and damping,
     /// microphone positions and sound parameters ("Sim to real" in the README). Each row
-    /// records its draws. MuJoCo only.
+    /// records its draws. Simulators only.
     #[arg(long)]
     randomize: Option<PathBuf>,
     #[command(flatten)]

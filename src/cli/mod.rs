@@ -54,7 +54,7 @@ pub struct EpisodeArgs {
     #[arg(long, value_enum, default_value_t = Engine::Sim)]
     pub backend: Engine,
     /// Draw the parameters this randomisation file names, as `aurl collect --randomize` draws
-    /// them for an episode of this seed: with a row's seed, that episode again (MuJoCo only).
+    /// them for an episode of this seed: with a row's seed, that episode again.
     #[arg(long)]
     pub randomize: Option<PathBuf>,
 }
