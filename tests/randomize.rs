@@ -210,38 +210,46 @@ fn a_moved_microphone_is_at_its_new_place() {
     assert!((shift - 0.02).abs() < 1e-9, "moved {shift} m, not 0.02");
 }
 
-/// The first strike of the ball on the board meets a heavier ball: the effective mass the
-/// impact records (the ball, with the rope behind it) rises by most of the ball's factor.
-#[test]
-fn the_impact_meets_the_drawn_mass() {
+/// The effective mass (kg) that the first strike of the ball on the vertical board meets, on
+/// `engine`, at the defaults and with the ball twice as heavy (`aurl sim --task
+/// striking-vertical --random --seed 0`: one strike).
+fn first_strike_masses<B: RobotBackend>(engine: impl Fn() -> B) -> (f64, f64)
+where
+    B::Error: std::fmt::Debug,
+{
     let spec = TaskId::StrikingVertical.spec();
-    // `aurl sim --task striking-vertical --random --seed 0`: one strike.
     let action =
         spec.sample_action(&mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0));
     let t = aurl_gym::trajectory(&spec, &action).unwrap();
+    let strikes = aurl_sound::StrikeBodies::of(&aurl_gym::Assets::Embedded, spec.id).unwrap();
     let first_strike_mass = |variation: Option<&Variation>| {
-        let mut sim = backend();
+        let mut sim = engine();
         if let Some(v) = variation {
             sim.vary(&spec, v, &v.draw(0)).unwrap();
         }
         sim.reset(&spec, 2).unwrap();
-        let episode = sim.execute(&t).unwrap();
-        let contacts = episode.contacts.unwrap();
-        let strikes = sim.strikes().unwrap().clone();
-        let first = contacts
+        let contacts = sim.execute(&t).unwrap().contacts.unwrap();
+        contacts
             .strikes(|name| strikes.contains(name))
             .next()
-            .expect("the ball strikes the board");
-        first.effective_mass
+            .expect("the ball strikes the board")
+            .effective_mass
     };
     let plain = first_strike_mass(None);
     let heavy = first_strike_mass(Some(&fixed("mass:ball", "scale", 2.0)));
-    let ratio = heavy / plain;
     eprintln!("first strike's effective mass: {plain:.5} kg, {heavy:.5} kg with the ball x2");
     assert!(
-        (1.8..=2.0).contains(&ratio),
-        "effective mass {plain} kg -> {heavy} kg (x{ratio:.3}) for a ball twice as heavy"
+        (1.8..=2.0).contains(&(heavy / plain)),
+        "effective mass {plain} kg -> {heavy} kg for a ball twice as heavy"
     );
+    (plain, heavy)
+}
+
+/// The first strike of the ball on the board meets a heavier ball: the effective mass the
+/// impact records (the ball, with the rope behind it) rises by most of the ball's factor.
+#[test]
+fn the_impact_meets_the_drawn_mass() {
+    first_strike_masses(backend);
 }
 
 /// `backend` shared between collections, so that one backend runs a randomised collection and
@@ -578,30 +586,5 @@ fn rapier_varies_for_one_episode_and_comes_back() {
         "the draws changed the sound"
     );
 
-    let spec = TaskId::StrikingVertical.spec();
-    let action =
-        spec.sample_action(&mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0));
-    let t = aurl_gym::trajectory(&spec, &action).unwrap();
-    let first_strike_mass = |variation: Option<&Variation>| {
-        let mut sim = rapier();
-        if let Some(v) = variation {
-            sim.vary(&spec, v, &v.draw(0)).unwrap();
-        }
-        sim.reset(&spec, 2).unwrap();
-        let contacts = sim.execute(&t).unwrap().contacts.unwrap();
-        let strikes = aurl_sound::StrikeBodies::of(&aurl_gym::Assets::Embedded, spec.id).unwrap();
-        contacts
-            .strikes(|name| strikes.contains(name))
-            .next()
-            .expect("the ball strikes the board")
-            .effective_mass
-    };
-    let (plain, heavy) = (
-        first_strike_mass(None),
-        first_strike_mass(Some(&fixed("mass:ball", "scale", 2.0))),
-    );
-    eprintln!(
-        "rapier: first strike's effective mass {plain:.5} kg, {heavy:.5} kg with the ball x2"
-    );
-    assert!((1.8..=2.0).contains(&(heavy / plain)), "{plain} -> {heavy}");
+    first_strike_masses(rapier);
 }

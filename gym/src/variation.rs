@@ -278,17 +278,21 @@ impl Variation {
     }
 
     /// `draws` (this variation's) with their targets and spreads, for a backend to apply.
-    pub fn resolve(&self, draws: &Draws) -> Result<Vec<Draw>, String> {
+    pub fn resolve(&self, draws: &Draws) -> Result<Vec<Draw>, VaryError> {
         draws
             .iter()
             .map(|(name, &value)| {
+                let refused = |why: String| VaryError::Parameter {
+                    parameter: name.clone(),
+                    why,
+                };
                 let spread = *self
                     .randomize
                     .get(name)
-                    .ok_or_else(|| format!("{name:?} is not one of the variation's parameters"))?;
+                    .ok_or_else(|| refused("is not one of the variation's parameters".into()))?;
                 Ok(Draw {
                     name: name.clone(),
-                    target: Target::parse(name)?,
+                    target: Target::parse(name).map_err(refused)?,
                     spread,
                     value,
                 })

@@ -6,7 +6,7 @@ use crate::RapierError;
 use crate::contacts::ContactRecorder;
 use crate::world::{JointDofs, World, position_and_rows};
 use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, run_episode};
-use aurl_gym::variation::{Draw, Draws, Variation, VaryError};
+use aurl_gym::variation::{Draws, Variation, VaryError};
 use aurl_gym::{
     Assets, ContactSummary, Episode, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec,
     Tool, Trajectory, UR10_CB3,
@@ -393,12 +393,7 @@ impl RobotBackend for RapierBackend {
         variation: &Variation,
         draws: &Draws,
     ) -> Result<(), VaryError> {
-        let draws = variation
-            .resolve(draws)
-            .map_err(|why| VaryError::Parameter {
-                parameter: "draws".into(),
-                why,
-            })?;
+        let draws = variation.resolve(draws)?;
         self.varied = None;
         if draws.is_empty() {
             return Ok(());
@@ -407,21 +402,15 @@ impl RobotBackend for RapierBackend {
         let loaded = self
             .load(task)
             .map_err(|e| VaryError::Backend(Box::new(e)))?;
-        let microphones: Vec<&str> = loaded
-            .params
-            .task
-            .microphones
-            .iter()
-            .map(|m| m.site.as_str())
-            .collect();
+        let microphones = loaded.params.microphone_sites();
         let scene = aurl_scene::variation::varied(&loaded.scene, &draws, &microphones)?;
-        let params = aurl_sound::knobs::varied(&loaded.params, &draws)?;
-        let sound = if sound_on && (params.is_some() || draws.iter().any(Draw::moves_microphone)) {
-            let params = params.unwrap_or_else(|| loaded.params.clone());
-            Some(
-                SoundModel::new(&sound_scene(&scene), params, f64::from(SAMPLE_RATE))
-                    .map_err(|e| VaryError::Backend(Box::new(RapierError::from(e))))?,
-            )
+        let sound = if sound_on {
+            aurl_sound::knobs::varied_model(
+                &loaded.params,
+                &draws,
+                || sound_scene(&scene),
+                f64::from(SAMPLE_RATE),
+            )?
         } else {
             None
         };

@@ -299,13 +299,7 @@ impl LoadedScene {
             .iter()
             .filter(|d| matches!(d.target, Target::Physics(_)))
             .collect();
-        let microphones: Vec<&str> = self
-            .params
-            .task
-            .microphones
-            .iter()
-            .map(|m| m.site.as_str())
-            .collect();
+        let microphones = self.params.microphone_sites();
         let model = if physics.is_empty() {
             self.model.clone()
         } else {
@@ -315,16 +309,13 @@ impl LoadedScene {
                 &microphones,
             )?)
         };
-        let params = aurl_sound::knobs::varied(&self.params, draws)?;
-        let sound = if sound_on && (params.is_some() || draws.iter().any(Draw::moves_microphone)) {
-            Some(
-                SoundModel::new(
-                    &scene::sound_scene(&model),
-                    params.unwrap_or_else(|| self.params.clone()),
-                    f64::from(SAMPLE_RATE),
-                )
-                .map_err(|e| VaryError::Backend(Box::new(SimError::Sound(e))))?,
-            )
+        let sound = if sound_on {
+            aurl_sound::knobs::varied_model(
+                &self.params,
+                draws,
+                || scene::sound_scene(&model),
+                f64::from(SAMPLE_RATE),
+            )?
         } else {
             None
         };
@@ -497,12 +488,7 @@ impl RobotBackend for SimBackend {
         variation: &Variation,
         draws: &Draws,
     ) -> Result<(), VaryError> {
-        let draws = variation
-            .resolve(draws)
-            .map_err(|why| VaryError::Parameter {
-                parameter: "draws".into(),
-                why,
-            })?;
+        let draws = variation.resolve(draws)?;
         let sound_on = self.config.sound;
         let scene = self
             .load(task)

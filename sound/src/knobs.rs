@@ -245,6 +245,24 @@ pub fn varied(params: &SoundParams, draws: &[Draw]) -> Result<Option<SoundParams
         .map_err(refused)
 }
 
+/// The sound model of one episode's draws where they need one of their own (sound parameters
+/// drawn, or a microphone moved: `scene` describes the varied scene), else `None`.
+pub fn varied_model(
+    params: &SoundParams,
+    draws: &[Draw],
+    scene: impl FnOnce() -> crate::SoundScene,
+    sample_rate: f64,
+) -> Result<Option<crate::SoundModel>, VaryError> {
+    let drawn = varied(params, draws)?;
+    if drawn.is_none() && !draws.iter().any(Draw::moves_microphone) {
+        return Ok(None);
+    }
+    let params = drawn.unwrap_or_else(|| params.clone());
+    crate::SoundModel::new(&scene(), params, sample_rate)
+        .map(Some)
+        .map_err(|e| VaryError::Backend(Box::new(e)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -259,5 +259,16 @@ pub struct SoundParams {
     pub task: TaskSound,
 }
 
+impl SoundParams {
+    /// The task's microphones' sites, in channel order.
+    pub fn microphone_sites(&self) -> Vec<&str> {
+        self.task
+            .microphones
+            .iter()
+            .map(|m| m.site.as_str())
+            .collect()
+    }
+}
+
 /// Whether `name` matches a body pattern (an exact name, or a prefix ending in `*`).
 pub use aurl_gym::variation::matches;
