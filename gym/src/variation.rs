@@ -5,16 +5,17 @@
 //! The draws are a function of the episode's seed alone (their own ChaCha stream of it,
 //! [`VARIATION_STREAM`], so that they never disturb the numbers the episode itself draws), so
 //! that an episode is replayed by its seed and the file, and `aurl dataset verify` checks each
-//! row's draws by drawing them again. What a parameter's name means is the backend's to apply
-//! ([`crate::RobotBackend::vary`]); this module only parses the names, so that a typo is an error
-//! before any episode runs.
+//! row's draws by drawing them again. What a parameter's name means is stated here
+//! ([`Quantity`]); each engine applies it to what it builds from ([`crate::RobotBackend::vary`])
+//! with [`Draw`]'s matching and checks, so that every engine refuses the same mistakes in the
+//! same words, before any episode runs.
 //!
 //! The file is TOML, one table of parameters:
 //!
 //! ```toml
 //! [randomize]
 //! "mass:rattle_bead*" = { scale = [0.8, 1.25] }   # a factor, drawn log-uniformly
-//! "mic-x:mic_rattle" = { offset = [-0.003, 0.003] } # added, drawn uniformly (m)
+//! "mic-y:mic_rattle" = { offset = [-0.003, 0.003] } # added, drawn uniformly (m)
 //! ```
 //!
 //! A `scale` multiplies the default by a factor drawn log-uniformly between its bounds (a ratio
