@@ -343,7 +343,6 @@ where
         let mut backend = make_backend(point).map_err(CalibrateError::Backend)?;
         score(&mut backend, &target, plan.seed)
     };
-    let before = run(&start)?;
     let mut scores: Vec<Score> = Vec::new();
     let mut new = 0;
     let minimum = nelder_mead::minimise(&start, FIRST_STEP, plan.budget, |point, index| {
@@ -398,7 +397,9 @@ where
     Ok(Calibration {
         plan: plan.clone(),
         objective: OBJECTIVE.into(),
-        before,
+        // The simplex's first candidate is the start itself: the gap before, scored once (and
+        // on a resume read from the log with the rest).
+        before: scores[0].clone(),
         best: minimum.point,
         after: scores[best_index].clone(),
         evaluated: minimum.values.len(),
