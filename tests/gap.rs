@@ -43,6 +43,16 @@ fn two_engines_datasets_compare_into_files_and_a_page_that_opens() {
     assert_eq!(clips.lines().count(), 1 + 4 + 4);
     let pairs = std::fs::read_to_string(out.join("pairs.csv")).unwrap();
     assert_eq!(pairs.lines().count(), 1 + 8);
+    // One worker or two, the figures are the same to the bit: sums run in one order.
+    let alone = scratch("gap", "engines-one-job");
+    succeed(&["gap", arg(&a), arg(&b), "--out", arg(&alone), "--jobs", "1"]);
+    for file in ["gap.json", "clips.csv", "pairs.csv"] {
+        assert!(
+            std::fs::read(out.join(file)).unwrap() == std::fs::read(alone.join(file)).unwrap(),
+            "{file} differs between one worker and two"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&alone);
 
     let page = out.join("index.html");
     let referenced = browser::assert_references_exist(&page);

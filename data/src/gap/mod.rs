@@ -251,14 +251,16 @@ pub struct PairFigures {
 }
 
 impl PairFigures {
+    /// The figures of clip `a` against clip `b` of `pair`, given their spectral distances
+    /// (`[log-mel L1, multi-scale]`, made for all of the pair's clips at once).
     fn of(
         pair: &ActionPair,
         (a, fa): (&Audio, &ClipFigures),
         (b, fb): (&Audio, &ClipFigures),
+        [log_mel_l1_db, multiscale_spectral]: [f64; 2],
         spec: &TaskSpec,
         scales: [Option<RepeatStats>; 2],
     ) -> Result<Self, GapError> {
-        let (a_shaped, b_shaped) = same_length(a, b);
         let envelope_dtw = audio_distance(a, b, spec)?;
         let (mut errors, mut log_ratios, mut modes_a) = (Vec::new(), Vec::new(), 0);
         for (ma, mb) in fa.modes.iter().zip(&fb.modes) {
@@ -287,8 +289,8 @@ impl PairFigures {
             action_a: pair.action_a,
             action_b: pair.action_b,
             action_distance: pair.distance,
-            log_mel_l1_db: spectral::log_mel_l1_db(a, b, spec)?,
-            multiscale_spectral: spectral::multiscale_distance(&a_shaped, &b_shaped)?,
+            log_mel_l1_db,
+            multiscale_spectral,
             envelope_dtw,
             envelope_dtw_on_a: scales[0].map(|s| s.normalise(envelope_dtw)),
             envelope_dtw_on_b: scales[1].map(|s| s.normalise(envelope_dtw)),
@@ -316,7 +318,12 @@ impl PairFigures {
 /// Both clips padded with silence to the longer's length (they are at one rate already).
 pub fn same_length(a: &Audio, b: &Audio) -> (Audio, Audio) {
     let len = a.len().max(b.len());
-    let pad = |x: &Audio| Audio {
+    (padded_to(a, len), padded_to(b, len))
+}
+
+/// `x` padded with silence to `len` samples (or cut to them).
+fn padded_to(x: &Audio, len: usize) -> Audio {
+    Audio {
         sample_rate: x.sample_rate,
         channel_names: x.channel_names.clone(),
         channels: x
@@ -328,8 +335,7 @@ pub fn same_length(a: &Audio, b: &Audio) -> (Audio, Audio) {
                 c
             })
             .collect(),
-    };
-    (pad(a), pad(b))
+    }
 }
 
 /// What one side is, and how its own clips vary.
@@ -462,13 +468,41 @@ pub fn compare(
             };
             let clips_of_a = read_all(&side_a, pair.action_a)?;
             let clips_of_b = read_all(&side_b, pair.action_b)?;
+            // Each clip's spectrograms and features once, for all of its pairs; the clips of
+            // one side share a length, so one padding fits every pair.
+            let len = clips_of_a
+                .iter()
+                .chain(&clips_of_b)
+                .map(|(c, _)| c.len())
+                .max()
+                .unwrap_or(0);
+            let shaped = |clips: &[(Audio, usize)]| -> Vec<Audio> {
+                clips.iter().map(|(c, _)| padded_to(c, len)).collect()
+            };
+            let (shaped_a, shaped_b) = (shaped(&clips_of_a), shaped(&clips_of_b));
+            let multiscale = spectral::multiscale_distances(
+                &shaped_a.iter().collect::<Vec<_>>(),
+                &shaped_b.iter().collect::<Vec<_>>(),
+            )?;
+            let mel = |clips: &[(Audio, usize)]| -> Result<Vec<Vec<f64>>, GapError> {
+                clips
+                    .iter()
+                    .map(|(c, _)| Ok(spectral::log_mel(c, &spec)?))
+                    .collect()
+            };
+            let (mel_a, mel_b) = (mel(&clips_of_a)?, mel(&clips_of_b)?);
             let mut figures = Vec::new();
-            for (audio_a, ea) in &clips_of_a {
-                for (audio_b, eb) in &clips_of_b {
+            for (i, (audio_a, ea)) in clips_of_a.iter().enumerate() {
+                for (j, (audio_b, eb)) in clips_of_b.iter().enumerate() {
+                    let spectral = [
+                        spectral::log_mel_l1_db_between(&mel_a[i], &mel_b[j])?,
+                        multiscale[i][j],
+                    ];
                     figures.push(PairFigures::of(
                         pair,
                         (audio_a, &clips_a[by_episode_a[ea]]),
                         (audio_b, &clips_b[by_episode_b[eb]]),
+                        spectral,
                         &spec,
                         [repeats_a, repeats_b],
                     )?);
@@ -508,7 +542,10 @@ fn side_clips(
     tick: &(dyn Fn() + Sync),
 ) -> Result<(Vec<ClipFigures>, Option<RepeatStats>), GapError> {
     let actions: Vec<&Vec<Record>> = side.actions.values().collect();
-    let found: Mutex<(Vec<ClipFigures>, Vec<f64>)> = Mutex::new((Vec::new(), Vec::new()));
+    // The repeats' distances by the action's first episode, so that their sums run in one
+    // order whichever worker finishes first (the scale is then the same to the bit).
+    type Found = (Vec<ClipFigures>, Vec<(usize, Vec<f64>)>);
+    let found: Mutex<Found> = Mutex::new((Vec::new(), Vec::new()));
     for_each_parallel(
         vec![(); jobs],
         &actions,
@@ -528,15 +565,18 @@ fn side_clips(
                     distances.push(audio_distance(x, y, &side.spec)?);
                 }
             }
+            let first = records.first().map_or(0, |r| r.episode);
             let mut found = found.lock().expect("no worker panics holding it");
             found.0.extend(figures);
-            found.1.extend(distances);
+            found.1.push((first, distances));
             Ok::<(), GapError>(())
         },
         tick,
     )?;
-    let (mut clips, distances) = found.into_inner().expect("workers are done");
+    let (mut clips, mut by_action) = found.into_inner().expect("workers are done");
     clips.sort_by_key(|c| c.episode);
+    by_action.sort_by_key(|(first, _)| *first);
+    let distances: Vec<f64> = by_action.into_iter().flat_map(|(_, d)| d).collect();
     Ok((clips, RepeatStats::from_distances(&distances).ok()))
 }
 

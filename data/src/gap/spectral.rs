@@ -66,42 +66,77 @@ pub fn rms_dbfs(audio: &Audio) -> Vec<f64> {
 /// of their logarithms (nepers, floored at [`LOG_FLOOR`] of a full-scale sine's magnitude).
 /// The first term weighs the loud parts, the second the quiet ones.
 pub fn multiscale_distance(a: &Audio, b: &Audio) -> Result<f64, FeatureError> {
-    same_shape(a, b)?;
-    let mut total = 0.0;
+    Ok(multiscale_distances(&[a], &[b])?[0][0])
+}
+
+/// A clip's magnitude spectrogram at one scale and microphone, with its floored logarithm.
+struct Spectra {
+    magnitude: Vec<f64>,
+    log: Vec<f64>,
+}
+
+impl Spectra {
+    fn of(stft: &Stft, signal: &[f32], floor: f64) -> Self {
+        let mut magnitude = Vec::new();
+        stft.for_each_frame(signal, |_, bins| magnitude.extend_from_slice(bins));
+        let log = magnitude.iter().map(|m| m.max(floor).ln()).collect();
+        Spectra { magnitude, log }
+    }
+}
+
+/// [`multiscale_distance`] of every clip of `a` against every clip of `b` (all of one rate,
+/// channel count and length), `[i][j]` for `a[i]` against `b[j]`: each clip's spectrograms
+/// made once rather than once a pair, with the same sums in the same order.
+pub fn multiscale_distances(a: &[&Audio], b: &[&Audio]) -> Result<Vec<Vec<f64>>, FeatureError> {
+    let Some(first) = a.first() else {
+        return Ok(Vec::new());
+    };
+    for clip in a.iter().chain(b) {
+        same_shape(first, clip)?;
+    }
+    let mut total = vec![vec![0.0; b.len()]; a.len()];
     let mut terms = 0usize;
     for n_fft in SCALES {
         let stft = magnitude_stft(n_fft);
         // A full-scale sine's peak magnitude with this window is n_fft / 4.
         let floor = LOG_FLOOR * n_fft as f64 / 4.0;
-        for (x, y) in a.channels.iter().zip(&b.channels) {
-            if !stft.accepts(x.len()) {
+        for channel in 0..first.channels.len() {
+            if !stft.accepts(first.channels[channel].len()) {
                 continue;
             }
-            let mut spectra_a = Vec::new();
-            stft.for_each_frame(x, |_, bins| spectra_a.extend_from_slice(bins));
-            let (mut difference, mut sum, mut log_difference) = (0.0, 0.0, 0.0);
-            let mut i = 0;
-            stft.for_each_frame(y, |_, bins| {
-                for &m in bins {
-                    let n = spectra_a[i];
-                    difference += (n - m).abs();
-                    sum += n + m;
-                    log_difference += (n.max(floor).ln() - m.max(floor).ln()).abs();
-                    i += 1;
+            let spectra = |clips: &[&Audio]| -> Vec<Spectra> {
+                clips
+                    .iter()
+                    .map(|c| Spectra::of(&stft, &c.channels[channel], floor))
+                    .collect()
+            };
+            let (of_a, of_b) = (spectra(a), spectra(b));
+            for (x, row) in of_a.iter().zip(&mut total) {
+                for (y, cell) in of_b.iter().zip(row.iter_mut()) {
+                    let (mut difference, mut sum, mut log_difference) = (0.0, 0.0, 0.0);
+                    for i in 0..x.magnitude.len() {
+                        let (n, m) = (x.magnitude[i], y.magnitude[i]);
+                        difference += (n - m).abs();
+                        sum += n + m;
+                        log_difference += (x.log[i] - y.log[i]).abs();
+                    }
+                    let relative = if sum > 0.0 { difference / sum } else { 0.0 };
+                    *cell += relative + log_difference / x.magnitude.len() as f64;
                 }
-            });
-            let relative = if sum > 0.0 { difference / sum } else { 0.0 };
-            total += relative + log_difference / spectra_a.len() as f64;
+            }
             terms += 1;
         }
     }
     if terms == 0 {
         return Err(FeatureError::Input(format!(
             "clips of {} samples are too short for a spectral distance",
-            a.len()
+            first.len()
         )));
     }
-    Ok(total / terms as f64)
+    for cell in total.iter_mut().flatten() {
+        *cell /= terms as f64;
+    }
+    Ok(total)
 }
 
 /// The mean absolute difference between two clips' features in the paper's preset, in dB
@@ -109,23 +144,29 @@ pub fn multiscale_distance(a: &Audio, b: &Audio) -> Result<f64, FeatureError> {
 /// encoder. The clips may be of different rates; each is clipped or padded and resampled as
 /// the preset says.
 pub fn log_mel_l1_db(a: &Audio, b: &Audio, spec: &TaskSpec) -> Result<f64, FeatureError> {
-    let preset = Preset::paper();
-    let fa = Extractor::new(&preset, spec, a.sample_rate).extract(a)?;
-    let fb = Extractor::new(&preset, spec, b.sample_rate).extract(b)?;
-    if fa.len() != fb.len() {
+    log_mel_l1_db_between(&log_mel(a, spec)?, &log_mel(b, spec)?)
+}
+
+/// A clip's features in the paper's preset, in dB (each mel band's power floored at
+/// [`MEL_FLOOR`]), for [`log_mel_l1_db_between`].
+pub fn log_mel(audio: &Audio, spec: &TaskSpec) -> Result<Vec<f64>, FeatureError> {
+    let features = Extractor::new(&Preset::paper(), spec, audio.sample_rate).extract(audio)?;
+    Ok(features
+        .iter()
+        .map(|&v| 10.0 * f64::from(v).max(MEL_FLOOR).log10())
+        .collect())
+}
+
+/// [`log_mel_l1_db`] of two clips' [`log_mel`] features.
+pub fn log_mel_l1_db_between(a: &[f64], b: &[f64]) -> Result<f64, FeatureError> {
+    if a.len() != b.len() {
         return Err(FeatureError::Input(format!(
             "features of {} and {} values",
-            fa.len(),
-            fb.len()
+            a.len(),
+            b.len()
         )));
     }
-    let db = |v: f32| 10.0 * f64::from(v).max(MEL_FLOOR).log10();
-    Ok(fa
-        .iter()
-        .zip(&fb)
-        .map(|(&x, &y)| (db(x) - db(y)).abs())
-        .sum::<f64>()
-        / fa.len() as f64)
+    Ok(a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>() / a.len() as f64)
 }
 
 fn same_shape(a: &Audio, b: &Audio) -> Result<(), FeatureError> {
@@ -190,6 +231,26 @@ mod tests {
         // Symmetric.
         let back = multiscale_distance(&tone(3000.0, 0.5, 2), &a).unwrap();
         assert!((far - back).abs() < 1e-9 * far);
+    }
+
+    /// The distances of several clips against several, made together, are each pair's own to
+    /// the bit: nothing of one pair's sums leaks into another's.
+    #[test]
+    fn distances_made_together_are_each_pair_s_own() {
+        let clips: Vec<Audio> = [(440.0, 0.5), (880.0, 0.25), (660.0, 0.1)]
+            .iter()
+            .map(|&(f, a)| tone(f, a, 2))
+            .collect();
+        let refs: Vec<&Audio> = clips.iter().collect();
+        let together = multiscale_distances(&refs[..2], &refs).unwrap();
+        for (i, row) in together.iter().enumerate() {
+            for (j, d) in row.iter().enumerate() {
+                let alone = multiscale_distances(&[refs[i]], &[refs[j]]).unwrap()[0][0];
+                assert_eq!(d.to_bits(), alone.to_bits(), "clip {i} against {j}");
+            }
+        }
+        assert_eq!(together[1][1], 0.0);
+        assert!(together[0][2] > 0.0);
     }
 
     #[test]
