@@ -23,23 +23,40 @@ use aurl_learn::similarity::{RepeatStats, audio_distance};
 use aurl_sim::{SimBackend, SimConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
 
-fn record(spec: &TaskSpec, action: &[f64], seed: u64, latency: Option<f64>) -> Audio {
-    let mut config = SimConfig {
-        keep_contact_samples: false,
-        assets: std::env::var_os("AURL_ASSETS").map_or(Assets::Embedded, |d| Assets::Dir(d.into())),
-        ..SimConfig::default()
-    };
-    if let Some(l) = latency {
-        config.start_latency = (l, l);
+/// One simulator per start latency (`None`: the shipped range), each loading a task's scene
+/// once rather than once an episode.
+#[derive(Default)]
+struct Backends(HashMap<Option<u64>, SimBackend>);
+
+impl Backends {
+    fn record(
+        &mut self,
+        spec: &TaskSpec,
+        action: &[f64],
+        seed: u64,
+        latency: Option<f64>,
+    ) -> Audio {
+        let backend = self.0.entry(latency.map(f64::to_bits)).or_insert_with(|| {
+            let mut config = SimConfig {
+                keep_contact_samples: false,
+                assets: std::env::var_os("AURL_ASSETS")
+                    .map_or(Assets::Embedded, |d| Assets::Dir(d.into())),
+                ..SimConfig::default()
+            };
+            if let Some(l) = latency {
+                config.start_latency = (l, l);
+            }
+            SimBackend::new(config)
+        });
+        backend.reset(spec, seed).expect("reset");
+        backend
+            .execute(&trajectory(spec, action).expect("a valid action"))
+            .expect("execute")
+            .audio
+            .expect("sound")
     }
-    let mut backend = SimBackend::new(config);
-    backend.reset(spec, seed).expect("reset");
-    backend
-        .execute(&trajectory(spec, action).expect("a valid action"))
-        .expect("execute")
-        .audio
-        .expect("sound")
 }
 
 /// The repeats' scale and the mean of the random pairs on it.
@@ -74,6 +91,7 @@ fn main() {
         tasks
     };
     let (lo, hi) = START_LATENCY_S;
+    let mut backends = Backends::default();
     for task in tasks {
         let spec = task.spec();
         let mut rng = ChaCha8Rng::seed_from_u64(3000 + task as u64);
@@ -97,7 +115,7 @@ fn main() {
                     (0..repeats)
                         .map(|r| {
                             let (s, l) = recipe(r);
-                            record(&spec, action, s, l)
+                            backends.record(&spec, action, s, l)
                         })
                         .collect()
                 })

@@ -184,6 +184,12 @@ fn each_draw_acts_where_it_says_and_the_defaults_come_back() {
     }
     let v = fixed("mic-y:mic_board_left", "offset", 0.01);
     sim.vary(&spec, &v, &v.draw(0)).unwrap();
+    // In force from the next reset, not before it.
+    assert_eq!(
+        sim.model().unwrap().site_pos()[site(sim.model().unwrap())][1],
+        default.site_pos()[site(&default)][1]
+    );
+    sim.reset(&spec, 1).unwrap();
     let (s0, s1) = (site(&default), site(sim.model().unwrap()));
     assert_eq!(
         sim.model().unwrap().site_pos()[s1][1],
@@ -350,6 +356,28 @@ fn a_randomised_collection_records_its_draws_and_leaves_the_defaults_as_they_wer
     );
 }
 
+/// `aurl collect` of 2 swatting actions, once each, at seed 3, into `out`, drawing what
+/// `variation` names, with `extra` words.
+fn collect_swatting(out: &Path, variation: &Path, extra: &[&str]) -> std::process::Output {
+    let mut words = vec![
+        "collect",
+        "--task",
+        "swatting",
+        "--actions",
+        "2",
+        "--repeats",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        arg(out),
+        "--randomize",
+        arg(variation),
+    ];
+    words.extend(extra);
+    aurl(words)
+}
+
 #[test]
 fn the_command_line_draws_replays_and_refuses_by_name() {
     let dir = scratch("randomize", "cli");
@@ -359,28 +387,13 @@ fn the_command_line_draws_replays_and_refuses_by_name() {
     let other = dir.join("other.toml");
     std::fs::write(&other, "[randomize]\ngain = { scale = [0.5, 2.0] }\n").unwrap();
     let data = dir.join("data");
-    let collect = |with: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "collect",
-            "--task",
-            "swatting",
-            "--actions",
-            "2",
-            "--repeats",
-            "1",
-            "--seed",
-            "3",
-            "--out",
-            arg(&data),
-            "--randomize",
-            arg(with),
-        ];
-        args.extend(extra);
-        aurl(args)
-    };
-    assert!(collect(&file, &[]).status.success());
+    assert!(collect_swatting(&data, &file, &[]).status.success());
     succeed(&["dataset", "verify", arg(&data)]);
-    assert_fails_naming(&collect(&other, &[]), "another file", &["variation"]);
+    assert_fails_naming(
+        &collect_swatting(&data, &other, &[]),
+        "another file",
+        &["variation"],
+    );
 
     // A row is replayed from its seed and the file: the same WAV.
     let rows = manifest(&data);
@@ -416,23 +429,8 @@ fn the_command_line_draws_replays_and_refuses_by_name() {
         .iter()
         .map(|k| {
             let out = dir.join(format!("shard{}", &k[..1]));
-            succeed(&[
-                "collect",
-                "--task",
-                "swatting",
-                "--actions",
-                "2",
-                "--repeats",
-                "1",
-                "--seed",
-                "3",
-                "--shard",
-                k,
-                "--out",
-                arg(&out),
-                "--randomize",
-                arg(&file),
-            ]);
+            let o = collect_swatting(&out, &file, &["--shard", k]);
+            assert!(o.status.success(), "{}", cli::text(&o));
             out
         })
         .collect();
@@ -460,17 +458,7 @@ fn the_command_line_draws_replays_and_refuses_by_name() {
     )
     .unwrap();
     let fresh = dir.join("fresh");
-    let o = aurl([
-        "collect",
-        "--task",
-        "swatting",
-        "--actions",
-        "1",
-        "--out",
-        arg(&fresh),
-        "--randomize",
-        arg(&bad),
-    ]);
+    let o = collect_swatting(&fresh, &bad, &[]);
     assert_fails_naming(
         &o,
         "a body the scene lacks",
@@ -486,25 +474,11 @@ fn the_command_line_draws_replays_and_refuses_by_name() {
     );
     // rapier draws the same parameters from the same seeds.
     let rapier = dir.join("rapier");
-    succeed(&[
-        "collect",
-        "--task",
-        "swatting",
-        "--actions",
-        "1",
-        "--repeats",
-        "1",
-        "--seed",
-        "3",
-        "--out",
-        arg(&rapier),
-        "--backend",
-        "rapier",
-        "--randomize",
-        arg(&file),
-    ]);
+    let o = collect_swatting(&rapier, &file, &["--backend", "rapier"]);
+    assert!(o.status.success(), "{}", cli::text(&o));
     succeed(&["dataset", "verify", arg(&rapier)]);
     assert_eq!(manifest(&rapier)[0].variation, manifest(&data)[0].variation);
+    assert_eq!(manifest(&rapier)[1].variation, manifest(&data)[1].variation);
 }
 
 /// The files under assets/randomize/ name only what their task's scene has, and an episode

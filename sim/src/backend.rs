@@ -11,7 +11,7 @@ use crate::contacts::ContactRecorder;
 use crate::scene::{self, Physics};
 use aurl_gym::Assets;
 use aurl_gym::ur::{EpisodeClock, Plant, SETTLE_S, START_LATENCY_S, run_episode};
-use aurl_gym::variation::{Draw, Draws, Target, Variation, VaryError};
+use aurl_gym::variation::{Draws, Target, Variation, VaryError};
 use aurl_gym::{
     Episode, JOINT_NAMES, JointVector, RobotBackend, SAMPLE_RATE, TaskId, TaskSpec, Tool,
     Trajectory, UR10_CB3,
@@ -74,16 +74,20 @@ struct LooseParts {
     settle_dofs: Vec<(usize, Option<f64>)>,
 }
 
-/// The scene's own model and sound, kept while a variation's stand in for them.
-struct Defaults {
+/// A variation put in force for the next reset: its copy of the model, and its own sound model
+/// where it needs one.
+struct Varied {
+    task: TaskId,
     model: Arc<MjModel>,
-    /// `None` where the variation left the sound model as it was.
     sound: Option<SoundModel>,
 }
 
 struct LoadedScene {
     task: TaskId,
+    /// The model `data` runs: the task's own, or this episode's variation's.
     model: Arc<MjModel>,
+    /// The task's own model, which a variation copies and a plain reset swaps in again.
+    default_model: Arc<MjModel>,
     data: MjData<Arc<MjModel>>,
     arm_qpos: [usize; 6],
     arm_dof: [usize; 6],
@@ -92,8 +96,9 @@ struct LoadedScene {
     sound: Option<SoundModel>,
     /// The task's sound parameters, which a variation's sound draws change.
     params: SoundParams,
-    /// What a variation replaced, while one is in force: putting them back is the defaults.
-    defaults: Option<Defaults>,
+    /// The sound model of this episode's variation, where it drew sound parameters or moved
+    /// a microphone.
+    episode_sound: Option<SoundModel>,
     /// What the episode's contact summary counts as strikes (read with sound on or off).
     strikes: StrikeBodies,
     /// Physics steps per controller period.
@@ -105,8 +110,8 @@ pub struct SimBackend {
     config: SimConfig,
     scene: Option<LoadedScene>,
     episode: Option<(u64, ChaCha8Rng)>,
-    /// A variation was put in force for the next reset; any other reset restores the defaults.
-    varied: bool,
+    /// What the next reset runs instead of the task's own model and sound (`vary`).
+    varied: Option<Varied>,
 }
 
 impl SimBackend {
@@ -115,7 +120,7 @@ impl SimBackend {
             config,
             scene: None,
             episode: None,
-            varied: false,
+            varied: None,
         }
     }
 
@@ -123,7 +128,7 @@ impl SimBackend {
         &self.config
     }
 
-    /// The compiled model of the last reset's task.
+    /// The compiled model the last reset's episode runs: the task's, or its variation's copy.
     pub fn model(&self) -> Option<&MjModel> {
         self.scene.as_ref().map(|s| s.model.as_ref())
     }
@@ -133,9 +138,9 @@ impl SimBackend {
         self.scene.as_ref().map(|s| &s.strikes)
     }
 
-    /// The sound model of the last reset's task (`None` with sound off).
+    /// The sound model of the last reset's episode (`None` with sound off).
     pub fn sound(&self) -> Option<&SoundModel> {
-        self.scene.as_ref().and_then(|s| s.sound.as_ref())
+        self.scene.as_ref().and_then(LoadedScene::episode_sound)
     }
 
     /// The MuJoCo data of the last reset's task: its state after `reset`, or after `execute`
@@ -260,7 +265,8 @@ impl SimBackend {
         };
         Ok(LoadedScene {
             task: task.id,
-            model,
+            model: model.clone(),
+            default_model: model,
             data,
             arm_qpos,
             arm_dof,
@@ -268,7 +274,7 @@ impl SimBackend {
             recorder,
             sound,
             params,
-            defaults: None,
+            episode_sound: None,
             strikes,
             steps_per_tick,
         })
@@ -276,57 +282,19 @@ impl SimBackend {
 }
 
 impl LoadedScene {
-    /// The scene's own model and sound again, if a variation replaced them.
-    fn restore(&mut self) {
-        if let Some(defaults) = self.defaults.take() {
-            self.data.swap_model(defaults.model.clone());
-            self.model = defaults.model;
-            if defaults.sound.is_some() {
-                self.sound = defaults.sound;
-            }
-        }
+    /// The sound model this episode records with: its variation's, or the task's.
+    fn episode_sound(&self) -> Option<&SoundModel> {
+        self.episode_sound.as_ref().or(self.sound.as_ref())
     }
 
-    /// Puts `draws` in force in place of the defaults: the physical ones on a copy of the
-    /// model, the sound ones (and moved microphones) in a sound model of their own. Nothing
-    /// changes unless all of them apply.
-    fn vary(&mut self, draws: &[Draw], sound_on: bool) -> Result<(), VaryError> {
-        self.restore();
-        if draws.is_empty() {
-            return Ok(());
+    /// Puts `model` (the task's own, or a variation's copy) and the episode's sound model in
+    /// force for the episode this reset starts.
+    fn run_with(&mut self, model: Arc<MjModel>, sound: Option<SoundModel>) {
+        if !Arc::ptr_eq(&self.model, &model) {
+            self.data.swap_model(model.clone());
+            self.model = model;
         }
-        let physics: Vec<&Draw> = draws
-            .iter()
-            .filter(|d| matches!(d.target, Target::Physics(_)))
-            .collect();
-        let microphones = self.params.microphone_sites();
-        let model = if physics.is_empty() {
-            self.model.clone()
-        } else {
-            Arc::new(crate::variation::varied_model(
-                &self.model,
-                &physics,
-                &microphones,
-            )?)
-        };
-        let sound = if sound_on {
-            aurl_sound::knobs::varied_model(
-                &self.params,
-                draws,
-                || scene::sound_scene(&model),
-                f64::from(SAMPLE_RATE),
-            )?
-        } else {
-            None
-        };
-        let default_model = std::mem::replace(&mut self.model, model.clone());
-        self.data.swap_model(model);
-        let default_sound = sound.and_then(|s| self.sound.replace(s));
-        self.defaults = Some(Defaults {
-            model: default_model,
-            sound: default_sound,
-        });
-        Ok(())
+        self.episode_sound = sound;
     }
 
     fn set_servo_reference(&mut self, q: &JointVector, qd: &JointVector) {
@@ -480,8 +448,7 @@ impl RobotBackend for SimBackend {
     }
 
     /// Applies the draws to a copy of the compiled model (`crate::variation`) and, where sound
-    /// parameters or microphones are drawn, to a sound model of their own; the default model
-    /// and sound model are kept to go back to.
+    /// parameters or microphones are drawn, to a sound model of their own, for the next reset.
     fn vary(
         &mut self,
         task: &TaskSpec,
@@ -489,12 +456,39 @@ impl RobotBackend for SimBackend {
         draws: &Draws,
     ) -> Result<(), VaryError> {
         let draws = variation.resolve(draws)?;
+        self.varied = None;
+        if draws.is_empty() {
+            return Ok(());
+        }
         let sound_on = self.config.sound;
-        let scene = self
+        let loaded = self
             .load(task)
             .map_err(|e| VaryError::Backend(Box::new(e)))?;
-        scene.vary(&draws, sound_on)?;
-        self.varied = !draws.is_empty();
+        let microphones = loaded.params.microphone_sites();
+        let model = if draws.iter().any(|d| matches!(d.target, Target::Physics(_))) {
+            Arc::new(crate::variation::varied_model(
+                &loaded.default_model,
+                &draws,
+                &microphones,
+            )?)
+        } else {
+            loaded.default_model.clone()
+        };
+        let sound = if sound_on {
+            aurl_sound::knobs::varied_model(
+                &loaded.params,
+                &draws,
+                || scene::sound_scene(&model),
+                f64::from(SAMPLE_RATE),
+            )?
+        } else {
+            None
+        };
+        self.varied = Some(Varied {
+            task: task.id,
+            model,
+            sound,
+        });
         Ok(())
     }
 
@@ -510,10 +504,11 @@ impl RobotBackend for SimBackend {
     fn reset(&mut self, task: &TaskSpec, seed: u64) -> Result<(), SimError> {
         let settle = self.config.settle_seconds;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let varied = std::mem::take(&mut self.varied);
+        let varied = self.varied.take().filter(|v| v.task == task.id);
         let scene = self.load(task)?;
-        if !varied {
-            scene.restore();
+        match varied {
+            Some(v) => scene.run_with(v.model, v.sound),
+            None => scene.run_with(scene.default_model.clone(), None),
         }
         scene.data.reset();
         for j in 0..6 {
@@ -580,7 +575,7 @@ impl RobotBackend for SimBackend {
         let contacts = scene.recorder.finish();
         // Drawn whether or not sound is on, so that the physics of a seed never depends on it.
         let sound_seed: u64 = rng.random();
-        let audio = match &scene.sound {
+        let audio = match scene.episode_sound() {
             Some(sound) => {
                 let samples = (spec.clip_seconds * f64::from(SAMPLE_RATE)).round() as usize;
                 Some(sound.render(&contacts, &log, samples, sound_seed)?.audio)

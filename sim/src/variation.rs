@@ -3,23 +3,25 @@
 //! edited, then `mj_setConst` recomputes what the compiler derives from them (subtree masses,
 //! the inverse weights the solver scales by, the mean inertia), so that the copy is the model
 //! MuJoCo would have compiled from edited files, without a compile per episode. The default
-//! model is never touched: going back
-//! to it is swapping it in again, which is what makes a plain episode after a varied one
-//! identical to one that never saw a draw.
+//! model is never touched: a reset without a draw swaps it in again, which is what makes a
+//! plain episode after a varied one identical to one that never saw a draw.
 
 use aurl_gym::variation::{Draw, Quantity, Target, VaryError};
 use mujoco_rs::prelude::*;
 
-/// A copy of `default` with the physical draws `draws` applied (each matching at least one
-/// body, joint or site; a microphone only among `microphones`, the task's sites).
+/// A copy of `default` with the physical draws among `draws` applied (each matching at least
+/// one body, joint or site; a microphone only among `microphones`, the task's sites); the
+/// sound ones are the sound model's.
 pub(crate) fn varied_model(
     default: &MjModel,
-    draws: &[&Draw],
+    draws: &[Draw],
     microphones: &[&str],
 ) -> Result<MjModel, VaryError> {
     let mut model = default.clone();
     for draw in draws {
-        apply(&mut model, draw, microphones)?;
+        if let Target::Physics(quantity) = &draw.target {
+            apply(&mut model, draw, quantity, microphones)?;
+        }
     }
     let mut data = MjData::new(&mut model);
     data.set_const();
@@ -33,10 +35,12 @@ fn names(model: &MjModel, kind: MjtObjBase, count: i64) -> Vec<String> {
         .collect()
 }
 
-fn apply(model: &mut MjModel, draw: &Draw, microphones: &[&str]) -> Result<(), VaryError> {
-    let Target::Physics(physics) = &draw.target else {
-        return Err(draw.refused("is not a physical parameter".into()));
-    };
+fn apply(
+    model: &mut MjModel,
+    draw: &Draw,
+    physics: &Quantity,
+    microphones: &[&str],
+) -> Result<(), VaryError> {
     let bodies = || names(model, MjtObjBase::mjOBJ_BODY, model.nbody());
     match physics {
         Quantity::Mass(pattern) => {
