@@ -300,6 +300,7 @@ fn a_randomised_collection_records_its_draws_and_leaves_the_defaults_as_they_wer
         jobs: 1,
         command: "test".into(),
         variation,
+        frames: None,
     };
     let shared = Arc::new(Mutex::new(backend()));
     let share = || Ok::<_, aurl_sim::SimError>(Shared(shared.clone()));

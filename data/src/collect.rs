@@ -4,8 +4,9 @@
 //! per worker) and a real robot (one).
 
 use crate::dataset::{
-    DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, Layout, Metadata, Planned, Record, Shard,
-    episode_ids, limits, open_for_writing, write_episode, write_manifest,
+    DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, FrameSpec, Layout, Metadata, Planned,
+    Record, Shard, episode_ids, limits, open_for_writing, write_episode, write_frames,
+    write_manifest,
 };
 use crate::record::{Expected, record_episode};
 use crate::workers::for_each_parallel;
@@ -62,6 +63,8 @@ pub struct Plan {
     pub command: String,
     /// Parameters drawn afresh for every episode (`--randomize`), if any.
     pub variation: Option<Variation>,
+    /// The frames to film and store with every episode (`--frames N`), if any.
+    pub frames: Option<FrameSpec>,
 }
 
 /// `n` distinct actions drawn uniformly from the task's action space (integer dimensions
@@ -149,6 +152,18 @@ where
     for _ in 0..plan.jobs {
         backends.push(make_backend().map_err(backend_error)?);
     }
+    // Every backend films what the dataset stores, or the collection stops before it starts.
+    if let Some(frames) = &plan.frames {
+        let request = frames
+            .check()
+            .and_then(|()| frames.request(plan.spec.clip_seconds))
+            .map_err(|e| CollectError::Config(format!("--frames: {e}")))?;
+        for backend in &mut backends {
+            backend
+                .film(Some(&request))
+                .map_err(|e| CollectError::Config(format!("--frames: {e}")))?;
+        }
+    }
     // One rate for the dataset: what the backends record.
     let sample_rate = backends[0].sample_rate();
     if let Some(other) = backends
@@ -182,6 +197,7 @@ where
         software: format!("aurl {}", env!("CARGO_PKG_VERSION")),
         command: plan.command.clone(),
         variation: plan.variation.clone(),
+        frames: plan.frames,
     };
     // Every drawn name is one the backend can apply, before anything is written (and the
     // defaults back again).
@@ -276,7 +292,23 @@ fn run_episode<B: RobotBackend>(
         contacts: backend.summarize(&result),
         source: None,
         variation: variation.map(|(_, draws)| draws),
+        frames: Vec::new(),
     };
+    // The frames before the WAV and row: the row's presence still means all is there.
+    if let Some(spec) = &metadata.frames {
+        let frames = result
+            .frames
+            .as_ref()
+            .ok_or_else(|| CollectError::Episode {
+                episode,
+                action_id,
+                repeat,
+                stage: "filming",
+                fault: None,
+                source: "the backend returned no frames".into(),
+            })?;
+        record.frames = write_frames(layout, episode, spec, frames)?;
+    }
     write_episode(layout, &mut record, &audio)?;
     Ok(())
 }

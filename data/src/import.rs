@@ -346,6 +346,7 @@ fn plan(src: &Path, options: &ImportOptions) -> Result<Plan, ImportError> {
         software: format!("aurl {}", env!("CARGO_PKG_VERSION")),
         command: options.command.clone(),
         variation: None,
+        frames: None,
     };
     let summary = ImportSummary {
         folders: folders.len(),
@@ -510,6 +511,7 @@ fn import_episode(
             channels: sample.channels,
         }),
         variation: None,
+        frames: Vec::new(),
     };
     write_episode(layout, &mut record, &audio)?;
     Ok(())

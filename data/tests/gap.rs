@@ -129,6 +129,7 @@ fn dataset(name: &str, gain: f32, pitch: f64, task: TaskId) -> PathBuf {
         jobs: 2,
         command: "gap test".into(),
         variation: None,
+        frames: None,
     };
     collect(
         &dir,

@@ -29,6 +29,7 @@ fn good_metadata() -> Metadata {
         software: "aurl 0.1.0".into(),
         command: "aurl collect --task swatting".into(),
         variation: None,
+        frames: None,
     }
 }
 

@@ -126,6 +126,7 @@ fn plan(actions: usize) -> Plan {
         jobs: 1,
         command: "test".into(),
         variation: None,
+        frames: None,
     }
 }
 

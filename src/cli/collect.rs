@@ -6,7 +6,7 @@ use super::command_line::CommandLine;
 use super::parse_task;
 use anyhow::Result;
 use aurl_learn::collect::{Plan, collect};
-use aurl_learn::dataset::Shard;
+use aurl_learn::dataset::{FrameSpec, Shard};
 use aurl_real::backend::RealBackend;
 use aurl_sim::SimBackend;
 use aurl_sim_rapier::RapierBackend;
@@ -48,6 +48,14 @@ pub struct CollectArgs {
     /// records its draws. Simulators only.
     #[arg(long)]
     randomize: Option<PathBuf>,
+    /// Store N frames of every episode from the cell's third-person camera, equally spaced
+    /// through the clip (PNG beside its WAV, listed in its row; the paper's video baseline
+    /// takes 5). Simulators only; a backend without a camera is refused before it starts.
+    #[arg(long, value_name = "N")]
+    frames: Option<usize>,
+    /// The stored frames' size, WIDTHxHEIGHT (the ImageNet networks' 224x224 by default).
+    #[arg(long, default_value = "224x224", value_parser = super::parse_size, requires = "frames")]
+    frame_size: (u32, u32),
     #[command(flatten)]
     backend: BackendArgs,
 }
@@ -62,6 +70,12 @@ pub fn command_line(plan: &Plan, out: &Path) -> CommandLine {
         .arg("repeats", plan.repeats)
         .path("out", out)
         .arg("seed", plan.seed);
+    let line = match plan.frames {
+        Some(f) => line
+            .arg("frames", f.count)
+            .arg("frame-size", format!("{}x{}", f.width, f.height)),
+        None => line,
+    };
     if shard == Shard::WHOLE {
         line
     } else {
@@ -131,6 +145,11 @@ pub fn run(args: CollectArgs) -> Result<()> {
             .as_deref()
             .map(aurl_gym::Variation::read)
             .transpose()?,
+        frames: args.frames.map(|count| FrameSpec {
+            count,
+            width: args.frame_size.0,
+            height: args.frame_size.1,
+        }),
     };
     let bar = super::progress::counter(spec.name, "episodes");
     let start = Instant::now();
@@ -203,6 +222,11 @@ mod tests {
             jobs: 2,
             command: String::new(),
             variation: None,
+            frames: Some(FrameSpec {
+                count: 5,
+                width: 160,
+                height: 120,
+            }),
         };
         let line = command_line(&plan, Path::new("/data/rattling"));
         let args: CollectArgs = crate::cli::command_line::parse(&line, 1);
@@ -212,6 +236,7 @@ mod tests {
             (plan.actions, plan.repeats, plan.seed, plan.shard)
         );
         assert_eq!(args.out, Path::new("/data/rattling"));
+        assert_eq!((args.frames, args.frame_size), (Some(5), (160, 120)));
         assert!(!args.dry_run);
     }
 }

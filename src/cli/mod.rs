@@ -120,7 +120,7 @@ impl VideoArgs {
 }
 
 /// `WIDTHxHEIGHT`.
-fn parse_size(text: &str) -> Result<(u32, u32), String> {
+pub(crate) fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text
         .split_once('x')
         .ok_or_else(|| format!("{text:?}: expected WIDTHxHEIGHT, e.g. 320x240"))?;

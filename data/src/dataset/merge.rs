@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 /// Joins the shards `sources` of one collection (the same plan, shards K/M for every K) into
 /// `dir`: each is verified first (under its shared lock), their episodes are copied (each
-/// WAV's checksum checked against its row as it is copied), and `dir` gets the whole
+/// frame's and WAV's checksum checked against its row as it is copied), and `dir` gets the whole
 /// collection's metadata (with `command`) and manifest. Refuses shards of different plans,
 /// missing or repeated shards, a damaged shard, a source that is `dir`, and a `dir` that
 /// holds anything but an interrupted merge of the same collection, which it resumes.
@@ -129,6 +129,15 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
                 format!("{why} (it changed since it was verified)"),
             )
         })?;
+        for k in 0..row.frames.len() {
+            let frame = super::frames::read_frame(&from, row, k).map_err(|why| {
+                invalid(
+                    &from.frame(episode, k),
+                    format!("{why} (it changed since it was verified)"),
+                )
+            })?;
+            write_atomic(&out.frame(episode, k), &frame)?;
+        }
         write_atomic(&out.audio(episode), &bytes)?;
         write_row(&out, row)?;
     }

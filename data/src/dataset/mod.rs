@@ -4,6 +4,8 @@
 //! DIR/dataset.json            metadata (task, backend and its settings, sample rate,
 //!                             microphones, seeds, counts, software version, command)
 //! DIR/episodes/000123.wav     one WAV per episode: 16-bit PCM, 44.1 kHz, channels = microphones
+//! DIR/episodes/000123.frame-0.png ...  its frames, where the collection films them
+//!                             (`aurl collect --frames N`), written before its WAV
 //! DIR/episodes/000123.json    that episode's manifest row, written after its WAV
 //! DIR/manifest.jsonl          every row, in episode order (written once all are present)
 //! DIR/split.json              the train/test split by unique action (`aurl dataset split`)
@@ -22,12 +24,16 @@
 //! damaged or edited file is an error that names the file and the field, never a panic, a hang
 //! or an allocation sized by the file.
 
+mod frames;
 pub mod limits;
 pub mod lock;
 mod merge;
 mod split;
 mod verify;
 
+pub use frames::{
+    FrameFile, FrameSpec, MAX_FRAMES_PER_EPISODE, decode_png, encode_png, read_frames, write_frames,
+};
 pub use lock::DatasetLock;
 pub use merge::merge;
 pub use split::{Split, read_split, split};
@@ -216,6 +222,9 @@ pub struct Metadata {
     /// holds; absent for a collection at the defaults.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variation: Option<aurl_gym::Variation>,
+    /// The frames each episode stores (`aurl collect --frames N`); absent where none are.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames: Option<FrameSpec>,
 }
 
 checked_serde!(Metadata);
@@ -257,6 +266,9 @@ impl Metadata {
                 .check()
                 .map_err(|(parameter, why)| format!("variation: {parameter}: {why}"))?;
         }
+        if let Some(frames) = &self.frames {
+            frames.check()?;
+        }
         Ok(())
     }
 
@@ -288,7 +300,7 @@ impl Metadata {
     /// (which resume and merge check their own ways) and the command.
     pub fn differences(&self, other: &Metadata) -> Vec<&'static str> {
         let mut d = Vec::new();
-        let checks: [(&'static str, bool); 13] = [
+        let checks: [(&'static str, bool); 14] = [
             (
                 "format",
                 self.format == other.format && self.version == other.version,
@@ -308,6 +320,7 @@ impl Metadata {
             ("seed", self.seed == other.seed),
             ("software", self.software == other.software),
             ("variation", self.variation == other.variation),
+            ("frames", self.frames == other.frames),
         ];
         for (name, same) in checks {
             if !same {
@@ -382,6 +395,9 @@ pub struct Record {
     /// parameter); absent at the defaults.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variation: Option<aurl_gym::Draws>,
+    /// The episode's frames, in time order, where the dataset stores them; absent where not.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<FrameFile>,
 }
 
 checked_serde!(Record);
@@ -412,16 +428,27 @@ impl Record {
                 Layout::audio_name(self.episode)
             ));
         }
-        if self.sha256.len() != 64
-            || !self
-                .sha256
-                .bytes()
-                .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
-        {
+        if !is_sha256_hex(&self.sha256) {
             return Err(format!(
                 "sha256 {:?} is not a SHA-256 in lowercase hex",
                 self.sha256
             ));
+        }
+        within("frames", self.frames.len(), 0, MAX_FRAMES_PER_EPISODE)?;
+        for (k, frame) in self.frames.iter().enumerate() {
+            let own = Layout::frame_name(self.episode, k);
+            if frame.file != own {
+                return Err(format!(
+                    "frames[{k}] {:?}: episode {}'s frame {k} is {own}",
+                    frame.file, self.episode
+                ));
+            }
+            if !is_sha256_hex(&frame.sha256) {
+                return Err(format!(
+                    "frames[{k}].sha256 {:?} is not a SHA-256 in lowercase hex",
+                    frame.sha256
+                ));
+            }
         }
         if !(self.duration_s.is_finite() && self.duration_s >= 0.0) {
             return Err(format!("duration_s {} is not a duration", self.duration_s));
@@ -492,6 +519,14 @@ impl Layout {
 /// Writes `bytes` to `path` atomically ([`aurl_gym::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
     aurl_gym::write_atomic(path, bytes).map_err(io_error(path))
+}
+
+/// Whether `text` is a SHA-256 as rows write it: 64 lowercase hex digits.
+fn is_sha256_hex(text: &str) -> bool {
+    text.len() == 64
+        && text
+            .bytes()
+            .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
 }
 
 /// SHA-256 of some bytes, hex.
@@ -626,8 +661,8 @@ pub struct Resume {
 /// caller holds the directory's [`DatasetLock`]. Refuses a directory whose metadata differs
 /// (naming the fields, the shard included) and one holding a row that is not the plan's
 /// episode (another task's or seed's, which must not be adopted); an episode whose row is
-/// unreadable (a partial write) or whose WAV is missing or not what its row says is written
-/// again. Then writes the metadata if there is none and deletes the temporaries an
+/// unreadable (a partial write) or whose WAV or a frame is missing or not what its row says
+/// is written again. Then writes the metadata if there is none and deletes the temporaries an
 /// interrupted write left. `planned(episode)` is what each episode must be.
 pub fn open_for_writing(
     layout: &Layout,
@@ -690,8 +725,11 @@ pub fn open_for_writing(
                     ));
                 }
                 read_episode_wav(layout, metadata, &record)
+                    .map_err(|why| format!("{}: {why}", layout.audio(episode).display()))
+                    .and_then(|_| {
+                        frames::check_frames_present(layout, metadata.frames.as_ref(), &record)
+                    })
                     .err()
-                    .map(|why| format!("{}: {why}", layout.audio(episode).display()))
             }
         };
         if let Some(why) = redo {

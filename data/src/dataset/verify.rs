@@ -34,7 +34,8 @@ impl Report {
 /// - every planned episode's row: present, readable, its ids its place in the layout, its
 ///   action in the task's space and equal across the action's repeats, and for a seeded
 ///   collection the action and seed the plan draws; its WAV present, readable, at the
-///   metadata's rate, channels and length, with the row's checksum;
+///   metadata's rate, channels and length, with the row's checksum; its frames, where the
+///   dataset stores them, as many as it says, each a PNG of its size with the row's checksum;
 /// - the manifest: every episode once, in order, each line equal to its row file;
 /// - `split.json`, if present: disjoint, every action of the directory once, its episodes
 ///   those of its actions;
@@ -165,6 +166,7 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
         }
         check_draws(&metadata, &record, &mut report.problems);
         check_wav(&layout, &metadata, &record, &mut report.problems);
+        check_frames(&layout, &metadata, &record, &mut report.problems);
         if report.problems.len() == before {
             report.good += 1;
         }
@@ -192,8 +194,13 @@ pub(crate) fn verify_locked(dir: &Path) -> Result<Report, super::DatasetError> {
                 .and_then(|(stem, _)| stem.parse::<usize>().ok())
                 .is_some_and(|e| {
                     ids.binary_search(&e).is_ok()
-                        && [Layout::audio_name(e), Layout::record_name(e)]
+                        && ([Layout::audio_name(e), Layout::record_name(e)]
                             .contains(&format!("episodes/{name}"))
+                            || super::frames::is_frame_of(
+                                &name,
+                                e,
+                                metadata.frames.map_or(0, |f| f.count),
+                            ))
                 });
             if !belongs {
                 report.problems.push(format!(
@@ -243,6 +250,33 @@ fn check_wav(layout: &Layout, metadata: &Metadata, record: &Record, problems: &m
             name.display(),
             Layout::record_name(record.episode)
         ));
+    }
+}
+
+/// The episode's frames: as many as the metadata stores, each present with its row's checksum
+/// and a PNG of the metadata's size.
+fn check_frames(layout: &Layout, metadata: &Metadata, record: &Record, problems: &mut Vec<String>) {
+    let row = Layout::record_name(record.episode);
+    let count = metadata.frames.map_or(0, |f| f.count);
+    if record.frames.len() != count {
+        problems.push(format!(
+            "{row}: {} frames listed; the dataset stores {count} an episode",
+            record.frames.len()
+        ));
+        return;
+    }
+    let Some(spec) = &metadata.frames else {
+        return;
+    };
+    for k in 0..count {
+        let problem = super::frames::read_frame(layout, record, k)
+            .and_then(|bytes| super::decode_png(&bytes, spec).map(|_| ()));
+        if let Err(why) = problem {
+            problems.push(format!(
+                "{}: {why} ({row} lists it)",
+                layout.frame(record.episode, k).display()
+            ));
+        }
     }
 }
 

@@ -533,6 +533,7 @@ impl Run<'_> {
                 jobs,
                 command: String::new(),
                 variation: None,
+                frames: None,
             };
             let dir = stages.dir(&name);
             plan.command = commands.collect(&plan, &dir);
