@@ -1,9 +1,11 @@
 //! Reads a tensor saved with `torch.save(tensor, path)`, without Python: the AuRL dataset keeps
-//! each sample's action in such a file (`params.pt`).
+//! each sample's action in such a file (`params.pt`); and a state dict, `torch.save(model.
+//! state_dict(), path)`, the form torchvision's and most published weights come in.
 //!
 //! Written by hand because the one well-kept Rust reader of PyTorch files, `pytorch-reader`
 //! (burn's), accepts only files whose root is a dictionary of tensors (a state dict) and
-//! refuses a bare tensor. This reader knows both containers `torch.save` has written since
+//! refuses a bare tensor; one reader, with one set of bounds per kind of file, then serves
+//! both. This reader knows both containers `torch.save` has written since
 //! 2017: the ZIP archive of PyTorch 1.6 and later (`<name>/data.pkl` plus one raw blob per
 //! storage under `<name>/data/<key>`, opened with the `zip` crate), and the legacy stream of
 //! 0.4 to 1.5 (five pickles, then each storage as a little-endian element count and its bytes).
@@ -114,21 +116,61 @@ pub struct Tensor {
     pub values: Vec<f64>,
 }
 
-/// Largest file this reader opens: an action tensor takes a few hundred bytes; a file of more
-/// than this is not one.
-const MAX_FILE_BYTES: u64 = 4 << 20;
-/// Most values the pickle may build or copy (a saved tensor's pickle builds some thirty), with
-/// every 64 bytes of a string counted as one.
-const MAX_VALUES: usize = 100_000;
+/// What one kind of file may hold, so that no declared length is taken on trust.
+#[derive(Clone, Copy, Debug)]
+struct Limits {
+    /// The file, and each entry of its archive once inflated.
+    file_bytes: u64,
+    /// A tensor's elements.
+    elements: usize,
+    /// Values the pickle may build or copy, with every 64 bytes of a string counted as one.
+    values: usize,
+}
+
+/// A saved action: a few hundred bytes; its pickle builds some thirty values.
+const TENSOR_FILE: Limits = Limits {
+    file_bytes: 4 << 20,
+    elements: 1 << 20,
+    values: 100_000,
+};
+
+/// A network's state dict: torchvision's ResNet-18 is 47 MB in 122 tensors, the largest of
+/// 2.4 million elements; a base-sized transformer is some 400 MB in a few hundred.
+const STATE_DICT: Limits = Limits {
+    file_bytes: 4 << 30,
+    elements: 1 << 28,
+    values: 2_000_000,
+};
+
 /// Deepest nesting of tuples, lists and dictionaries (a saved tensor's: 3), and most open
 /// MARKs.
 const MAX_DEPTH: usize = 32;
-/// Most dimensions and elements of a tensor.
+/// Most dimensions of a tensor.
 const MAX_RANK: usize = 16;
-const MAX_ELEMENTS: usize = 1 << 20;
 
 /// Reads the tensor `torch.save` wrote to `path`.
 pub fn read_tensor(path: &Path) -> Result<Tensor, TorchFileError> {
+    read_bounded(path, TENSOR_FILE).and_then(|bytes| {
+        parse(&bytes).map_err(|reason| TorchFileError {
+            path: path.to_path_buf(),
+            reason,
+        })
+    })
+}
+
+/// Reads the state dict (`torch.save(model.state_dict(), path)`) at `path`: each tensor by
+/// name, in the file's order.
+pub fn read_state_dict(path: &Path) -> Result<Vec<(String, Tensor)>, TorchFileError> {
+    read_bounded(path, STATE_DICT).and_then(|bytes| {
+        parse_state_dict(&bytes).map_err(|reason| TorchFileError {
+            path: path.to_path_buf(),
+            reason,
+        })
+    })
+}
+
+/// The bytes of `path`, if it is within `limits`.
+fn read_bounded(path: &Path, limits: Limits) -> Result<Vec<u8>, TorchFileError> {
     let fail = |reason: String| TorchFileError {
         path: path.to_path_buf(),
         reason,
@@ -136,21 +178,80 @@ pub fn read_tensor(path: &Path) -> Result<Tensor, TorchFileError> {
     let size = std::fs::metadata(path)
         .map_err(|e| fail(e.to_string()))?
         .len();
-    if size > MAX_FILE_BYTES {
+    if size > limits.file_bytes {
         return Err(fail(format!(
-            "{size} bytes; a saved tensor of this kind is far smaller"
+            "{size} bytes; a saved file of this kind is far smaller"
         )));
     }
-    let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
-    parse(&bytes).map_err(fail)
+    std::fs::read(path).map_err(|e| fail(e.to_string()))
 }
 
 /// Parses the bytes of a `torch.save` file holding one tensor.
 pub fn parse(bytes: &[u8]) -> Result<Tensor, String> {
+    let opened = open(bytes, TENSOR_FILE)?;
+    let tensor = opened.root.into_tensor()?;
+    let data = &opened.storages[&tensor.storage.key];
+    tensor.materialize(data, opened.little_endian, TENSOR_FILE.elements)
+}
+
+/// Parses the bytes of a `torch.save` file holding a dictionary of tensors by name.
+pub fn parse_state_dict(bytes: &[u8]) -> Result<Vec<(String, Tensor)>, String> {
+    let opened = open(bytes, STATE_DICT)?;
+    let Value::Dict(items) = opened.root else {
+        return Err(format!(
+            "holds {}, not a state dict (a dictionary of tensors)",
+            opened.root.describe()
+        ));
+    };
+    items
+        .into_iter()
+        .map(|(key, value)| {
+            let Value::Str(name) = key else {
+                return Err(format!("a state dict keyed by {}", key.describe()));
+            };
+            let Value::Tensor(tensor) = value else {
+                return Err(format!("{name}: holds {}, not a tensor", value.describe()));
+            };
+            let data = &opened.storages[&tensor.storage.key];
+            let tensor = tensor
+                .materialize(data, opened.little_endian, STATE_DICT.elements)
+                .map_err(|e| format!("{name}: {e}"))?;
+            Ok((name, tensor))
+        })
+        .collect()
+}
+
+/// A file's root value and the bytes of every storage it refers to, by key.
+struct Opened {
+    root: Value,
+    storages: HashMap<String, Vec<u8>>,
+    little_endian: bool,
+}
+
+impl Value {
+    /// The storage keys of the tensors a file's root holds: itself, or a dictionary's values.
+    fn storage_keys(&self) -> Vec<&str> {
+        self.tensor_refs().map(|t| t.storage.key.as_str()).collect()
+    }
+
+    /// The tensors a file's root holds: itself, or a dictionary's values.
+    fn tensor_refs(&self) -> Box<dyn Iterator<Item = &TensorRef> + '_> {
+        match self {
+            Value::Tensor(t) => Box::new(std::iter::once(t)),
+            Value::Dict(items) => Box::new(items.iter().filter_map(|(_, v)| match v {
+                Value::Tensor(t) => Some(t),
+                _ => None,
+            })),
+            _ => Box::new(std::iter::empty()),
+        }
+    }
+}
+
+fn open(bytes: &[u8], limits: Limits) -> Result<Opened, String> {
     if bytes.starts_with(b"PK\x03\x04") {
-        parse_zip(bytes)
+        open_zip(bytes, limits)
     } else if bytes.starts_with(b"\x80") {
-        parse_legacy(bytes)
+        open_legacy(bytes, limits)
     } else if bytes.is_empty() {
         Err("empty file".into())
     } else {
@@ -158,7 +259,7 @@ pub fn parse(bytes: &[u8]) -> Result<Tensor, String> {
     }
 }
 
-fn parse_zip(bytes: &[u8]) -> Result<Tensor, String> {
+fn open_zip(bytes: &[u8], limits: Limits) -> Result<Opened, String> {
     let mut archive = zip::ZipArchive::new(std::io::Cursor::new(bytes))
         .map_err(|e| format!("not a readable ZIP archive: {e}"))?;
     let names = archive
@@ -172,26 +273,25 @@ fn parse_zip(bytes: &[u8]) -> Result<Tensor, String> {
         .ok_or("a ZIP archive without data.pkl: not a torch.save file")?
         .clone();
     let prefix = &pickle_name[..pickle_name.len() - "data.pkl".len()];
+    let max = limits.file_bytes;
     let mut read_entry = |name: &str| -> Result<Option<Vec<u8>>, String> {
         let mut entry = match archive.by_name(name) {
             Ok(e) => e,
             Err(zip::result::ZipError::FileNotFound) => return Ok(None),
             Err(e) => return Err(format!("{name}: {e}")),
         };
-        if entry.size() > MAX_FILE_BYTES {
+        if entry.size() > max {
             return Err(format!("{name}: declares {} bytes", entry.size()));
         }
         // Read no more than the bound, whatever the entry declares (a deflate stream can
         // inflate beyond its declared size).
         let mut out = Vec::with_capacity(entry.size() as usize);
         (&mut entry)
-            .take(MAX_FILE_BYTES + 1)
+            .take(max + 1)
             .read_to_end(&mut out)
             .map_err(|e| format!("{name}: {e}"))?;
-        if out.len() as u64 > MAX_FILE_BYTES {
-            return Err(format!(
-                "{name}: inflates to more than {MAX_FILE_BYTES} bytes"
-            ));
+        if out.len() as u64 > max {
+            return Err(format!("{name}: inflates to more than {max} bytes"));
         }
         Ok(Some(out))
     };
@@ -207,18 +307,28 @@ fn parse_zip(bytes: &[u8]) -> Result<Tensor, String> {
         }
     };
     let pickle = read_entry(&pickle_name)?.expect("listed above");
-    let (root, _) = Unpickler::new(&pickle).run()?;
-    let tensor = root.into_tensor()?;
-    let data = read_entry(&format!("{prefix}data/{}", tensor.storage.key))?
-        .ok_or_else(|| format!("the storage {} is missing", tensor.storage.key))?;
-    tensor.materialize(&data, little_endian)
+    let (root, _) = Unpickler::new(&pickle, limits.values).run()?;
+    let mut storages = HashMap::new();
+    for key in root.storage_keys() {
+        if storages.contains_key(key) {
+            continue;
+        }
+        let data = read_entry(&format!("{prefix}data/{key}"))?
+            .ok_or_else(|| format!("the storage {key} is missing"))?;
+        storages.insert(key.to_string(), data);
+    }
+    Ok(Opened {
+        root,
+        storages,
+        little_endian,
+    })
 }
 
-fn parse_legacy(bytes: &[u8]) -> Result<Tensor, String> {
+fn open_legacy(bytes: &[u8], limits: Limits) -> Result<Opened, String> {
     const MAGIC: i64 = 0x1950a86a20f9469cfc6c_u128 as i64;
     let mut at = 0;
     let mut next = |what: &str| -> Result<Value, String> {
-        let (value, used) = Unpickler::new(&bytes[at..])
+        let (value, used) = Unpickler::new(&bytes[at..], limits.values)
             .run()
             .map_err(|e| format!("legacy format, {what}: {e}"))?;
         at += used;
@@ -240,38 +350,51 @@ fn parse_legacy(bytes: &[u8]) -> Result<Tensor, String> {
             .unwrap_or(true),
         _ => return Err("legacy format: system information is not a dictionary".into()),
     };
-    let tensor = next("tensor")?.into_tensor()?;
+    let root = next("the saved value")?;
     let keys = match next("storage keys")? {
         Value::List(keys) => keys,
         _ => return Err("legacy format: the storage keys are not a list".into()),
     };
+    let wanted: std::collections::HashSet<&str> = root.storage_keys().into_iter().collect();
     // Each storage, in the order of the keys: an 8-byte little-endian element count, then
-    // the elements.
+    // the elements, of the type the tensor referring to it names.
+    let sizes: HashMap<&str, usize> = root
+        .tensor_refs()
+        .map(|t| (t.storage.key.as_str(), t.storage.dtype.size()))
+        .collect();
+    let mut storages = HashMap::new();
     for key in keys {
         let Value::Str(key) = key else {
             return Err("legacy format: a storage key is not a string".into());
         };
+        let size = *sizes
+            .get(key.as_str())
+            .ok_or_else(|| format!("legacy format: storage {key} belongs to no tensor"))?;
         let count = bytes
             .get(at..at + 8)
             .ok_or("legacy format: truncated before a storage")?;
         let count = u64::from_le_bytes(count.try_into().expect("8 bytes"));
         let len = usize::try_from(count)
             .ok()
-            .and_then(|c| c.checked_mul(tensor.storage.dtype.size()))
+            .and_then(|c| c.checked_mul(size))
             .filter(|&l| l <= bytes.len())
             .ok_or_else(|| format!("legacy format: storage {key} declares {count} elements"))?;
         let data = bytes
             .get(at + 8..at + 8 + len)
             .ok_or_else(|| format!("legacy format: storage {key} is truncated"))?;
-        if key == tensor.storage.key {
-            return tensor.materialize(data, little_endian);
+        if wanted.contains(key.as_str()) {
+            storages.insert(key.clone(), data.to_vec());
         }
         at += 8 + len;
     }
-    Err(format!(
-        "legacy format: the storage {} is missing",
-        tensor.storage.key
-    ))
+    if let Some(missing) = wanted.iter().find(|k| !storages.contains_key(**k)) {
+        return Err(format!("legacy format: the storage {missing} is missing"));
+    }
+    Ok(Opened {
+        root,
+        storages,
+        little_endian,
+    })
 }
 
 /// A storage the pickle refers to by persistent id.
@@ -294,7 +417,12 @@ struct TensorRef {
 impl TensorRef {
     /// The tensor's values from its storage's bytes, following offset and strides; every
     /// element must lie inside the storage.
-    fn materialize(self, data: &[u8], little_endian: bool) -> Result<Tensor, String> {
+    fn materialize(
+        self,
+        data: &[u8],
+        little_endian: bool,
+        max_elements: usize,
+    ) -> Result<Tensor, String> {
         let size = self.storage.dtype.size();
         let storage_bytes = self.storage.numel.checked_mul(size);
         if storage_bytes != Some(data.len()) {
@@ -314,7 +442,7 @@ impl TensorRef {
             .shape
             .iter()
             .try_fold(1usize, |n, &d| n.checked_mul(d))
-            .filter(|&n| n <= MAX_ELEMENTS)
+            .filter(|&n| n <= max_elements)
             .ok_or_else(|| format!("a tensor of size {:?}: too many elements", self.shape))?;
         if count > 0 {
             // The last element's storage index bounds all others (strides are non-negative).
@@ -454,12 +582,13 @@ struct Unpickler<'a> {
     stack: Vec<Slot>,
     marks: Vec<usize>,
     memo: HashMap<u32, Slot>,
-    /// Values built or copied so far, against [`MAX_VALUES`].
+    /// Values built or copied so far, against `max_values`.
     built: usize,
+    max_values: usize,
 }
 
 impl<'a> Unpickler<'a> {
-    fn new(bytes: &'a [u8]) -> Self {
+    fn new(bytes: &'a [u8], max_values: usize) -> Self {
         Self {
             bytes,
             at: 0,
@@ -467,6 +596,7 @@ impl<'a> Unpickler<'a> {
             marks: Vec::new(),
             memo: HashMap::new(),
             built: 0,
+            max_values,
         }
     }
 
@@ -504,10 +634,10 @@ impl<'a> Unpickler<'a> {
     /// Counts `weight` more values built or copied, refusing a pickle that builds too many.
     fn charge(&mut self, weight: usize) -> Result<(), String> {
         self.built = self.built.saturating_add(weight);
-        if self.built > MAX_VALUES {
+        if self.built > self.max_values {
             return Err(format!(
-                "the pickle builds more than {MAX_VALUES} values (at byte {}); a saved tensor builds a few dozen",
-                self.at
+                "the pickle builds more than {} values (at byte {}); a saved tensor builds a few dozen",
+                self.max_values, self.at
             ));
         }
         Ok(())
@@ -791,6 +921,18 @@ impl<'a> Unpickler<'a> {
                         Ok(())
                     })?;
                 }
+                b'b' => {
+                    // BUILD: a state dict is an OrderedDict with a `_metadata` attribute
+                    // (each module's version), which the tensors do not need.
+                    self.pop()?;
+                    match self.stack.last() {
+                        Some(Slot {
+                            value: Value::Dict(_),
+                            ..
+                        }) => {}
+                        _ => return Err("BUILD of anything but a dictionary".into()),
+                    }
+                }
                 other => {
                     return Err(format!(
                         "pickle opcode 0x{other:02x} at byte {} is not one torch.save writes for a tensor",
@@ -886,7 +1028,9 @@ mod tests {
 
     #[test]
     fn the_unpickler_rebuilds_a_tensor_reference() {
-        let (v, used) = Unpickler::new(&tensor_pickle()).run().unwrap();
+        let (v, used) = Unpickler::new(&tensor_pickle(), TENSOR_FILE.values)
+            .run()
+            .unwrap();
         assert_eq!(used, tensor_pickle().len());
         let t = v.into_tensor().unwrap();
         assert_eq!(t.storage.dtype, DType::Float64);
@@ -895,8 +1039,15 @@ mod tests {
             .iter()
             .flat_map(|v| v.to_le_bytes())
             .collect();
-        let t = Unpickler::new(&tensor_pickle()).run().unwrap().0;
-        let t = t.into_tensor().unwrap().materialize(&data, true).unwrap();
+        let t = Unpickler::new(&tensor_pickle(), TENSOR_FILE.values)
+            .run()
+            .unwrap()
+            .0;
+        let t = t
+            .into_tensor()
+            .unwrap()
+            .materialize(&data, true, TENSOR_FILE.elements)
+            .unwrap();
         assert_eq!(t.values, vec![0.5, -1.25, 7.0]);
     }
 
@@ -904,18 +1055,27 @@ mod tests {
     fn other_callables_and_damage_are_refused_by_name() {
         let mut evil = vec![0x80, 2];
         evil.extend(b"cos\nsystem\nX\x02\0\0\0lsR.");
-        let e = Unpickler::new(&evil).run().unwrap_err();
+        let e = Unpickler::new(&evil, TENSOR_FILE.values).run().unwrap_err();
         assert!(e.contains("os.system"), "{e}");
         let p = tensor_pickle();
-        let e = Unpickler::new(&p[..p.len() - 5]).run().unwrap_err();
+        let e = Unpickler::new(&p[..p.len() - 5], TENSOR_FILE.values)
+            .run()
+            .unwrap_err();
         assert!(e.contains("truncated"), "{e}");
         assert!(
             parse(b"hello")
                 .unwrap_err()
                 .contains("not a torch.save file")
         );
-        let short = Unpickler::new(&p).run().unwrap().0.into_tensor().unwrap();
-        let e = short.materialize(&[0; 16], true).unwrap_err();
+        let short = Unpickler::new(&p, TENSOR_FILE.values)
+            .run()
+            .unwrap()
+            .0
+            .into_tensor()
+            .unwrap();
+        let e = short
+            .materialize(&[0; 16], true, TENSOR_FILE.elements)
+            .unwrap_err();
         assert!(e.contains("need 24"), "{e}");
     }
 
@@ -932,7 +1092,7 @@ mod tests {
             stride: vec![1, 2],
         };
         let data: Vec<u8> = (0i16..6).flat_map(|v| v.to_be_bytes()).collect();
-        let t = t.materialize(&data, false).unwrap();
+        let t = t.materialize(&data, false, TENSOR_FILE.elements).unwrap();
         assert_eq!(t.values, vec![1.0, 3.0, 2.0, 4.0]);
     }
 }

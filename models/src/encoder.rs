@@ -106,7 +106,12 @@ pub struct Downsample {
 }
 
 impl BasicBlock {
-    fn new(in_channels: usize, out_channels: usize, stride: usize, device: &Device) -> Self {
+    pub(crate) fn new(
+        in_channels: usize,
+        out_channels: usize,
+        stride: usize,
+        device: &Device,
+    ) -> Self {
         let downsample = (stride != 1 || in_channels != out_channels).then(|| Downsample {
             conv: TapConv::new(in_channels, out_channels, 1, stride, 0, device),
             bn: BatchNormConfig::new(out_channels).init(device),

@@ -1,7 +1,7 @@
 //! aurl-models: the burn modules of AuRL: the resnetish-18 encoder ([`encoder`]), BYOL's
 //! projector and predictor ([`heads`]), the encoder with a linear action head ([`regressor`]),
 //! a summary of their layers, shapes and parameters ([`summary`]) to compare with the PyTorch
-//! reference, and initial weights that a seed fixes on every device ([`init`]). Training lives
+//! reference, torchvision's ResNet-18 for the video baseline ([`resnet18`]), and initial weights that a seed fixes on every device ([`init`]). Training lives
 //! in `aurl-learn`; this crate only defines the networks.
 
 pub mod byol;
@@ -11,6 +11,7 @@ pub mod heads;
 pub mod init;
 pub mod params;
 pub mod regressor;
+pub mod resnet18;
 pub mod summary;
 
 pub use byol::{ByolConfig, Online, Representation, Target};
@@ -19,3 +20,4 @@ pub use heads::{Mlp, MlpConfig};
 pub use init::seeded;
 pub use params::trainable_params;
 pub use regressor::Regressor;
+pub use resnet18::{ResNet18, ResNet18Config};

@@ -68,7 +68,7 @@ fn shape_hint(found: &[usize], expected: &[usize]) -> &'static str {
 }
 
 /// The reference's name of the encoder's tensor at burn path `path` (inside the encoder).
-fn encoder_name(path: &str) -> String {
+pub(crate) fn encoder_name(path: &str) -> String {
     let mut parts: Vec<String> = path.split('.').map(str::to_string).collect();
     if parts.first().map(String::as_str) == Some("blocks")
         && let Some(k) = parts.get(1).and_then(|k| k.parse::<usize>().ok())
@@ -96,7 +96,7 @@ fn head_name(path: &str) -> String {
 }
 
 /// BatchNorm's scale and shift by PyTorch's names.
-fn leaf(name: String) -> String {
+pub(crate) fn leaf(name: String) -> String {
     if let Some(stem) = name.strip_suffix(".gamma") {
         format!("{stem}.weight")
     } else if let Some(stem) = name.strip_suffix(".beta") {
@@ -336,7 +336,7 @@ type Parsed<'a> = (
     HashMap<String, u64>,
 );
 
-fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
+pub(crate) fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
     std::fs::read(path).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
@@ -344,7 +344,7 @@ fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
 }
 
 /// The file's tensors, metadata and saved parameter ids.
-fn parse<'a>(bytes: &'a [u8], where_: &Path) -> Result<Parsed<'a>, CheckpointError> {
+pub(crate) fn parse<'a>(bytes: &'a [u8], where_: &Path) -> Result<Parsed<'a>, CheckpointError> {
     let format = |e: safetensors::SafeTensorError| CheckpointError::Format {
         path: where_.to_path_buf(),
         detail: e.to_string(),
@@ -387,7 +387,7 @@ pub fn load_online(
 }
 
 /// `module` with every tensor replaced by the file's of the name `name_of` gives its path.
-fn load_into<M: Module>(
+pub(crate) fn load_into<M: Module>(
     module: M,
     name_of: &dyn Fn(&str) -> String,
     file: &SafeTensors,

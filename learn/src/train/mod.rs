@@ -3,7 +3,8 @@
 //! pretrain with ([`lars`]) and its learning-rate schedule ([`schedule`]), and one pretraining
 //! step of all of them ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
 //! ([`baselines`]); BYOL's random resized crop ([`crop`]); checkpoints under the reference
-//! model's tensor names ([`checkpoint`]); the linear probe on frozen features ([`probe`]); the
+//! model's tensor names ([`checkpoint`]); ImageNet weights for the video baseline
+//! ([`imagenet`]); the linear probe on frozen features ([`probe`]); the
 //! two views of each sample by the paper's variants, as batches ([`views`]).
 
 pub mod actions;
@@ -13,6 +14,7 @@ pub mod checkpoint;
 pub mod crop;
 pub mod digest;
 pub mod ema;
+pub mod imagenet;
 pub mod lars;
 pub mod method;
 pub mod pretrain;

@@ -1,0 +1,105 @@
+//! ImageNet weights a user brings for the video baseline: torchvision's ResNet-18 state dict,
+//! as torchvision publishes it (`resnet18-f37072fd.pth`, by `torch.save`) or as safetensors
+//! (the same names, e.g. `model.safetensors` of the Hugging Face Hub's `timm/resnet18.tv_in1k`).
+//! Nothing is fetched: the file is read from where the user puts it.
+//!
+//! A `.pth` goes through the bounded reader ([`crate::torchfile`]), which interprets its
+//! pickle and never runs it, and is then checked exactly as a safetensors file is: every
+//! tensor of the network by torchvision's name and shape, in f32, an error naming the first
+//! that is missing or different. Tensors the network has no use for (`num_batches_tracked`,
+//! anything else a file holds) are left alone.
+
+use super::checkpoint::{self, CheckpointError};
+use aurl_models::ResNet18;
+use safetensors::{Dtype, tensor::TensorView};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// torchvision's name of the tensor at burn path `path` of a [`ResNet18`]
+/// (`blocks.3.downsample.bn.gamma` is `layer2.1.downsample.1.weight`).
+pub fn torchvision_name(path: &str) -> String {
+    checkpoint::leaf(checkpoint::encoder_name(path))
+}
+
+/// Whether `bytes` are a `torch.save` file rather than safetensors (which starts with its
+/// header's length, little-endian, then `{`).
+fn is_torch_save(bytes: &[u8]) -> bool {
+    bytes.starts_with(b"PK\x03\x04") || bytes.starts_with(b"\x80")
+}
+
+/// `model` with every tensor replaced by the file's of its torchvision name.
+pub fn load_resnet18(path: &Path, model: ResNet18) -> Result<ResNet18, CheckpointError> {
+    let bytes = checkpoint::read(path)?;
+    let bytes = if is_torch_save(&bytes) {
+        as_safetensors(path, &bytes)?
+    } else {
+        bytes
+    };
+    let (file, _, _) = checkpoint::parse(&bytes, path)?;
+    checkpoint::load_into(model, &torchvision_name, &file, &HashMap::new(), path)
+}
+
+/// A `torch.save` state dict's floating-point tensors as the bytes of a safetensors file, in
+/// f32, so that one loader checks both kinds of file. Integer tensors (BatchNorm's
+/// `num_batches_tracked`) are left out.
+fn as_safetensors(path: &Path, bytes: &[u8]) -> Result<Vec<u8>, CheckpointError> {
+    use crate::torchfile::DType;
+    let format = |detail: String| CheckpointError::Format {
+        path: path.to_path_buf(),
+        detail,
+    };
+    let tensors = crate::torchfile::parse_state_dict(bytes).map_err(format)?;
+    let data: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
+        .into_iter()
+        .filter(|(_, t)| {
+            matches!(
+                t.dtype,
+                DType::Float32 | DType::Float64 | DType::Float16 | DType::BFloat16
+            )
+        })
+        .map(|(name, t)| {
+            let bytes = t
+                .values
+                .iter()
+                .flat_map(|&v| (v as f32).to_le_bytes())
+                .collect();
+            (name, t.shape, bytes)
+        })
+        .collect();
+    let views = data
+        .iter()
+        .map(|(name, shape, bytes)| {
+            TensorView::new(Dtype::F32, shape.clone(), bytes)
+                .map(|v| (name.clone(), v))
+                .map_err(|e| format(format!("{name}: {e}")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    safetensors::serialize(views, None).map_err(|e| format(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row by row: burn's paths and torchvision's names.
+    #[test]
+    fn names_are_torchvision_s() {
+        for (path, name) in [
+            ("conv1.weight", "conv1.weight"),
+            ("bn1.gamma", "bn1.weight"),
+            ("bn1.beta", "bn1.bias"),
+            ("bn1.running_var", "bn1.running_var"),
+            ("blocks.0.conv1.weight", "layer1.0.conv1.weight"),
+            ("blocks.3.bn2.running_mean", "layer2.1.bn2.running_mean"),
+            (
+                "blocks.6.downsample.conv.weight",
+                "layer4.0.downsample.0.weight",
+            ),
+            ("blocks.6.downsample.bn.beta", "layer4.0.downsample.1.bias"),
+            ("fc.weight", "fc.weight"),
+            ("fc.bias", "fc.bias"),
+        ] {
+            assert_eq!(torchvision_name(path), name, "{path}");
+        }
+    }
+}
