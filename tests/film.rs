@@ -11,26 +11,8 @@ mod common;
 use aurl_gym::{FrameRequest, RobotBackend, TaskId};
 use aurl_learn::dataset::{FrameSpec, Layout, read_frames, read_manifest, read_metadata};
 use aurl_sim::{SimBackend, SimConfig};
-use cli::{arg, aurl, scratch, succeed, text, tree};
+use cli::{arg, aurl, renders_here, scratch, succeed, text, tree};
 use std::path::Path;
-
-/// Whether offscreen rendering works here; if not, says loudly that the tests skip (under CI:
-/// fails, since `cargo xtask test` installs Mesa's EGL).
-fn renders_here() -> bool {
-    match aurl_sim::render::available() {
-        Ok(()) => true,
-        Err(e) => {
-            let message =
-                format!("SKIPPED: no offscreen rendering here ({e}), so filming is not tested");
-            assert!(
-                std::env::var_os("CI").is_none(),
-                "{message}; CI runs every test"
-            );
-            eprintln!("\n*** {message} ***\n");
-            false
-        }
-    }
-}
 
 /// The share of pixels that differ between two frames by more than a few levels.
 fn changed(a: &[u8], b: &[u8]) -> f64 {

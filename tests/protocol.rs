@@ -544,3 +544,58 @@ fn every_variant_runs_over_a_one_and_a_two_microphone_task() {
     }
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// With ImageNet weights (`--video-weights`), the collection stores the paper's five frames an
+/// episode and Table 1 has the video baseline, probed on those frames' features; Table 2, as
+/// the paper's, has no such row. Without, neither (the other tests).
+#[test]
+fn the_video_weights_add_the_video_baseline_to_table_1() {
+    if !cli::renders_here() {
+        return;
+    }
+    let root = scratch("protocol", "video");
+    std::fs::create_dir_all(&root).unwrap();
+    let mut p = protocol(20);
+    p["variants"] = serde_json::json!(["aurl"]);
+    p["beyond"] = serde_json::json!([]);
+    p["seeds"] = serde_json::json!([0]);
+    let file = root.join("protocol.json");
+    std::fs::write(&file, p.to_string()).unwrap();
+    let run = root.join("run");
+    // A narrow torchvision ResNet-18 (the reference fixture's): the same code as ImageNet's.
+    let weights =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/resnet18_reference.pth");
+    let mut words = args(&file, &run);
+    words.extend(["--video-weights".into(), weights.display().to_string()]);
+    let out = aurl(&words);
+    assert!(out.status.success(), "{}", text(&out));
+    let metadata = read(&run.join("shaking/data/dataset.json"));
+    let frames: serde_json::Value = serde_json::from_str(&metadata).unwrap();
+    assert_eq!(
+        frames["frames"],
+        serde_json::json!({"count": 5, "width": 224, "height": 224})
+    );
+    let config = read(&run.join("shaking/eval-pre-video-s0/config.toml"));
+    assert!(config.contains("method = \"pre-video\""), "{config}");
+    assert!(config.contains("resnet18_reference.pth"), "{config}");
+    let table_1 = read(&run.join("tables/table-1.csv"));
+    assert!(
+        table_1.contains("simulation,Pre. video,shaking,"),
+        "{table_1}"
+    );
+    assert!(!read(&run.join("tables/table-2.csv")).contains("Pre. video"));
+    let recorded: serde_json::Value =
+        serde_json::from_str(&read(&run.join("protocol.json"))).unwrap();
+    assert_eq!(recorded["video_weights"], weights.display().to_string());
+    // Weights that are not there are refused before anything runs.
+    let mut words = args(&file, &root.join("missing"));
+    words.extend(["--video-weights".into(), "/nonexistent/r18.pth".into()]);
+    let out = aurl(&words);
+    assert!(!out.status.success());
+    assert!(
+        text(&out).contains("--video-weights /nonexistent/r18.pth: no such file"),
+        "{}",
+        text(&out)
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}

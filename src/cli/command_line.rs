@@ -164,8 +164,16 @@ mod tests {
             std::fs::create_dir_all(&dir).unwrap();
             dir
         };
+        // With Pre. video, whose command names its weights.
+        let weights = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("learn/tests/fixtures/resnet18_reference.pth");
         for scale in [Scale::Demo, Scale::Paper] {
-            let protocol = Protocol::of(scale).checked().unwrap();
+            let protocol = Protocol {
+                video_weights: Some(weights.clone()),
+                ..Protocol::of(scale)
+            }
+            .checked()
+            .unwrap();
             let (pretrainings, evaluations) =
                 protocol.training_configs("shaking", &data, 2, &run_dir);
             assert_eq!(

@@ -90,12 +90,19 @@ pub struct SupervisedArgs {
 enum Baseline {
     Random,
     Oracle,
+    PreVideo,
 }
 
 #[derive(Args)]
 pub struct BaselineArgs {
-    /// `random` (a random train action) or `oracle` (the train action nearest the truth).
+    /// `random` (a random train action), `oracle` (the train action nearest the truth) or
+    /// `pre-video` (the paper's video baseline: a linear probe on an ImageNet ResNet-18's
+    /// features of each episode's frames, which the dataset stores: `aurl collect --frames 5`).
     method: Baseline,
+    /// pre-video: torchvision's ResNet-18 ImageNet weights, as torchvision's `.pth` or as
+    /// safetensors (README, "Baselines").
+    #[arg(long, value_name = "FILE", required_if_eq("method", "pre-video"))]
+    weights: Option<PathBuf>,
     #[command(flatten)]
     eval: EvalArgs,
 }
@@ -201,8 +208,19 @@ impl BaselineArgs {
         let method = match self.method {
             Baseline::Random => Method::Random,
             Baseline::Oracle => Method::Oracle,
+            Baseline::PreVideo => Method::PreVideo,
         };
-        config(&self.eval, method, None)
+        Ok(EvalConfig {
+            weights: self
+                .weights
+                .as_deref()
+                .map(|w| {
+                    std::fs::canonicalize(w)
+                        .with_context(|| format!("--weights {}: no such file here", w.display()))
+                })
+                .transpose()?,
+            ..config(&self.eval, method, None)?
+        })
     }
 }
 
@@ -238,10 +256,15 @@ pub fn command_line(config: &EvalConfig, out: &Path) -> CommandLine {
         Method::SupAug => CommandLine::aurl(&["supervised"])
             .switch("augment", true)
             .arg("crop-size", kebab(&c.crop_size)),
+        Method::PreVideo => CommandLine::aurl(&["baseline"]).word("pre-video"),
         Method::Random => CommandLine::aurl(&["baseline"]).word("random"),
         Method::Oracle => CommandLine::aurl(&["baseline"]).word("oracle"),
     };
-    let line = if c.method.learns() {
+    let line = match &c.weights {
+        Some(weights) => line.path("weights", weights),
+        None => line,
+    };
+    let line = if c.method.on_the_encoder() {
         line.arg("width", c.width)
     } else {
         line

@@ -68,6 +68,11 @@ pub struct ReproduceArgs {
     /// with its job and log; and what it has done so far.
     #[arg(long, value_name = "RUN", conflicts_with_all = ["plan", "submit", "stage"])]
     pub status: Option<PathBuf>,
+    /// Add the paper's video baseline (Pre. video) to Table 1, with these ImageNet weights
+    /// (torchvision's ResNet-18, `.pth` or safetensors; README, "Baselines"): every
+    /// collection then stores five frames an episode.
+    #[arg(long, value_name = "FILE")]
+    pub video_weights: Option<PathBuf>,
     #[command(flatten)]
     pub device: DeviceArgs,
 }
@@ -260,6 +265,15 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
                 .with_context(|| format!("{}: not a protocol", path.display()))?
         }
         None => Protocol::of(args.scale),
+    };
+    let protocol = match &args.video_weights {
+        Some(weights) => Protocol {
+            video_weights: Some(std::fs::canonicalize(weights).with_context(|| {
+                format!("--video-weights {}: no such file here", weights.display())
+            })?),
+            ..protocol
+        },
+        None => protocol,
     };
     if args.plan {
         // The device a run would refuse, the plan refuses too.

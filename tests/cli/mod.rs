@@ -196,3 +196,21 @@ pub fn pretrain_args(data: &Path, run: &Path, epochs: usize) -> Vec<String> {
     .map(String::from)
     .to_vec()
 }
+
+/// Whether offscreen rendering works here; if not, says loudly that the tests skip (under CI:
+/// fails, since `cargo xtask test` installs Mesa's EGL).
+pub fn renders_here() -> bool {
+    match aurl_sim::render::available() {
+        Ok(()) => true,
+        Err(e) => {
+            let message =
+                format!("SKIPPED: no offscreen rendering here ({e}), so filming is not tested");
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "{message}; CI runs every test"
+            );
+            eprintln!("\n*** {message} ***\n");
+            false
+        }
+    }
+}

@@ -10,7 +10,9 @@
 //! anything else a file holds) are left alone.
 
 use super::checkpoint::{self, CheckpointError};
-use aurl_models::ResNet18;
+use aurl_models::encoder::STAGE_CHANNELS;
+use aurl_models::{ResNet18, ResNet18Config};
+use burn::tensor::Device;
 use safetensors::{Dtype, tensor::TensorView};
 use std::collections::HashMap;
 use std::path::Path;
@@ -29,14 +31,50 @@ fn is_torch_save(bytes: &[u8]) -> bool {
 
 /// `model` with every tensor replaced by the file's of its torchvision name.
 pub fn load_resnet18(path: &Path, model: ResNet18) -> Result<ResNet18, CheckpointError> {
-    let bytes = checkpoint::read(path)?;
-    let bytes = if is_torch_save(&bytes) {
-        as_safetensors(path, &bytes)?
-    } else {
-        bytes
-    };
+    let bytes = safetensors_bytes(path)?;
     let (file, _, _) = checkpoint::parse(&bytes, path)?;
     checkpoint::load_into(model, &torchvision_name, &file, &HashMap::new(), path)
+}
+
+/// The ResNet-18 a weights file holds, of the width and classes its stem and `fc` say
+/// (torchvision's own: width 1, 1 000 classes), with its weights.
+pub fn load_resnet18_file(
+    path: &Path,
+    device: &Device,
+) -> Result<(ResNet18, ResNet18Config), CheckpointError> {
+    let bytes = safetensors_bytes(path)?;
+    let (file, _, _) = checkpoint::parse(&bytes, path)?;
+    let shape = |name: &str| {
+        file.tensor(name)
+            .map(|t| t.shape().to_vec())
+            .map_err(|_| CheckpointError::Missing {
+                path: path.to_path_buf(),
+                name: name.into(),
+            })
+    };
+    let (stem, fc) = (shape("conv1.weight")?, shape("fc.weight")?);
+    let config = ResNet18Config {
+        width: stem[0] as f64 / STAGE_CHANNELS[0] as f64,
+        classes: fc[0],
+    };
+    let model = checkpoint::load_into(
+        config.init(device),
+        &torchvision_name,
+        &file,
+        &HashMap::new(),
+        path,
+    )?;
+    Ok((model, config))
+}
+
+/// The file's bytes as safetensors: as they are, or a `torch.save` state dict's converted.
+fn safetensors_bytes(path: &Path) -> Result<Vec<u8>, CheckpointError> {
+    let bytes = checkpoint::read(path)?;
+    if is_torch_save(&bytes) {
+        as_safetensors(path, &bytes)
+    } else {
+        Ok(bytes)
+    }
 }
 
 /// A `torch.save` state dict's floating-point tensors as the bytes of a safetensors file, in

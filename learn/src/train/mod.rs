@@ -5,7 +5,8 @@
 //! ([`baselines`]); BYOL's random resized crop ([`crop`]); checkpoints under the reference
 //! model's tensor names ([`checkpoint`]); ImageNet weights for the video baseline
 //! ([`imagenet`]); the linear probe on frozen features ([`probe`]); the
-//! two views of each sample by the paper's variants, as batches ([`views`]).
+//! two views of each sample by the paper's variants, as batches ([`views`]); the video
+//! baseline's features of an episode's frames ([`video`]).
 
 pub mod actions;
 pub mod baselines;
@@ -22,6 +23,7 @@ pub mod probe;
 pub mod run;
 pub mod schedule;
 pub mod supervised;
+pub mod video;
 pub mod views;
 
 pub use lars::{Lars, LarsConfig};

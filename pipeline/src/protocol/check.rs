@@ -182,6 +182,17 @@ impl Protocol {
 
         // The search: learn's `SearchConfig` check, under the protocol's field.
         p.search.check().map_err(|why| anyhow!("search.{why}"))?;
+
+        // Pre. video's weights: a file there, named by an absolute path (every stage reads it
+        // from its own directory).
+        if let Some(weights) = &p.video_weights
+            && !(weights.is_absolute() && weights.is_file())
+        {
+            bail!(
+                "video_weights = {:?}: no such file, or not an absolute path (torchvision's ResNet-18 ImageNet weights; README, \"Baselines\")",
+                weights
+            );
+        }
         Ok(p)
     }
 

@@ -19,7 +19,7 @@ use crate::plot::{ScalingSeries, plot_pretraining_curve, plot_scaling, plot_trai
 use anyhow::{Context, Result, bail};
 use aurl_gym::{RobotBackend, TaskId};
 use aurl_learn::collect::{Plan, collect};
-use aurl_learn::dataset::{Shard, merge, split};
+use aurl_learn::dataset::{FrameSpec, Shard, merge, split};
 use aurl_learn::eval::rollout::{
     MethodActions, RolloutPlan, VIDEO_FPS, VIDEO_SIZE, rollouts, rollouts_merge, rollouts_shard,
 };
@@ -87,7 +87,20 @@ pub struct Protocol {
     pub scaling_sizes: Vec<usize>,
     pub search: SearchConfig,
     pub rollout_seed: u64,
+    /// Pre. video's ImageNet ResNet-18 weights (torchvision's, a file the user gives): when
+    /// given, every collection stores five frames an episode and Table 1 has the paper's
+    /// video baseline. Absent: neither.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub video_weights: Option<PathBuf>,
 }
+
+/// The frames a protocol with Pre. video collects: the paper's five, at the ImageNet
+/// networks' 224 x 224.
+pub const VIDEO_FRAMES: FrameSpec = FrameSpec {
+    count: 5,
+    width: 224,
+    height: 224,
+};
 
 impl Protocol {
     pub fn of(scale: Scale) -> Self {
@@ -122,6 +135,7 @@ impl Protocol {
                     seed: 11,
                 },
                 rollout_seed: 7,
+                video_weights: None,
             },
             Scale::Paper => Protocol {
                 scale,
@@ -155,6 +169,7 @@ impl Protocol {
                     seed: 11,
                 },
                 rollout_seed: 7,
+                video_weights: None,
             },
         }
     }
@@ -168,6 +183,8 @@ enum Row {
     Oracle,
     Sup,
     SupAug,
+    /// The paper's video baseline, where the protocol has ImageNet weights.
+    PreVideo,
     Aurl(Variant),
     /// Another self-supervised method, pretrained as AuRL is and probed.
     Beyond(SslMethod),
@@ -180,6 +197,7 @@ impl Row {
             Row::Oracle => label::ORACLE.into(),
             Row::Sup => label::SUP.into(),
             Row::SupAug => label::SUP_AUG.into(),
+            Row::PreVideo => label::PRETRAINED_VIDEO.into(),
             Row::Aurl(Variant::Aurl) => label::AURL.into(),
             Row::Aurl(Variant::Act) => label::AURL_ACT.into(),
             Row::Aurl(Variant::Aa) => label::AURL_AA.into(),
@@ -192,6 +210,7 @@ impl Row {
     fn slug(self) -> String {
         match self {
             Row::Beyond(method) => method.name().to_string(),
+            Row::PreVideo => Method::PreVideo.name().to_string(),
             _ => self.label().to_lowercase().replace('+', "-"),
         }
     }
@@ -214,7 +233,7 @@ impl Row {
     fn rolled_out(self) -> bool {
         !matches!(
             self,
-            Row::Aurl(Variant::Act | Variant::All) | Row::Beyond(_)
+            Row::Aurl(Variant::Act | Variant::All) | Row::Beyond(_) | Row::PreVideo
         )
     }
 }
@@ -303,6 +322,7 @@ impl Protocol {
     fn rows(&self) -> Vec<Row> {
         [Row::Random, Row::Oracle, Row::Sup, Row::SupAug]
             .into_iter()
+            .chain(self.video_weights.is_some().then_some(Row::PreVideo))
             .chain(self.variants.iter().map(|&v| Row::Aurl(v)))
             .chain(self.beyond.iter().map(|&m| Row::Beyond(m)))
             .collect()
@@ -533,7 +553,13 @@ impl Run<'_> {
                 jobs,
                 command: String::new(),
                 variation: None,
-                frames: None,
+                frames: protocol.video_weights.as_ref().map(|_| VIDEO_FRAMES),
+            };
+            // Keyed by the frames only where the collection films, so that a protocol without
+            // Pre. video keeps its stages' fingerprints.
+            let key = match plan.frames {
+                Some(frames) => serde_json::json!([key, frames]),
+                None => serde_json::to_value(&key).expect("keys serialise"),
             };
             let dir = stages.dir(&name);
             plan.command = commands.collect(&plan, &dir);
@@ -1050,10 +1076,11 @@ fn eval_config<'a>(
         Row::Oracle => Method::Oracle,
         Row::Sup => Method::Supervised,
         Row::SupAug => Method::SupAug,
+        Row::PreVideo => Method::PreVideo,
         Row::Aurl(_) | Row::Beyond(_) => Method::Probe,
     };
     let (epochs, batch, lr) = match method {
-        Method::Probe => (
+        Method::Probe | Method::PreVideo => (
             protocol.probe_epochs,
             protocol.probe_batch,
             protocol.probe_lr,
@@ -1068,8 +1095,11 @@ fn eval_config<'a>(
     config.preset = protocol.preset.clone();
     config.pretrained = run.map(|s| s.dir.clone());
     // The baselines train no encoder: their width stays the default their command keeps.
-    if method.learns() {
+    if method.on_the_encoder() {
         config.width = protocol.width;
+    }
+    if method == Method::PreVideo {
+        config.weights = protocol.video_weights.clone();
     }
     // A data-scaling point may hold fewer clips than a batch: the batch is then all of them.
     config.batch = match size {

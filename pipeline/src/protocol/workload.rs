@@ -51,7 +51,14 @@ impl Protocol {
             episodes,
             training_clips,
         };
-        let mut out = vec![work("collect and split".into(), tasks, tasks * clips, 0)];
+        // Filming costs a collection about as much again (BENCHMARKS.md), at a rate not yet
+        // measured: a kind of its own, so that no projection takes the unfilmed rate for it.
+        let collect = if self.video_weights.is_some() {
+            "collect, film and split"
+        } else {
+            "collect and split"
+        };
+        let mut out = vec![work(collect.into(), tasks, tasks * clips, 0)];
         for (method, v) in self.pretrainings() {
             // `all` runs once per seed over every task.
             let stages = match v {
@@ -74,7 +81,7 @@ impl Protocol {
         for row in self.rows() {
             let epochs = match row {
                 Row::Random | Row::Oracle => 0,
-                Row::Aurl(_) | Row::Beyond(_) => self.probe_epochs,
+                Row::Aurl(_) | Row::Beyond(_) | Row::PreVideo => self.probe_epochs,
                 Row::Sup | Row::SupAug => self.supervised_epochs,
             };
             let scaled = row.scaled();

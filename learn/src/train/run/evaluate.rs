@@ -51,6 +51,10 @@ pub enum Method {
     Supervised,
     /// The same, with BYOL's crops.
     SupAug,
+    /// The paper's video baseline, "Pre. video": a linear probe on the concatenated features
+    /// of each episode's stored frames through a frozen ImageNet ResNet-18 (weights the user
+    /// gives).
+    PreVideo,
     /// A random train action.
     Random,
     /// The train action nearest the truth.
@@ -65,6 +69,7 @@ impl Method {
             Method::RandomEncoder => "random-encoder",
             Method::Supervised => "supervised",
             Method::SupAug => "sup-aug",
+            Method::PreVideo => "pre-video",
             Method::Random => "random",
             Method::Oracle => "oracle",
         }
@@ -75,9 +80,15 @@ impl Method {
         matches!(self, Method::Probe | Method::Finetune)
     }
 
-    /// Whether it trains a network (and so has a model to save).
+    /// Whether it trains (a network or a probe), with epochs, a batch and a rate.
     pub fn learns(self) -> bool {
         !matches!(self, Method::Random | Method::Oracle)
+    }
+
+    /// Whether it builds the AuRL encoder, of a width, on the sound (and so has a model that
+    /// `aurl predict` can use).
+    pub fn on_the_encoder(self) -> bool {
+        self.learns() && self != Method::PreVideo
     }
 }
 
@@ -105,6 +116,10 @@ pub struct EvalConfig {
     /// points. All of them when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub train_actions: Option<usize>,
+    /// Pre. video's ImageNet ResNet-18 weights (torchvision's state dict, safetensors or
+    /// `.pth`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights: Option<PathBuf>,
 }
 
 impl EvalConfig {
@@ -124,6 +139,7 @@ impl EvalConfig {
             seed: 0,
             crop_size: CropSize::SameSize,
             train_actions: None,
+            weights: None,
         }
     }
 
@@ -136,6 +152,17 @@ impl EvalConfig {
                     "give the pretraining run (--run)"
                 } else {
                     "reads no pretraining run"
+                }
+            ));
+        }
+        if (self.method == Method::PreVideo) != self.weights.is_some() {
+            return Err(format!(
+                "method {}: {}",
+                self.method.name(),
+                if self.method == Method::PreVideo {
+                    "give the ImageNet ResNet-18 weights (--weights FILE)"
+                } else {
+                    "reads no image network's weights"
                 }
             ));
         }
@@ -421,6 +448,16 @@ pub fn evaluate(
             detail: "a split with no train or no test episodes".into(),
         });
     }
+    // Pre. video's network and frames, before the directory is claimed.
+    let video = match &config.weights {
+        Some(weights) => Some(crate::train::video::VideoFeatures::open(
+            weights,
+            &config.dataset,
+            &data.metadata,
+            device,
+        )?),
+        None => None,
+    };
     dir.claim_config(&text)?;
     dir.claim_datasets(std::slice::from_ref(&record))?;
 
@@ -498,19 +535,19 @@ pub fn evaluate(
             )?;
             let train_x = supervised::latents(&encoder, &pool, &data.train, &stats, batch, device)?;
             let test_x = supervised::latents(&encoder, &pool, &data.test, &stats, batch, device)?;
-            let probe_config = ProbeConfig {
-                lr: config.lr,
-                weight_decay: config.weight_decay,
-                batch,
-                epochs: config.epochs,
-                seed: config.seed,
-            };
-            let (head, losses) = probe::fit(&train_x, &targets, &probe_config, device)?;
-            for (epoch, loss) in losses.into_iter().enumerate() {
-                on(epoch, loss);
-            }
-            let predicted = probe::predict(&head, &test_x, device)?;
+            let (head, predicted) = probe_on(&train_x, &targets, &test_x, config, device, &mut on)?;
             (predicted, Some(Regressor { encoder, head }))
+        }
+        Method::PreVideo => {
+            let video = video.as_ref().expect("opened above for its weights");
+            let episodes = |indices: &[usize]| -> Vec<usize> {
+                indices.iter().map(|&i| data.cache.episodes[i]).collect()
+            };
+            let train_x = video.features(&episodes(&data.train), config.batch, device)?;
+            let test_x = video.features(&episodes(&data.test), config.batch, device)?;
+            // The probe alone is learned: no model on the sound to save.
+            let (_, predicted) = probe_on(&train_x, &targets, &test_x, config, device, &mut on)?;
+            (predicted, None)
         }
         Method::Finetune | Method::Supervised | Method::SupAug => {
             let mut model = seeded(device, config.seed, |host| {
@@ -620,6 +657,31 @@ pub fn evaluate(
     }
     crate::train::digest::record(dir.root(), &written)?;
     Ok(result)
+}
+
+/// The paper's linear probe fitted on the rows `train_x` to `targets`, reporting each epoch's
+/// loss to `on`, and its predictions for the rows `test_x`.
+fn probe_on(
+    train_x: &[Vec<f32>],
+    targets: &[Vec<f32>],
+    test_x: &[Vec<f32>],
+    config: &EvalConfig,
+    device: &Device,
+    on: &mut dyn FnMut(usize, f32),
+) -> Result<(burn::nn::Linear, Vec<Vec<f64>>), RunError> {
+    let probe_config = ProbeConfig {
+        lr: config.lr,
+        weight_decay: config.weight_decay,
+        batch: config.batch,
+        epochs: config.epochs,
+        seed: config.seed,
+    };
+    let (head, losses) = probe::fit(train_x, targets, &probe_config, device)?;
+    for (epoch, loss) in losses.into_iter().enumerate() {
+        on(epoch, loss);
+    }
+    let predicted = probe::predict(&head, test_x, device)?;
+    Ok((head, predicted))
 }
 
 /// The encoder's input channels, from its first convolution's weight.

@@ -1,0 +1,91 @@
+//! The paper's video baseline, "Pre. video": each episode's stored frames (`aurl collect
+//! --frames 5`) through a frozen ImageNet ResNet-18, the frames' 512-d pooled features
+//! concatenated in time order (2 560 values for five), then the paper's linear probe. The
+//! network never trains and runs in inference mode (BatchNorm on ImageNet's statistics); the
+//! frames are checked against their rows' checksums as they are read.
+
+use super::imagenet::load_resnet18_file;
+use super::run::RunError;
+use crate::dataset::{FrameSpec, Layout, Metadata, Record, read_frames, read_manifest};
+use aurl_models::ResNet18;
+use aurl_models::resnet18::normalised_images;
+use burn::module::Module;
+use burn::tensor::Device;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// The network and a dataset's frames, ready to give features.
+pub struct VideoFeatures {
+    net: ResNet18,
+    layout: Layout,
+    frames: FrameSpec,
+    rows: HashMap<usize, Record>,
+}
+
+impl VideoFeatures {
+    /// The ResNet-18 of `weights` and the frames of the dataset `dir` (whose metadata is
+    /// `metadata`); refuses a dataset that stores none, saying how to collect them.
+    pub fn open(
+        weights: &Path,
+        dir: &Path,
+        metadata: &Metadata,
+        device: &Device,
+    ) -> Result<Self, RunError> {
+        let layout = Layout::new(dir);
+        let frames = metadata.frames.ok_or_else(|| RunError::Format {
+            path: layout.metadata(),
+            detail: "stores no frames, which Pre. video reads: collect the dataset with --frames 5"
+                .into(),
+        })?;
+        let (net, _) = load_resnet18_file(weights, device)?;
+        let rows = read_manifest(&layout, metadata)?
+            .into_iter()
+            .map(|r| (r.episode, r))
+            .collect();
+        Ok(VideoFeatures {
+            net: net.valid(),
+            layout,
+            frames,
+            rows,
+        })
+    }
+
+    /// The features of each of `episodes`: its frames' pooled features, concatenated in time
+    /// order. `batch` images go through the network at once.
+    pub fn features(
+        &self,
+        episodes: &[usize],
+        batch: usize,
+        device: &Device,
+    ) -> Result<Vec<Vec<f32>>, RunError> {
+        let (count, w, h) = (
+            self.frames.count,
+            self.frames.width as usize,
+            self.frames.height as usize,
+        );
+        // Whole episodes per batch, at least one.
+        let per_batch = (batch / count).max(1);
+        let mut out = Vec::with_capacity(episodes.len());
+        for chunk in episodes.chunks(per_batch) {
+            let mut pictures = Vec::with_capacity(chunk.len() * count);
+            for &episode in chunk {
+                let row = self.rows.get(&episode).ok_or_else(|| RunError::Format {
+                    path: self.layout.manifest(),
+                    detail: format!("episode {episode} has no row"),
+                })?;
+                pictures.extend(read_frames(&self.layout, &self.frames, row)?);
+            }
+            let views: Vec<&[u8]> = pictures.iter().map(Vec::as_slice).collect();
+            let x = normalised_images(&views, w, h, device).expect("read_frames checked the size");
+            let features = self.net.features(x);
+            let width = features.dims()[1];
+            let values = features
+                .into_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .unwrap_or_default();
+            out.extend(values.chunks(width * count).map(<[f32]>::to_vec));
+        }
+        Ok(out)
+    }
+}
