@@ -546,10 +546,11 @@ fn every_variant_runs_over_a_one_and_a_two_microphone_task() {
 }
 
 /// With ImageNet weights (`--video-weights`), the collection stores the paper's five frames an
-/// episode and Table 1 has the video baseline, probed on those frames' features; Table 2, as
-/// the paper's, has no such row. Without, neither (the other tests).
+/// episode and Table 1 has the video baseline, probed on those frames' features; with
+/// data2vec's (`--audio-weights`), the audio baseline. Table 2, as the paper's, has neither.
+/// Without the weights, neither row (the other tests).
 #[test]
-fn the_video_weights_add_the_video_baseline_to_table_1() {
+fn the_pretrained_baselines_weights_add_their_rows_to_table_1() {
     if !cli::renders_here() {
         return;
     }
@@ -565,8 +566,14 @@ fn the_video_weights_add_the_video_baseline_to_table_1() {
     // A narrow torchvision ResNet-18 (the reference fixture's): the same code as ImageNet's.
     let weights =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/resnet18_reference.pth");
+    let snapshot = Path::new(env!("CARGO_MANIFEST_DIR")).join("learn/tests/fixtures/data2vec_tiny");
     let mut words = args(&file, &run);
-    words.extend(["--video-weights".into(), weights.display().to_string()]);
+    words.extend([
+        "--video-weights".into(),
+        weights.display().to_string(),
+        "--audio-weights".into(),
+        snapshot.display().to_string(),
+    ]);
     let out = aurl(&words);
     assert!(out.status.success(), "{}", text(&out));
     let metadata = read(&run.join("shaking/data/dataset.json"));

@@ -164,12 +164,13 @@ mod tests {
             std::fs::create_dir_all(&dir).unwrap();
             dir
         };
-        // With Pre. video, whose command names its weights.
+        // With the pretrained baselines, whose commands name their weights.
         let weights = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("learn/tests/fixtures/resnet18_reference.pth");
         for scale in [Scale::Demo, Scale::Paper] {
             let protocol = Protocol {
                 video_weights: Some(weights.clone()),
+                audio_weights: Some(weights.with_file_name("data2vec_tiny")),
                 ..Protocol::of(scale)
             }
             .checked()

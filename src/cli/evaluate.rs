@@ -91,17 +91,25 @@ enum Baseline {
     Random,
     Oracle,
     PreVideo,
+    PreAudio,
 }
 
 #[derive(Args)]
 pub struct BaselineArgs {
-    /// `random` (a random train action), `oracle` (the train action nearest the truth) or
+    /// `random` (a random train action), `oracle` (the train action nearest the truth),
     /// `pre-video` (the paper's video baseline: a linear probe on an ImageNet ResNet-18's
-    /// features of each episode's frames, which the dataset stores: `aurl collect --frames 5`).
+    /// features of each episode's frames, which the dataset stores: `aurl collect --frames 5`)
+    /// or `pre-audio` (the paper's audio baseline: a linear probe on data2vec's mean-pooled
+    /// representation of each clip).
     method: Baseline,
     /// pre-video: torchvision's ResNet-18 ImageNet weights, as torchvision's `.pth` or as
-    /// safetensors (README, "Baselines").
-    #[arg(long, value_name = "FILE", required_if_eq("method", "pre-video"))]
+    /// safetensors; pre-audio: data2vec-audio-base's Hugging Face snapshot (the directory with
+    /// its config.json) or its weights file ("Evaluation" in the README).
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_if_eq_any([("method", "pre-video"), ("method", "pre-audio")])
+    )]
     weights: Option<PathBuf>,
     #[command(flatten)]
     eval: EvalArgs,
@@ -209,6 +217,7 @@ impl BaselineArgs {
             Baseline::Random => Method::Random,
             Baseline::Oracle => Method::Oracle,
             Baseline::PreVideo => Method::PreVideo,
+            Baseline::PreAudio => Method::PreAudio,
         };
         Ok(EvalConfig {
             weights: self
@@ -257,6 +266,7 @@ pub fn command_line(config: &EvalConfig, out: &Path) -> CommandLine {
             .switch("augment", true)
             .arg("crop-size", kebab(&c.crop_size)),
         Method::PreVideo => CommandLine::aurl(&["baseline"]).word("pre-video"),
+        Method::PreAudio => CommandLine::aurl(&["baseline"]).word("pre-audio"),
         Method::Random => CommandLine::aurl(&["baseline"]).word("random"),
         Method::Oracle => CommandLine::aurl(&["baseline"]).word("oracle"),
     };

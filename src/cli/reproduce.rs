@@ -73,6 +73,10 @@ pub struct ReproduceArgs {
     /// collection then stores five frames an episode.
     #[arg(long, value_name = "FILE")]
     pub video_weights: Option<PathBuf>,
+    /// Add the paper's audio baseline (Pre. audio) to Table 1, with data2vec-audio-base's
+    /// weights (its Hugging Face snapshot's directory, or its weights file).
+    #[arg(long, value_name = "DIR")]
+    pub audio_weights: Option<PathBuf>,
     #[command(flatten)]
     pub device: DeviceArgs,
 }
@@ -266,14 +270,18 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         }
         None => Protocol::of(args.scale),
     };
-    let protocol = match &args.video_weights {
-        Some(weights) => Protocol {
-            video_weights: Some(std::fs::canonicalize(weights).with_context(|| {
-                format!("--video-weights {}: no such file here", weights.display())
-            })?),
-            ..protocol
-        },
-        None => protocol,
+    let absolute = |flag: &str, path: &Option<PathBuf>| -> Result<Option<PathBuf>> {
+        path.as_ref()
+            .map(|p| {
+                std::fs::canonicalize(p)
+                    .with_context(|| format!("--{flag} {}: no such file here", p.display()))
+            })
+            .transpose()
+    };
+    let protocol = Protocol {
+        video_weights: absolute("video-weights", &args.video_weights)?.or(protocol.video_weights),
+        audio_weights: absolute("audio-weights", &args.audio_weights)?.or(protocol.audio_weights),
+        ..protocol
     };
     if args.plan {
         // The device a run would refuse, the plan refuses too.

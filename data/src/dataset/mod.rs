@@ -613,7 +613,7 @@ pub fn episode_ids(metadata: &Metadata) -> impl Iterator<Item = usize> + '_ {
 /// The bytes of episode `record`'s WAV, if the file is there, of the dataset's size and with
 /// the row's checksum; else what is wrong (without the path). The size is checked before
 /// anything is read, so a file grown by accident is never read whole.
-pub(crate) fn read_episode_wav(
+pub fn read_episode_wav(
     layout: &Layout,
     metadata: &Metadata,
     record: &Record,

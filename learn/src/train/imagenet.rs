@@ -3,17 +3,16 @@
 //! (the same names, e.g. `model.safetensors` of the Hugging Face Hub's `timm/resnet18.tv_in1k`).
 //! Nothing is fetched: the file is read from where the user puts it.
 //!
-//! A `.pth` goes through the bounded reader ([`crate::torchfile`]), which interprets its
-//! pickle and never runs it, and is then checked exactly as a safetensors file is: every
-//! tensor of the network by torchvision's name and shape, in f32, an error naming the first
-//! that is missing or different. Tensors the network has no use for (`num_batches_tracked`,
-//! anything else a file holds) are left alone.
+//! Either kind of file is read as [`foreign`] reads it, then checked: every tensor of the
+//! network by torchvision's name and shape, in f32, an error naming the first that is missing
+//! or different. Tensors the network has no use for (`num_batches_tracked`, anything else a
+//! file holds) are left alone.
 
 use super::checkpoint::{self, CheckpointError};
+use super::foreign;
 use aurl_models::encoder::STAGE_CHANNELS;
 use aurl_models::{ResNet18, ResNet18Config};
 use burn::tensor::Device;
-use safetensors::{Dtype, tensor::TensorView};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -23,15 +22,9 @@ pub fn torchvision_name(path: &str) -> String {
     checkpoint::leaf(checkpoint::encoder_name(path))
 }
 
-/// Whether `bytes` are a `torch.save` file rather than safetensors (which starts with its
-/// header's length, little-endian, then `{`).
-fn is_torch_save(bytes: &[u8]) -> bool {
-    bytes.starts_with(b"PK\x03\x04") || bytes.starts_with(b"\x80")
-}
-
 /// `model` with every tensor replaced by the file's of its torchvision name.
 pub fn load_resnet18(path: &Path, model: ResNet18) -> Result<ResNet18, CheckpointError> {
-    let bytes = safetensors_bytes(path)?;
+    let bytes = foreign::safetensors_bytes(path)?;
     let (file, _, _) = checkpoint::parse(&bytes, path)?;
     checkpoint::load_into(model, &torchvision_name, &file, &HashMap::new(), path)
 }
@@ -42,7 +35,7 @@ pub fn load_resnet18_file(
     path: &Path,
     device: &Device,
 ) -> Result<(ResNet18, ResNet18Config), CheckpointError> {
-    let bytes = safetensors_bytes(path)?;
+    let bytes = foreign::safetensors_bytes(path)?;
     let (file, _, _) = checkpoint::parse(&bytes, path)?;
     let shape = |name: &str| {
         file.tensor(name)
@@ -65,54 +58,6 @@ pub fn load_resnet18_file(
         path,
     )?;
     Ok((model, config))
-}
-
-/// The file's bytes as safetensors: as they are, or a `torch.save` state dict's converted.
-fn safetensors_bytes(path: &Path) -> Result<Vec<u8>, CheckpointError> {
-    let bytes = checkpoint::read(path)?;
-    if is_torch_save(&bytes) {
-        as_safetensors(path, &bytes)
-    } else {
-        Ok(bytes)
-    }
-}
-
-/// A `torch.save` state dict's floating-point tensors as the bytes of a safetensors file, in
-/// f32, so that one loader checks both kinds of file. Integer tensors (BatchNorm's
-/// `num_batches_tracked`) are left out.
-fn as_safetensors(path: &Path, bytes: &[u8]) -> Result<Vec<u8>, CheckpointError> {
-    use crate::torchfile::DType;
-    let format = |detail: String| CheckpointError::Format {
-        path: path.to_path_buf(),
-        detail,
-    };
-    let tensors = crate::torchfile::parse_state_dict(bytes).map_err(format)?;
-    let data: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
-        .into_iter()
-        .filter(|(_, t)| {
-            matches!(
-                t.dtype,
-                DType::Float32 | DType::Float64 | DType::Float16 | DType::BFloat16
-            )
-        })
-        .map(|(name, t)| {
-            let bytes = t
-                .values
-                .iter()
-                .flat_map(|&v| (v as f32).to_le_bytes())
-                .collect();
-            (name, t.shape, bytes)
-        })
-        .collect();
-    let views = data
-        .iter()
-        .map(|(name, shape, bytes)| {
-            TensorView::new(Dtype::F32, shape.clone(), bytes)
-                .map(|v| (name.clone(), v))
-                .map_err(|e| format(format!("{name}: {e}")))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    safetensors::serialize(views, None).map_err(|e| format(e.to_string()))
 }
 
 #[cfg(test)]

@@ -3,18 +3,23 @@
 //! pretrain with ([`lars`]) and its learning-rate schedule ([`schedule`]), and one pretraining
 //! step of all of them ([`pretrain`]); actions as Table 1 scores them ([`actions`]) and its Random and Oracle rows
 //! ([`baselines`]); BYOL's random resized crop ([`crop`]); checkpoints under the reference
-//! model's tensor names ([`checkpoint`]); ImageNet weights for the video baseline
-//! ([`imagenet`]); the linear probe on frozen features ([`probe`]); the
+//! model's tensor names ([`checkpoint`]); weights published by others ([`foreign`]):
+//! ImageNet's for the video baseline ([`imagenet`]), data2vec's for the audio baseline
+//! ([`data2vec`]); the linear probe on frozen features ([`probe`]); the
 //! two views of each sample by the paper's variants, as batches ([`views`]); the video
-//! baseline's features of an episode's frames ([`video`]).
+//! baseline's features of an episode's frames ([`video`]) and the audio baseline's of its
+//! clip ([`audio`]).
 
 pub mod actions;
+pub mod audio;
 pub mod baselines;
 pub mod batchnorm;
 pub mod checkpoint;
 pub mod crop;
+pub mod data2vec;
 pub mod digest;
 pub mod ema;
+pub mod foreign;
 pub mod imagenet;
 pub mod lars;
 pub mod method;

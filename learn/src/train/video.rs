@@ -14,6 +14,10 @@ use burn::tensor::Device;
 use std::collections::HashMap;
 use std::path::Path;
 
+/// Episodes whose frames go through the network in one pass: 40 frames of 224 x 224 keep its
+/// largest activation near 130 MB, where the probe's batch of 1 024 would ask for gigabytes.
+pub const EPISODES_A_PASS: usize = 8;
+
 /// The network and a dataset's frames, ready to give features.
 pub struct VideoFeatures {
     net: ResNet18,
@@ -51,22 +55,15 @@ impl VideoFeatures {
     }
 
     /// The features of each of `episodes`: its frames' pooled features, concatenated in time
-    /// order. `batch` images go through the network at once.
-    pub fn features(
-        &self,
-        episodes: &[usize],
-        batch: usize,
-        device: &Device,
-    ) -> Result<Vec<Vec<f32>>, RunError> {
+    /// order, [`EPISODES_A_PASS`] episodes through the network at once.
+    pub fn features(&self, episodes: &[usize], device: &Device) -> Result<Vec<Vec<f32>>, RunError> {
         let (count, w, h) = (
             self.frames.count,
             self.frames.width as usize,
             self.frames.height as usize,
         );
-        // Whole episodes per batch, at least one.
-        let per_batch = (batch / count).max(1);
         let mut out = Vec::with_capacity(episodes.len());
-        for chunk in episodes.chunks(per_batch) {
+        for chunk in episodes.chunks(EPISODES_A_PASS) {
             let mut pictures = Vec::with_capacity(chunk.len() * count);
             for &episode in chunk {
                 let row = self.rows.get(&episode).ok_or_else(|| RunError::Format {

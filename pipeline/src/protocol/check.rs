@@ -183,13 +183,21 @@ impl Protocol {
         // The search: learn's `SearchConfig` check, under the protocol's field.
         p.search.check().map_err(|why| anyhow!("search.{why}"))?;
 
-        // Pre. video's weights: a file there, named by an absolute path (every stage reads it
-        // from its own directory).
+        // The pretrained baselines' weights: there, named by an absolute path (every stage
+        // reads them from its own directory).
         if let Some(weights) = &p.video_weights
             && !(weights.is_absolute() && weights.is_file())
         {
             bail!(
-                "video_weights = {:?}: no such file, or not an absolute path (torchvision's ResNet-18 ImageNet weights; README, \"Baselines\")",
+                "video_weights = {:?}: no such file, or not an absolute path (torchvision's ResNet-18 ImageNet weights; \"Evaluation\" in the README)",
+                weights
+            );
+        }
+        if let Some(weights) = &p.audio_weights
+            && !(weights.is_absolute() && weights.exists())
+        {
+            bail!(
+                "audio_weights = {:?}: no such file or directory, or not an absolute path (data2vec-audio-base's snapshot or weights; \"Evaluation\" in the README)",
                 weights
             );
         }

@@ -92,6 +92,10 @@ pub struct Protocol {
     /// video baseline. Absent: neither.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub video_weights: Option<PathBuf>,
+    /// Pre. audio's data2vec weights (a Hugging Face snapshot's directory or its weights
+    /// file, which the user gives): when given, Table 1 has the paper's audio baseline.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub audio_weights: Option<PathBuf>,
 }
 
 /// The frames a protocol with Pre. video collects: the paper's five, at the ImageNet
@@ -136,6 +140,7 @@ impl Protocol {
                 },
                 rollout_seed: 7,
                 video_weights: None,
+                audio_weights: None,
             },
             Scale::Paper => Protocol {
                 scale,
@@ -170,6 +175,7 @@ impl Protocol {
                 },
                 rollout_seed: 7,
                 video_weights: None,
+                audio_weights: None,
             },
         }
     }
@@ -183,6 +189,8 @@ enum Row {
     Oracle,
     Sup,
     SupAug,
+    /// The paper's audio baseline, where the protocol has data2vec's weights.
+    PreAudio,
     /// The paper's video baseline, where the protocol has ImageNet weights.
     PreVideo,
     Aurl(Variant),
@@ -197,6 +205,7 @@ impl Row {
             Row::Oracle => label::ORACLE.into(),
             Row::Sup => label::SUP.into(),
             Row::SupAug => label::SUP_AUG.into(),
+            Row::PreAudio => label::PRETRAINED_AUDIO.into(),
             Row::PreVideo => label::PRETRAINED_VIDEO.into(),
             Row::Aurl(Variant::Aurl) => label::AURL.into(),
             Row::Aurl(Variant::Act) => label::AURL_ACT.into(),
@@ -210,6 +219,7 @@ impl Row {
     fn slug(self) -> String {
         match self {
             Row::Beyond(method) => method.name().to_string(),
+            Row::PreAudio => Method::PreAudio.name().to_string(),
             Row::PreVideo => Method::PreVideo.name().to_string(),
             _ => self.label().to_lowercase().replace('+', "-"),
         }
@@ -233,7 +243,7 @@ impl Row {
     fn rolled_out(self) -> bool {
         !matches!(
             self,
-            Row::Aurl(Variant::Act | Variant::All) | Row::Beyond(_) | Row::PreVideo
+            Row::Aurl(Variant::Act | Variant::All) | Row::Beyond(_) | Row::PreAudio | Row::PreVideo
         )
     }
 }
@@ -322,6 +332,7 @@ impl Protocol {
     fn rows(&self) -> Vec<Row> {
         [Row::Random, Row::Oracle, Row::Sup, Row::SupAug]
             .into_iter()
+            .chain(self.audio_weights.is_some().then_some(Row::PreAudio))
             .chain(self.video_weights.is_some().then_some(Row::PreVideo))
             .chain(self.variants.iter().map(|&v| Row::Aurl(v)))
             .chain(self.beyond.iter().map(|&m| Row::Beyond(m)))
@@ -1076,11 +1087,12 @@ fn eval_config<'a>(
         Row::Oracle => Method::Oracle,
         Row::Sup => Method::Supervised,
         Row::SupAug => Method::SupAug,
+        Row::PreAudio => Method::PreAudio,
         Row::PreVideo => Method::PreVideo,
         Row::Aurl(_) | Row::Beyond(_) => Method::Probe,
     };
     let (epochs, batch, lr) = match method {
-        Method::Probe | Method::PreVideo => (
+        Method::Probe | Method::PreVideo | Method::PreAudio => (
             protocol.probe_epochs,
             protocol.probe_batch,
             protocol.probe_lr,
@@ -1098,9 +1110,11 @@ fn eval_config<'a>(
     if method.on_the_encoder() {
         config.width = protocol.width;
     }
-    if method == Method::PreVideo {
-        config.weights = protocol.video_weights.clone();
-    }
+    config.weights = match method {
+        Method::PreVideo => protocol.video_weights.clone(),
+        Method::PreAudio => protocol.audio_weights.clone(),
+        _ => None,
+    };
     // A data-scaling point may hold fewer clips than a batch: the batch is then all of them.
     config.batch = match size {
         Some(n) => batch.min(n * protocol.repeats),

@@ -81,7 +81,7 @@ impl Protocol {
         for row in self.rows() {
             let epochs = match row {
                 Row::Random | Row::Oracle => 0,
-                Row::Aurl(_) | Row::Beyond(_) | Row::PreVideo => self.probe_epochs,
+                Row::Aurl(_) | Row::Beyond(_) | Row::PreAudio | Row::PreVideo => self.probe_epochs,
                 Row::Sup | Row::SupAug => self.supervised_epochs,
             };
             let scaled = row.scaled();

@@ -55,6 +55,10 @@ pub enum Method {
     /// of each episode's stored frames through a frozen ImageNet ResNet-18 (weights the user
     /// gives).
     PreVideo,
+    /// The paper's audio baseline, "Pre. audio": a linear probe on a frozen data2vec audio
+    /// model's mean-pooled last hidden state of each clip, 16 kHz mono (weights the user
+    /// gives).
+    PreAudio,
     /// A random train action.
     Random,
     /// The train action nearest the truth.
@@ -70,6 +74,7 @@ impl Method {
             Method::Supervised => "supervised",
             Method::SupAug => "sup-aug",
             Method::PreVideo => "pre-video",
+            Method::PreAudio => "pre-audio",
             Method::Random => "random",
             Method::Oracle => "oracle",
         }
@@ -88,7 +93,12 @@ impl Method {
     /// Whether it builds the AuRL encoder, of a width, on the sound (and so has a model that
     /// `aurl predict` can use).
     pub fn on_the_encoder(self) -> bool {
-        self.learns() && self != Method::PreVideo
+        self.learns() && !self.reads_weights()
+    }
+
+    /// Whether it reads a network published by others (`weights`): the pretrained baselines.
+    pub fn reads_weights(self) -> bool {
+        matches!(self, Method::PreVideo | Method::PreAudio)
     }
 }
 
@@ -116,8 +126,9 @@ pub struct EvalConfig {
     /// points. All of them when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub train_actions: Option<usize>,
-    /// Pre. video's ImageNet ResNet-18 weights (torchvision's state dict, safetensors or
-    /// `.pth`).
+    /// The pretrained baselines' weights: Pre. video's ImageNet ResNet-18 (torchvision's state
+    /// dict, safetensors or `.pth`), Pre. audio's data2vec (a Hugging Face snapshot's
+    /// directory, or its weights file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights: Option<PathBuf>,
 }
@@ -155,14 +166,14 @@ impl EvalConfig {
                 }
             ));
         }
-        if (self.method == Method::PreVideo) != self.weights.is_some() {
+        if self.method.reads_weights() != self.weights.is_some() {
             return Err(format!(
                 "method {}: {}",
                 self.method.name(),
-                if self.method == Method::PreVideo {
-                    "give the ImageNet ResNet-18 weights (--weights FILE)"
-                } else {
-                    "reads no image network's weights"
+                match self.method {
+                    Method::PreVideo => "give the ImageNet ResNet-18 weights (--weights FILE)",
+                    Method::PreAudio => "give data2vec's weights (--weights DIR or FILE)",
+                    _ => "reads no published network's weights",
                 }
             ));
         }
@@ -449,14 +460,23 @@ pub fn evaluate(
         });
     }
     // Pre. video's network and frames, before the directory is claimed.
-    let video = match &config.weights {
-        Some(weights) => Some(crate::train::video::VideoFeatures::open(
+    let video = match (&config.weights, config.method) {
+        (Some(weights), Method::PreVideo) => Some(crate::train::video::VideoFeatures::open(
             weights,
             &config.dataset,
             &data.metadata,
             device,
         )?),
-        None => None,
+        _ => None,
+    };
+    let audio = match (&config.weights, config.method) {
+        (Some(weights), Method::PreAudio) => Some(crate::train::audio::AudioFeatures::open(
+            weights,
+            &config.dataset,
+            &data.metadata,
+            device,
+        )?),
+        _ => None,
     };
     dir.claim_config(&text)?;
     dir.claim_datasets(std::slice::from_ref(&record))?;
@@ -538,13 +558,16 @@ pub fn evaluate(
             let (head, predicted) = probe_on(&train_x, &targets, &test_x, config, device, &mut on)?;
             (predicted, Some(Regressor { encoder, head }))
         }
-        Method::PreVideo => {
-            let video = video.as_ref().expect("opened above for its weights");
+        Method::PreVideo | Method::PreAudio => {
             let episodes = |indices: &[usize]| -> Vec<usize> {
                 indices.iter().map(|&i| data.cache.episodes[i]).collect()
             };
-            let train_x = video.features(&episodes(&data.train), config.batch, device)?;
-            let test_x = video.features(&episodes(&data.test), config.batch, device)?;
+            let features = |indices: &[usize]| match (&video, &audio) {
+                (Some(video), _) => video.features(&episodes(indices), device),
+                (_, Some(audio)) => audio.features(&episodes(indices), device),
+                _ => unreachable!("the method's network was opened above"),
+            };
+            let (train_x, test_x) = (features(&data.train)?, features(&data.test)?);
             // The probe alone is learned: no model on the sound to save.
             let (_, predicted) = probe_on(&train_x, &targets, &test_x, config, device, &mut on)?;
             (predicted, None)

@@ -1,7 +1,8 @@
-//! `aurl baseline pre-video`, the paper's video baseline: a linear probe on a frozen ImageNet
-//! ResNet-18's features of each episode's stored frames. It scores a filmed dataset the same
+//! The paper's pretrained baselines. `aurl baseline pre-video`: a linear probe on a frozen
+//! ImageNet ResNet-18's features of each episode's stored frames; `aurl baseline pre-audio`:
+//! one on data2vec's mean-pooled representation of each clip. Each scores a dataset the same
 //! way every time and from either kind of weights file; a dataset without frames, a damaged
-//! frame and a missing weights file are refused by name.
+//! frame or clip and missing weights are refused by name.
 
 mod cli;
 
@@ -35,9 +36,14 @@ fn dataset(dir: &Path, frames: bool) {
 }
 
 fn pre_video(data: &Path, weights: &Path, out: &Path) -> std::process::Output {
+    baseline("pre-video", data, weights, out)
+}
+
+/// `aurl baseline METHOD` with the weights `weights`, 30 epochs of batches of 8.
+fn baseline(method: &str, data: &Path, weights: &Path, out: &Path) -> std::process::Output {
     aurl([
         "baseline",
-        "pre-video",
+        method,
         "--weights",
         arg(weights),
         "--dataset",
@@ -133,5 +139,58 @@ fn pre_video_refuses_a_dataset_without_frames_and_a_missing_weights_file() {
     assert!(text(&o).contains("--weights"), "{}", text(&o));
     // Nothing was claimed for a refused evaluation.
     assert!(!root.join("a/config.toml").exists());
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn pre_audio_probes_data2vec_s_representation_alike_from_either_weights_file() {
+    let root = scratch("audio-baseline", "scores");
+    let data = root.join("data");
+    dataset(&data, false);
+    let snapshot = fixture("data2vec_tiny");
+    let o = baseline("pre-audio", &data, &snapshot, &root.join("a"));
+    assert!(o.status.success(), "{}", text(&o));
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("a/result.json")).unwrap())
+            .unwrap();
+    assert_eq!(result["method"], "pre-audio");
+    assert_eq!(result["test_episodes"], 8);
+    assert!(result["mse"].as_f64().unwrap().is_finite());
+    let config = std::fs::read_to_string(root.join("a/config.toml")).unwrap();
+    assert!(config.contains("data2vec_tiny"), "{config}");
+    let predictions = std::fs::read(root.join("a/predictions.csv")).unwrap();
+    // The snapshot's PyTorch weights alone give the same.
+    let bin = root.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    for name in ["config.json", "pytorch_model.bin"] {
+        std::fs::copy(snapshot.join(name), bin.join(name)).unwrap();
+    }
+    let o = baseline("pre-audio", &data, &bin, &root.join("b"));
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        std::fs::read(root.join("b/predictions.csv")).unwrap(),
+        predictions
+    );
+    // A snapshot without weights, and a changed clip, are named.
+    std::fs::remove_file(bin.join("pytorch_model.bin")).unwrap();
+    let o = baseline("pre-audio", &data, &bin, &root.join("c"));
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("model.safetensors or pytorch_model.bin"),
+        "{}",
+        text(&o)
+    );
+    let wav = data.join("episodes/000005.wav");
+    let mut bytes = std::fs::read(&wav).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    std::fs::write(&wav, bytes).unwrap();
+    let o = baseline("pre-audio", &data, &snapshot, &root.join("d"));
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains(&format!("{}: checksum", wav.display())),
+        "{}",
+        text(&o)
+    );
     let _ = std::fs::remove_dir_all(&root);
 }
