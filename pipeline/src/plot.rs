@@ -10,6 +10,7 @@ use aurl_learn::train::run::evaluate::EpochMetrics;
 use aurl_learn::train::run::pretrain::StepMetrics;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 use std::sync::Once;
 
@@ -67,14 +68,21 @@ pub fn plot_audio(path: &Path, audio: &Audio, title: &str) -> Result<()> {
     let (width, row) = (1400u32, 560u32);
     let root = BitMapBackend::new(path, (width, row * channels as u32 + 40)).into_drawing_area();
     root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 20))?;
+    let root = root.titled(title, ("sans-serif", fitted_size(&root, title, 20)))?;
     let rows = root.split_evenly((channels, 1));
     let fs = f64::from(audio.sample_rate);
     let seconds = audio.len() as f64 / fs;
     for ((area, signal), name) in rows.iter().zip(&audio.channels).zip(&audio.channel_names) {
         let (wave_area, spec_area) = area.split_vertically(row as f64 * 0.4);
+        let (waveform, spectrogram_title) = (
+            format!("{name}: waveform"),
+            format!("{name}: spectrogram (dB)"),
+        );
         let mut wave = ChartBuilder::on(&wave_area)
-            .caption(format!("{name}: waveform"), ("sans-serif", 16))
+            .caption(
+                &waveform,
+                ("sans-serif", fitted_size(&wave_area, &waveform, 16)),
+            )
             .margin(8)
             .x_label_area_size(28)
             .y_label_area_size(60)
@@ -100,7 +108,13 @@ pub fn plot_audio(path: &Path, audio: &Audio, title: &str) -> Result<()> {
         let bins = WINDOW / 2 + 1;
         let nyquist = fs / 2.0;
         let mut spec = ChartBuilder::on(&spec_area)
-            .caption(format!("{name}: spectrogram (dB)"), ("sans-serif", 16))
+            .caption(
+                &spectrogram_title,
+                (
+                    "sans-serif",
+                    fitted_size(&spec_area, &spectrogram_title, 16),
+                ),
+            )
             .margin(8)
             .x_label_area_size(28)
             .y_label_area_size(60)
@@ -152,7 +166,7 @@ pub fn plot_loss(path: &Path, title: &str, x_label: &str, points: &[(f64, f64)])
     };
     let mut builder = ChartBuilder::on(&root);
     let chart = builder
-        .caption(title, ("sans-serif", 20))
+        .caption(title, ("sans-serif", fitted_size(&root, title, 20)))
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(70);
@@ -220,7 +234,7 @@ pub fn plot_histogram(
     let root = BitMapBackend::new(path, (640, 360)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 16))
+        .caption(title, ("sans-serif", fitted_size(&root, title, 16)))
         .margin(10)
         .x_label_area_size(34)
         .y_label_area_size(54)
@@ -274,16 +288,30 @@ pub fn plot_scaling(path: &Path, title: &str, series: &[ScalingSeries]) -> Resul
     let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
+        .caption(title, ("sans-serif", fitted_size(&root, title, 20)))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
         .build_cartesian_2d((x_min * 0.8..x_max * 1.25).log_scale(), 0.0..y_max * 1.1)?;
+    // The x axis is labelled at the sizes measured, not at a log axis's powers of ten (which
+    // a figure of 20 to 160 actions would show one of).
     chart
         .configure_mesh()
+        .disable_x_mesh()
+        .x_label_formatter(&|_| String::new())
         .x_desc("unique training actions")
         .y_desc("test MSE (normalised)")
         .draw()?;
+    let mut sizes: Vec<f64> = all.iter().map(|p| p.0).collect();
+    sizes.sort_by(f64::total_cmp);
+    sizes.dedup();
+    let style =
+        TextStyle::from(("sans-serif", 15).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+    for &x in &sizes {
+        let (px, py) = chart.backend_coord(&(x, 0.0));
+        root.draw(&PathElement::new(vec![(px, py), (px, py + 5)], BLACK))?;
+        root.draw(&Text::new(format!("{x}"), (px, py + 7), style.clone()))?;
+    }
     for (k, s) in series.iter().enumerate() {
         let colour = Palette99::pick(k).to_rgba();
         chart
@@ -333,6 +361,26 @@ pub fn plot_training_curve(dir: &RunDir, title: &str) -> Result<()> {
     plot_loss(&dir.loss_plot(), title, "epoch", &points)
 }
 
+/// The largest font size, `size` at most and 10 at least, at which `text` fits across `area`
+/// within its margins: a caption is never cut off at the figure's edges.
+fn fitted_size<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    text: &str,
+    size: u32,
+) -> u32 {
+    let room = area.dim_in_pixel().0.saturating_sub(2 * CAPTION_MARGIN);
+    (10..=size.max(10))
+        .rev()
+        .find(|&s| {
+            area.estimate_text_size(text, &TextStyle::from(("sans-serif", s).into_font()))
+                .is_ok_and(|(w, _)| w <= room)
+        })
+        .unwrap_or(10)
+}
+
+/// The space a caption keeps from each side of its figure, pixels.
+const CAPTION_MARGIN: u32 = 12;
+
 /// A row of bars: the method, and per task its mean and spread (where it ran).
 type BarRow = (String, Vec<Option<(f64, f64)>>);
 
@@ -375,16 +423,17 @@ pub fn plot_table(
         .collect();
     let root = BitMapBackend::new(path, (1200, 1000)).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels = root.split_evenly((2, 1));
+    // The table's title once, above both panels, each panel's caption short: a title as long
+    // as Table 2's does not fit a panel's caption beside what the panel shows.
+    let (heading, body) = root.split_vertically(40);
+    heading.titled(
+        &table.title,
+        ("sans-serif", fitted_size(&heading, &table.title, 20)),
+    )?;
+    let panels = body.split_evenly((2, 1));
     let captions = [
-        format!(
-            "{}: in simulation (this run; mean, error bar: spread over seeds)",
-            table.title
-        ),
-        format!(
-            "{}: the paper, on the real robot (not comparable bar by bar)",
-            table.title
-        ),
+        "in simulation (this run; mean, error bar: spread over seeds)".to_string(),
+        "the paper, on the real robot (not comparable bar by bar)".to_string(),
     ];
     for ((panel, rows), caption) in panels.iter().zip([&simulated, &paper]).zip(captions) {
         let values = rows.iter().flat_map(|(_, r)| r.iter().flatten());
@@ -393,7 +442,7 @@ pub fn plot_table(
         });
         let n = table.tasks.len();
         let mut chart = ChartBuilder::on(panel)
-            .caption(caption, ("sans-serif", 18))
+            .caption(&caption, ("sans-serif", fitted_size(panel, &caption, 18)))
             .margin(12)
             .x_label_area_size(30)
             .y_label_area_size(70)
@@ -442,4 +491,34 @@ pub fn plot_table(
             .draw()?;
     }
     written(&root, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A caption as long as Table 2's title is made smaller until it fits its figure; a short
+    /// one keeps its size.
+    #[test]
+    fn captions_are_sized_to_fit_their_figure() {
+        register_font();
+        let mut buffer = vec![0u8; 1200 * 40 * 3];
+        let area = BitMapBackend::with_buffer(&mut buffer, (1200, 40)).into_drawing_area();
+        let long = "Table 2: normalised distance of rollouts to the desired sound (0: a repeat's; lower is better): in simulation (this run; mean, error bar: spread over seeds)";
+        let width = |s: u32| {
+            area.estimate_text_size(long, &TextStyle::from(("sans-serif", s).into_font()))
+                .unwrap()
+                .0
+        };
+        assert!(
+            width(18) > 1200 - 2 * CAPTION_MARGIN,
+            "the test's caption must overflow"
+        );
+        let size = fitted_size(&area, long, 18);
+        assert!(
+            size < 18 && width(size) <= 1200 - 2 * CAPTION_MARGIN,
+            "{size}"
+        );
+        assert_eq!(fitted_size(&area, "shaking: waveform", 16), 16);
+    }
 }

@@ -71,14 +71,14 @@ pub fn findings(outcome: &Outcome) -> Vec<Finding> {
             out.push(Finding {
                 claim: format!("{task}: AuRL's test MSE below Sup's"),
                 holds: a < s,
-                numbers: format!("AuRL {a:.3}, Sup {s:.3}"),
+                numbers: format!("AuRL {}, Sup {}", sig3(a), sig3(s)),
             });
         }
         if let (Some(a), Some(s)) = (cell(t1, label::SUP_AUG, task), cell(t1, label::SUP, task)) {
             out.push(Finding {
                 claim: format!("{task}: Sup+Aug's test MSE above Sup's"),
                 holds: a > s,
-                numbers: format!("Sup+Aug {a:.3}, Sup {s:.3}"),
+                numbers: format!("Sup+Aug {}, Sup {}", sig3(a), sig3(s)),
             });
         }
         if let Some(series) = outcome.scaling.get(task) {
@@ -108,52 +108,37 @@ pub fn findings(outcome: &Outcome) -> Vec<Finding> {
             out.push(Finding {
                 claim: format!("{task}: AuRL's rollouts closer to the desired sound than Sup's"),
                 holds: a < s,
-                numbers: format!("normalised distance AuRL {a:.2}, Sup {s:.2}"),
+                numbers: format!("normalised distance AuRL {}, Sup {}", sig3(a), sig3(s)),
             });
         }
     }
     out
 }
 
+/// Per task, one table: each method's simulated figure beside the paper's real-robot one.
 fn html_table(t: &Table) -> String {
-    let mut out = format!("<h3>{}</h3>\n", escape(&t.title));
-    let head = |out: &mut String, first: &str| {
-        let _ = write!(out, "<table><thead><tr><th>{first}</th>");
-        for task in &t.tasks {
-            let _ = write!(out, "<th>{}</th>", escape(task));
-        }
-        out.push_str("</tr></thead><tbody>\n");
-    };
-    out.push_str("<p>In simulation: mean ± sample standard deviation over training seeds (seeds in brackets).</p>\n");
-    head(&mut out, "method");
-    for m in &t.methods {
-        let _ = write!(out, "<tr><td>{}</td>", escape(m));
-        for task in &t.tasks {
-            let text = match t.cells.get(m).and_then(|r| r.get(task)) {
-                Some(c) => match c.std {
-                    Some(s) => format!("{:.3} ± {s:.3} ({})", c.mean, c.per_seed.len()),
-                    None => format!("{:.3} (1)", c.mean),
-                },
-                None => "–".into(),
-            };
-            let _ = write!(out, "<td>{text}</td>");
-        }
-        out.push_str("</tr>\n");
-    }
-    out.push_str("</tbody></table>\n<p>The paper, on the real robot (labelled apart: not comparable cell by cell):</p>\n");
-    head(&mut out, "method (paper, real robot)");
-    for (m, row) in &t.paper {
-        let _ = write!(out, "<tr><td>{}</td>", escape(m));
-        for v in row {
-            let _ = write!(
+    let mut out = format!(
+        "<h3>{}</h3>\n<p>Simulation: mean ± sample standard deviation over training seeds (seeds in brackets), three significant figures. The paper: its real-robot figure, beside it but not comparable cell by cell.</p>\n<div class=\"tables\">\n",
+        escape(&t.title)
+    );
+    for task in &t.tasks {
+        let _ = write!(
+            out,
+            "<table><caption>{}</caption><thead><tr><th>method</th><th>simulation</th><th>the paper (real robot)</th></tr></thead><tbody>\n",
+            escape(task)
+        );
+        for (m, sim, paper) in t.side_by_side(task) {
+            let _ = writeln!(
                 out,
-                "<td>{}</td>",
-                v.map_or("–".into(), |v| format!("{v:.2}"))
+                "<tr><td>{}</td><td>{}</td><td>{}</td></tr>",
+                escape(m),
+                sim.map_or("–".into(), |c| escape(&c.shown())),
+                paper.map_or("–".into(), |v| format!("{v:.2}"))
             );
         }
-        out.push_str("</tr>\n");
+        out.push_str("</tbody></table>\n");
     }
-    out.push_str("</tbody></table>\n");
+    out.push_str("</div>\n");
     out
 }
 

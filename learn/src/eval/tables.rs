@@ -316,52 +316,108 @@ impl Table {
         out
     }
 
-    /// Two Markdown tables: the simulated figures (mean +- std over seeds), then the paper's.
+    /// One row per method for `task`: its simulated cell (where it ran) beside the paper's
+    /// figure (where the paper has one). The paper's methods come in its order, then those
+    /// beyond it (the search, the truth, other methods) in this table's.
+    pub fn side_by_side(&self, task: &str) -> Vec<(&str, Option<&Cell>, Option<f64>)> {
+        let column = self.tasks.iter().position(|t| t == task);
+        let paper = |m: &str| {
+            self.paper
+                .iter()
+                .find(|(p, _)| p == m)
+                .and_then(|(_, row)| column.and_then(|c| row[c]))
+        };
+        let simulated = |m: &str| self.cells.get(m).and_then(|r| r.get(task));
+        let mut names: Vec<&str> = self.paper.iter().map(|(m, _)| m.as_str()).collect();
+        names.extend(
+            self.methods
+                .iter()
+                .map(String::as_str)
+                .filter(|m| !self.paper.iter().any(|(p, _)| p == m)),
+        );
+        names
+            .into_iter()
+            .map(|m| (m, simulated(m), paper(m)))
+            .filter(|(_, sim, paper)| sim.is_some() || paper.is_some())
+            .collect()
+    }
+
+    /// Per task, one Markdown table: each method's simulated figure (mean ± std over seeds,
+    /// the seeds in brackets) beside the paper's real-robot figure.
     pub fn to_markdown(&self) -> String {
         let mut out = format!(
-            "### {}\n\nIn simulation (mean ± std over seeds):\n\n",
+            "### {}\n\nSimulation: mean ± std over seeds (seeds in brackets), three significant figures. The paper: its real-robot figure, beside it but not comparable cell by cell.\n",
             self.title
         );
-        let header = |out: &mut String| {
-            let _ = writeln!(out, "| method | {} |", self.tasks.join(" | "));
-            let _ = writeln!(out, "|---|{}", "---|".repeat(self.tasks.len()));
-        };
-        header(&mut out);
-        for m in &self.methods {
-            let cells: Vec<String> = self
-                .tasks
-                .iter()
-                .map(|t| match self.cells.get(m).and_then(|r| r.get(t)) {
-                    Some(Cell {
-                        mean,
-                        std: Some(s),
-                        per_seed,
-                    }) => {
-                        format!("{mean:.3} ± {s:.3} ({})", per_seed.len())
-                    }
-                    Some(Cell { mean, .. }) => format!("{mean:.3} (1)"),
-                    None => "–".into(),
-                })
-                .collect();
-            let _ = writeln!(out, "| {m} | {} |", cells.join(" | "));
-        }
-        out.push_str("\nThe paper, on the real robot (not comparable cell by cell):\n\n");
-        header(&mut out);
-        for (m, row) in &self.paper {
-            let cells: Vec<String> = row
-                .iter()
-                .map(|v| v.map_or("–".into(), |v| format!("{v:.2}")))
-                .collect();
-            let _ = writeln!(out, "| {m} | {} |", cells.join(" | "));
+        for task in &self.tasks {
+            let _ = write!(
+                out,
+                "\n#### {task}\n\n| method | simulation | the paper (real robot) |\n|---|---|---|\n"
+            );
+            for (m, sim, paper) in self.side_by_side(task) {
+                let _ = writeln!(
+                    out,
+                    "| {m} | {} | {} |",
+                    sim.map_or("–".into(), Cell::shown),
+                    paper.map_or("–".into(), |v| format!("{v:.2}"))
+                );
+            }
         }
         out
     }
+}
+
+impl Cell {
+    /// The cell as a table shows it: the mean (± the standard deviation) to three significant
+    /// figures, and the number of seeds.
+    pub fn shown(&self) -> String {
+        match self.std {
+            Some(s) => format!(
+                "{} ± {} ({})",
+                sig3(self.mean),
+                sig3(s),
+                self.per_seed.len()
+            ),
+            None => format!("{} (1)", sig3(self.mean)),
+        }
+    }
+}
+
+/// `x` to three significant figures, as a table or a figure's caption gives a number (never a
+/// float's sixteen digits).
+pub fn sig3(x: f64) -> String {
+    if !x.is_finite() {
+        return x.to_string();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    // Rounded first, so that 0.9996 is "1.00", not "1.000".
+    let rounded: f64 = format!("{x:.2e}").parse().expect("a float's own format");
+    let digits = (2 - rounded.abs().log10().floor() as i32).max(0) as usize;
+    format!("{rounded:.digits$}")
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::train::run::predictions::{PredictionRow, Predictions};
+
+    #[test]
+    fn numbers_are_given_to_three_significant_figures() {
+        for (x, shown) in [
+            (0.9036336246745972, "0.904"),
+            (12.3456, "12.3"),
+            (0.000123456, "0.000123"),
+            (1234.5, "1230"),
+            (-0.5, "-0.500"),
+            (0.9996, "1.00"),
+            (0.0, "0"),
+            (f64::NAN, "NaN"),
+        ] {
+            assert_eq!(sig3(x), shown, "{x}");
+        }
+    }
 
     #[test]
     fn a_paper_figure_by_row_and_task() {
@@ -433,12 +489,15 @@ mod tests {
             t.paper[6],
             ("AuRL".to_string(), vec![Some(0.12), Some(0.22)])
         );
+        // Each task's table: the simulated figure beside the paper's, the paper's rows in its
+        // order (with its Pre. audio, which did not run here).
         let md = t.to_markdown();
-        assert!(
-            md.contains("| AuRL | 0.500 (1) | 0.375 ± 0.177 (2) |"),
-            "{md}"
-        );
-        assert!(md.contains("| AuRL | 0.12 | 0.22 |"), "{md}");
+        assert!(md.contains("| AuRL | 0.500 (1) | 0.12 |"), "{md}");
+        assert!(md.contains("| AuRL | 0.375 ± 0.177 (2) | 0.22 |"), "{md}");
+        assert!(md.contains("| Pre. audio | – | 4.19 |"), "{md}");
+        let rows = t.side_by_side("shaking");
+        assert_eq!(rows[0].0, label::RANDOM);
+        assert_eq!(rows.len(), PAPER_TABLE_1.len());
         let csv = t.to_csv();
         assert!(csv.contains("simulation,AuRL,shaking,0.375,"), "{csv}");
         assert!(
