@@ -203,6 +203,9 @@ fn the_protocol_resumes_after_sigkill_reruns_only_what_changed_and_its_tables_re
     for table in ["Table 1", "Table 2", "Data scaling", "Rollouts"] {
         assert!(html.contains(table), "{table}");
     }
+    // Each table is one per task, the simulation beside the paper.
+    assert_eq!(html.matches("<caption>shaking</caption>").count(), 2);
+    assert_eq!(html.matches("<th>the paper (real robot)</th>").count(), 2);
     let referenced = browser::assert_references_exist(&page);
     assert!(referenced > 10, "{referenced} references");
     assert!(html.contains("<audio controls src=\"media/"));
@@ -212,7 +215,8 @@ fn the_protocol_resumes_after_sigkill_reruns_only_what_changed_and_its_tables_re
     if let Some(browser) = browser::chromium() {
         let (seen, errors) = browser::open_in_browser(&browser, &page);
         assert!(errors.is_empty(), "errors in the browser: {errors:#?}");
-        assert!(seen["tables"].as_u64().unwrap() >= 4, "{seen}");
+        // Table 1's and Table 2's for the one task, and the stages'.
+        assert!(seen["tables"].as_u64().unwrap() >= 3, "{seen}");
         assert!(seen["images"].as_u64().unwrap() >= 10, "{seen}");
         assert!(seen["audio"].as_u64().unwrap() >= 4, "{seen}");
         // Each shown rollout's video beside its sound, and the desired action's.

@@ -90,7 +90,7 @@ impl Data2VecAudioConfig {
             }
         }
         let divides = |field: &str, n: usize| {
-            if n == 0 || self.hidden_size % n != 0 {
+            if n == 0 || !self.hidden_size.is_multiple_of(n) {
                 Err(format!(
                     "{field} {n}: must divide hidden_size {}",
                     self.hidden_size
@@ -167,7 +167,7 @@ impl Data2VecAudioConfig {
                         })
                         .collect(),
                     // An even kernel's padding makes one frame too many, which is cut.
-                    cut_last: k % 2 == 0,
+                    cut_last: k.is_multiple_of(2),
                 },
                 layer_norm: norm(),
                 layers: (0..self.num_hidden_layers)

@@ -122,9 +122,9 @@ fn html_table(t: &Table) -> String {
         escape(&t.title)
     );
     for task in &t.tasks {
-        let _ = write!(
+        let _ = writeln!(
             out,
-            "<table><caption>{}</caption><thead><tr><th>method</th><th>simulation</th><th>the paper (real robot)</th></tr></thead><tbody>\n",
+            "<table><caption>{}</caption><thead><tr><th>method</th><th>simulation</th><th>the paper (real robot)</th></tr></thead><tbody>",
             escape(task)
         );
         for (m, sim, paper) in t.side_by_side(task) {
