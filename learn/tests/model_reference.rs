@@ -14,32 +14,10 @@ use safetensors::SafeTensors;
 use safetensors::tensor::TensorView;
 use std::collections::HashMap;
 
+mod reference;
+use reference::{flat, floats, relative_error};
+
 const FIXTURE: &[u8] = include_bytes!("fixtures/model_reference.safetensors");
-
-fn values(st: &SafeTensors, name: &str) -> (Vec<usize>, Vec<f32>) {
-    let view = st.tensor(name).unwrap_or_else(|e| panic!("{name}: {e}"));
-    let data = view
-        .data()
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-        .collect();
-    (view.shape().to_vec(), data)
-}
-
-fn flat<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
-}
-
-/// The largest difference, relative to the reference's largest magnitude.
-fn relative_error(got: &[f32], want: &[f32]) -> f32 {
-    assert_eq!(got.len(), want.len());
-    let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    got.iter()
-        .zip(want)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0f32, f32::max)
-        / scale
-}
 
 /// The fixture as a whole checkpoint: its online tensors, and the same again as the target
 /// (which the fixture leaves out: BYOL's target starts as a copy).
@@ -97,7 +75,7 @@ fn the_networks_compute_what_the_reference_architecture_computes() {
         config.init_target(&device),
     )
     .unwrap();
-    let (shape, input) = values(&st, "input");
+    let (shape, input) = floats(&st, "input");
     let x = || {
         Tensor::<4>::from_data(
             TensorData::new(input.clone(), [shape[0], shape[1], shape[2], shape[3]]),
@@ -118,7 +96,7 @@ fn the_networks_compute_what_the_reference_architecture_computes() {
         ("train.prediction", flat(online.forward(x()))),
     ];
     for (name, got) in rows {
-        let (_, want) = values(&st, name);
+        let (_, want) = floats(&st, name);
         let e = relative_error(&got, &want);
         println!("{name}: relative error {e:.2e}");
         assert!(e < 2e-5, "{name}: {e}");

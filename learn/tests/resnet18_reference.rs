@@ -11,9 +11,12 @@ use aurl_learn::train::imagenet::{load_resnet18, torchvision_name};
 use aurl_models::params::named_tensors;
 use aurl_models::resnet18::normalised_images;
 use aurl_models::{ResNet18, ResNet18Config};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use safetensors::SafeTensors;
 use std::path::{Path, PathBuf};
+
+mod reference;
+use reference::{flat, floats, relative_error};
 
 const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures");
 
@@ -26,30 +29,6 @@ fn narrow() -> ResNet18Config {
         width: 1.0 / 16.0,
         classes: 10,
     }
-}
-
-fn floats(st: &SafeTensors, name: &str) -> Vec<f32> {
-    st.tensor(name)
-        .unwrap_or_else(|e| panic!("{name}: {e}"))
-        .data()
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-        .collect()
-}
-
-fn flat<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
-}
-
-/// The largest difference, relative to the reference's largest magnitude.
-fn relative_error(got: &[f32], want: &[f32]) -> f32 {
-    assert_eq!(got.len(), want.len());
-    let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    got.iter()
-        .zip(want)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0f32, f32::max)
-        / scale
 }
 
 fn loaded(file: &str, device: &Device) -> ResNet18 {
@@ -66,8 +45,10 @@ fn every_kind_of_weights_file_computes_what_torchvision_computed() {
     let frame_bytes = 48 * 64 * 3;
     let pictures: Vec<&[u8]> = frames.data().chunks(frame_bytes).collect();
     let x = normalised_images(&pictures, 64, 48, &device).unwrap();
-    let (want_features, want_logits) =
-        (floats(&st, "output.features"), floats(&st, "output.logits"));
+    let (want_features, want_logits) = (
+        floats(&st, "output.features").1,
+        floats(&st, "output.logits").1,
+    );
     for file in [
         "resnet18_reference.safetensors",
         "resnet18_reference.pth",
