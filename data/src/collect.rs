@@ -3,9 +3,10 @@
 //! `aurl_gym`'s traits: the same code drives the simulator (several backends in parallel, one
 //! per worker) and a real robot (one).
 
+use crate::dataset::durable::collection_durability;
 use crate::dataset::{
-    DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, FrameSpec, Layout, Metadata, Planned,
-    Record, Shard, episode_ids, limits, open_for_writing, write_episode, write_frames,
+    DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, Flusher, FrameSpec, Layout, Metadata,
+    Planned, Record, Shard, episode_ids, limits, open_for_writing, write_episode, write_frames,
     write_manifest,
 };
 use crate::record::{Expected, record_episode};
@@ -220,12 +221,18 @@ where
     let resumed = total - todo.len();
     progress(resumed, total);
     let done = AtomicUsize::new(resumed);
-    for_each_parallel(
+    // Episodes are written unsynced and synced in the background; the manifest only once all
+    // are on disk (`crate::dataset::durable`).
+    let flusher = Flusher::start(&layout.root);
+    let collected = for_each_parallel(
         backends,
         &todo,
         |backend, &episode| run_episode(backend, plan, &metadata, &layout, &actions, episode),
         &|| progress(done.fetch_add(1, Ordering::Relaxed) + 1, total),
-    )?;
+    );
+    let flushed = flusher.finish();
+    collected?;
+    flushed?;
     let records = write_manifest(&layout, &metadata)?;
     Ok(Summary {
         total,
@@ -307,9 +314,9 @@ fn run_episode<B: RobotBackend>(
                 fault: None,
                 source: "the backend returned no frames".into(),
             })?;
-        record.frames = write_frames(layout, episode, spec, frames)?;
+        record.frames = write_frames(layout, episode, spec, frames, collection_durability())?;
     }
-    write_episode(layout, &mut record, &audio)?;
+    write_episode(layout, &mut record, &audio, collection_durability())?;
     Ok(())
 }
 

@@ -23,8 +23,9 @@
 //! An import is resumable like a collection: rerunning the same command continues it.
 
 use crate::dataset::{
-    DatasetError, DatasetLock, FORMAT, FORMAT_VERSION, IMPORTED_BACKEND, Layout, Metadata, Planned,
-    Record, Shard, Source, episode_ids, limits, open_for_writing, write_episode, write_manifest,
+    DatasetError, DatasetLock, Durability, FORMAT, FORMAT_VERSION, IMPORTED_BACKEND, Layout,
+    Metadata, Planned, Record, Shard, Source, episode_ids, limits, open_for_writing, write_episode,
+    write_manifest,
 };
 use crate::torchfile::{DType, read_tensor};
 use crate::workers::for_each_parallel;
@@ -513,6 +514,6 @@ fn import_episode(
         variation: None,
         frames: Vec::new(),
     };
-    write_episode(layout, &mut record, &audio)?;
+    write_episode(layout, &mut record, &audio, Durability::EachFile)?;
     Ok(())
 }

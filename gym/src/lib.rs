@@ -44,7 +44,7 @@ pub use ur::Fault;
 pub use variation::{Draws, Variation, VaryError};
 pub use wav::{
     WavError, WavFormat, WavInfo, decode_wav, encode_wav, probe_wav, read_wav, read_wav_with,
-    wav_file_bytes, write_atomic, write_wav,
+    wav_file_bytes, write_atomic, write_atomic_unsynced, write_wav,
 };
 
 /// The value of a unit-variant enum named `name`, by the names its serde attributes give: the

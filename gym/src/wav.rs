@@ -84,12 +84,25 @@ pub fn is_partial_name(name: &str) -> bool {
 /// Writes `bytes` to `path` through a temporary file in the same directory, synced, then
 /// renamed: readers see the old file or the whole new one, never a part.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_renamed(path, bytes, true)
+}
+
+/// [`write_atomic`] without the sync: readers still see the old file or the whole new one, but
+/// after a power loss the file may be empty or short. For writers that sync the filesystem
+/// themselves, in the background, and verify what they find on resuming (the collector).
+pub fn write_atomic_unsynced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_renamed(path, bytes, false)
+}
+
+fn write_renamed(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()> {
     let tmp = partial_path(path)
         .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file path"))?;
     let result = (|| {
         let mut file = std::fs::File::create(&tmp)?;
         file.write_all(bytes)?;
-        file.sync_all()?;
+        if sync {
+            file.sync_all()?;
+        }
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {

@@ -73,18 +73,36 @@ pub trait Settling {
     fn settle_step(&mut self);
 }
 
-/// A reset's settling, the same in every engine: `settle_s` of steps of `dt`, the loose degrees
-/// of freedom `dofs` with a time constant damped at it until [`SETTLE_RELEASE_S`] before the
-/// end, then on until every one of them has been still for `aurl_gym::ur::STILL_SECONDS`,
-/// for at most [`SETTLE_MAX_S`].
+/// A reset's settling, the same in every engine, in two phases over the loose degrees of
+/// freedom `dofs`. Damped: those with a time constant have it taken out of their speed each
+/// step, for at least `settle_s` less [`SETTLE_RELEASE_S`], and on until every damped one has
+/// been still for `aurl_gym::ur::STILL_SECONDS`. Released: [`SETTLE_RELEASE_S`] more without
+/// the damping, then on until every loose one has been still as long. All within
+/// [`SETTLE_MAX_S`] (or `settle_s`, if longer).
+///
+/// The damped phase ends on stillness, not at a fixed time, because the damping only takes
+/// speed away: the swatter's shaft, which sags under gravity from its straight reference, and
+/// the rope, hung at its random tilt, creep toward rest for longer than the settle time.
+/// Released while still creeping, they swung on at up to 0.04 rad/s and were never still by
+/// the limit, so every such reset ran the whole 2 s and its episode started with the part
+/// swinging.
 pub fn settle(scene: &mut impl Settling, dofs: &[(usize, Option<f64>)], settle_s: f64, dt: f64) {
-    let steps = (settle_s / dt).round() as usize;
-    let most = (SETTLE_MAX_S.max(settle_s) / dt).round() as usize;
-    let still_steps = (aurl_gym::ur::STILL_SECONDS / dt).round() as usize;
-    let damped = ((settle_s - SETTLE_RELEASE_S).max(0.0) / dt).round() as usize;
-    let mut still_for = 0;
+    let steps_of = |seconds: f64| (seconds / dt).round() as usize;
+    let (steps, most) = (steps_of(settle_s), steps_of(SETTLE_MAX_S.max(settle_s)));
+    let (still_steps, release) = (
+        steps_of(aurl_gym::ur::STILL_SECONDS),
+        steps_of(SETTLE_RELEASE_S),
+    );
+    let still = |scene: &mut _, damped_only: bool| {
+        dofs.iter()
+            .filter(|(_, tau)| !damped_only || tau.is_some())
+            .all(|&(dof, _)| Settling::speed(scene, dof).abs() < STILL_SPEED)
+    };
+    // Steps each phase has been still for, and the step the damping was released at.
+    let (mut damped_still, mut still_for) = (0, 0);
+    let mut released: Option<usize> = None;
     for step in 0..most {
-        if step < damped {
+        if released.is_none() {
             for &(dof, tau) in dofs {
                 if let Some(tau) = tau {
                     scene.scale_speed(dof, (-dt / tau).exp());
@@ -92,12 +110,29 @@ pub fn settle(scene: &mut impl Settling, dofs: &[(usize, Option<f64>)], settle_s
             }
         }
         scene.settle_step();
-        let still = dofs
-            .iter()
-            .all(|&(dof, _)| scene.speed(dof).abs() < STILL_SPEED);
-        still_for = if still { still_for + 1 } else { 0 };
-        if step + 1 >= steps && still_for >= still_steps {
-            break;
+        let done = step + 1;
+        match released {
+            None => {
+                damped_still = if still(scene, true) {
+                    damped_still + 1
+                } else {
+                    0
+                };
+                let quiet = done + release >= steps && damped_still >= still_steps;
+                if quiet || done + release >= most {
+                    released = Some(done);
+                }
+            }
+            Some(at) => {
+                still_for = if still(scene, false) {
+                    still_for + 1
+                } else {
+                    0
+                };
+                if done >= steps && done >= at + release && still_for >= still_steps {
+                    break;
+                }
+            }
         }
     }
 }

@@ -1,12 +1,14 @@
-//! Where a simulated episode's time goes, and how Python MuJoCo compares on the same work.
+//! Where a simulated episode's time goes, and how MuJoCo's own C loop and Python MuJoCo compare
+//! on the same work.
 //!
 //! For each task it runs one episode at the middle of its action space and prints
 //! MuJoCo's own timers per physics step. Then it exports the compiled scene (MJB), the settled
-//! state and the servo reference of every physics step, and replays that episode twice: in Rust
-//! (MuJoCo steps plus this crate's contact recorder) and, where `python3 -c "import mujoco"`
-//! works, in Python MuJoCo doing the same per-contact work (`mj_contactForce`, two
-//! `mj_objectVelocity`) in the plain loop a Python user would write. Both replays step the full
-//! 4 s recording.
+//! state and the servo reference of every physics step, and replays that episode four ways:
+//! MuJoCo's bare step loop in C (a program compiled here against the same library, where `cc`
+//! works), the same loop in Rust, the Rust loop with this crate's contact recorder (what an
+//! episode's physics is), and, where `PYTHON -c "import mujoco"` works, Python MuJoCo doing the
+//! recorder's per-contact work (`mj_contactForce`, two `mj_objectVelocity`) in the plain loop a
+//! Python user would write. Every replay steps the full 4 s recording, best of five.
 //!
 //! Run: `cargo run --release -p aurl-sim --example step_profile [-- PYTHON]`.
 
@@ -97,6 +99,91 @@ for _ in range(5):
 print(best * 1e3, n)
 "#;
 
+/// MuJoCo's step loop in C, as MuJoCo's own `testspeed` sample runs it: load the MJB, set the
+/// state, then `mj_step` with each step's servo reference; prints the best of five in ms.
+const C_REPLAY: &str = r#"
+#include <mujoco/mujoco.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+static double *load(const char *dir, const char *name, long *n) {
+  char path[4096];
+  snprintf(path, sizeof path, "%s/%s", dir, name);
+  FILE *f = fopen(path, "rb");
+  if (!f) { perror(path); exit(1); }
+  fseek(f, 0, SEEK_END); *n = ftell(f) / 8; fseek(f, 0, SEEK_SET);
+  double *v = malloc(*n * 8);
+  if (fread(v, 8, *n, f) != (size_t)*n) { perror(path); exit(1); }
+  fclose(f);
+  return v;
+}
+int main(int argc, char **argv) {
+  char path[4096];
+  snprintf(path, sizeof path, "%s/scene.mjb", argv[1]);
+  mjModel *m = mj_loadModel(path, NULL);
+  if (!m) { fprintf(stderr, "cannot load %s\n", path); return 1; }
+  mjData *d = mj_makeData(m);
+  long nq, nv, nc;
+  double *qpos = load(argv[1], "qpos.f64", &nq), *qvel = load(argv[1], "qvel.f64", &nv);
+  double *ctrl = load(argv[1], "ctrl.f64", &nc);
+  long steps = nc / m->nu;
+  double best = 1e30;
+  for (int r = 0; r < 5; r++) {
+    mju_copy(d->qpos, qpos, m->nq); mju_copy(d->qvel, qvel, m->nv); d->time = 0;
+    mj_forward(m, d);
+    struct timespec a, b;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (long k = 0; k < steps; k++) {
+      mju_copy(d->ctrl, ctrl + k * m->nu, m->nu);
+      mj_step(m, d);
+    }
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    double ms = (b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6;
+    if (ms < best) best = ms;
+  }
+  printf("%f\n", best);
+  return 0;
+}
+"#;
+
+/// Compiles [`C_REPLAY`] against the MuJoCo library this crate links (the directory cargo's
+/// `MUJOCO_DYNAMIC_LINK_DIR` named at build time, its headers beside it); `None` without `cc`.
+fn build_c_replay(out: &Path) -> Option<std::path::PathBuf> {
+    let lib = Path::new(option_env!("MUJOCO_DYNAMIC_LINK_DIR")?);
+    let include = lib.parent()?.join("include");
+    let source = out.join("replay.c");
+    let binary = out.join("replay");
+    std::fs::write(&source, C_REPLAY).ok()?;
+    let built = Command::new("cc")
+        .args(["-O2", "-o"])
+        .arg(&binary)
+        .arg(&source)
+        .arg(format!("-I{}", include.display()))
+        .arg(format!("-L{}", lib.display()))
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .arg("-lmujoco")
+        .output()
+        .ok()?;
+    if !built.status.success() {
+        eprintln!("cc: {}", String::from_utf8_lossy(&built.stderr));
+        return None;
+    }
+    Some(binary)
+}
+
+/// Runs `program` with `args`, reading the numbers it prints.
+fn numbers(program: &mut Command) -> Vec<f64> {
+    program.output().map_or_else(
+        |_| Vec::new(),
+        |o| {
+            String::from_utf8_lossy(&o.stdout)
+                .split_whitespace()
+                .filter_map(|v| v.parse().ok())
+                .collect()
+        },
+    )
+}
+
 fn main() {
     let python = std::env::args().nth(1).unwrap_or_else(|| "python3".into());
     let have_python = Command::new(&python)
@@ -105,23 +192,15 @@ fn main() {
         .is_ok_and(|o| o.status.success());
     let out = std::env::temp_dir().join("aurl-step-profile");
     std::fs::create_dir_all(&out).expect("temp dir");
+    let c_replay = build_c_replay(&out);
     let mut backend = SimBackend::new(SimConfig {
         stop_when_still: false,
         ..SimConfig::default()
     });
     println!(
-        "{:<20} {:>8} {:>7} {:>9} {:>9} {:>8} | {:>10} {:>11} {:>9} {:>6}",
-        "task",
-        "step us",
-        "coll.",
-        "solver",
-        "smooth",
-        "contacts",
-        "Rust replay",
-        "Python replay",
-        "contacts",
-        "ratio"
+        "| task | MuJoCo step, us | collision | constraint solver | the rest | contact points | C step loop | Rust step loop | Rust, recorded | recorded / C | Python, per contact | contacts (Rust/Python) | Python / Rust recorded |"
     );
+    println!("|{}", "---|".repeat(13));
     for task in TaskId::ALL {
         let spec = task.spec();
         let t = trajectory(&spec, &spec.action_space.center()).expect("valid action");
@@ -158,54 +237,67 @@ fn main() {
         write_f64(&dir.join("qvel.f64"), &qvel);
         write_f64(&dir.join("ctrl.f64"), &trace);
 
-        let mut rust_ms = f64::INFINITY;
-        let mut rust_contacts = 0;
         let mut replay = MjData::new(&model);
         let mut recorder = ContactRecorder::new(&model);
-        for _ in 0..5 {
-            replay.qpos_mut().copy_from_slice(&qpos);
-            replay.qvel_mut().copy_from_slice(&qvel);
-            replay.set_time(0.0);
-            replay.forward();
-            let start = Instant::now();
-            for k in 0..n_steps {
-                replay
-                    .ctrl_mut()
-                    .copy_from_slice(&trace[k * 12..(k + 1) * 12]);
-                let time = replay.time();
-                replay.step();
-                recorder.record(&replay, time);
+        let mut rust_contacts = 0;
+        let mut rust_replay = |record: bool| {
+            let mut best = f64::INFINITY;
+            for _ in 0..5 {
+                replay.qpos_mut().copy_from_slice(&qpos);
+                replay.qvel_mut().copy_from_slice(&qvel);
+                replay.set_time(0.0);
+                replay.forward();
+                let start = Instant::now();
+                for k in 0..n_steps {
+                    replay
+                        .ctrl_mut()
+                        .copy_from_slice(&trace[k * 12..(k + 1) * 12]);
+                    let time = replay.time();
+                    replay.step();
+                    if record {
+                        recorder.record(&replay, time);
+                    }
+                }
+                if record {
+                    rust_contacts = recorder.finish().samples.len();
+                }
+                best = best.min(start.elapsed().as_secs_f64() * 1e3);
             }
-            rust_contacts = recorder.finish().samples.len();
-            rust_ms = rust_ms.min(start.elapsed().as_secs_f64() * 1e3);
-        }
-        let python = have_python.then(|| {
-            let o = Command::new(&python)
-                .arg("-c")
-                .arg(PYTHON_REPLAY)
-                .arg(&dir)
-                .output()
-                .expect("python");
-            let text = String::from_utf8_lossy(&o.stdout).to_string();
-            let mut it = text.split_whitespace();
-            let ms: f64 = it.next().and_then(|v| v.parse().ok()).unwrap_or(f64::NAN);
-            let n: usize = it.next().and_then(|v| v.parse().ok()).unwrap_or(0);
-            (ms, n)
-        });
-        let (py_ms, py_n) = python.unwrap_or((f64::NAN, 0));
+            best
+        };
+        let bare_ms = rust_replay(false);
+        let recorded_ms = rust_replay(true);
+        let c_ms = c_replay
+            .as_ref()
+            .and_then(|program| numbers(Command::new(program).arg(&dir)).first().copied())
+            .unwrap_or(f64::NAN);
+        let python = if have_python {
+            numbers(Command::new(&python).arg("-c").arg(PYTHON_REPLAY).arg(&dir))
+        } else {
+            Vec::new()
+        };
+        let py_ms = python.first().copied().unwrap_or(f64::NAN);
+        let py_n = python.get(1).map_or(0, |n| *n as usize);
         println!(
-            "{:<20} {:>8.1} {:>7.1} {:>9.1} {:>9.1} {:>8} | {:>8.1} ms {:>8.1} ms {:>9} {:>5.1}x",
+            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {:.1} ms | {:.1} ms | {:.1} ms | {:.2} | {:.1} ms | {}/{} | {:.1}x |",
             spec.name,
             step_us,
             collision,
             solver,
             smooth,
             contacts,
-            rust_ms,
+            c_ms,
+            bare_ms,
+            recorded_ms,
+            recorded_ms / c_ms,
             py_ms,
-            format!("{rust_contacts}/{py_n}"),
-            py_ms / rust_ms
+            rust_contacts,
+            py_n,
+            py_ms / recorded_ms
         );
+    }
+    if c_replay.is_none() {
+        println!("(cc could not build the C replay: no C comparison)");
     }
     if !have_python {
         println!(

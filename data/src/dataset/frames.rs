@@ -103,6 +103,7 @@ pub fn write_frames(
     episode: usize,
     spec: &FrameSpec,
     frames: &aurl_gym::Frames,
+    durability: super::Durability,
 ) -> Result<Vec<FrameFile>, super::DatasetError> {
     let first = layout.frame(episode, 0);
     if frames.rgb.len() != spec.count || (frames.width, frames.height) != (spec.width, spec.height)
@@ -124,7 +125,7 @@ pub fn write_frames(
     for (k, rgb) in frames.rgb.iter().enumerate() {
         let path = layout.frame(episode, k);
         let bytes = encode_png(spec.width, spec.height, rgb).map_err(|e| invalid(&path, e))?;
-        super::write_atomic(&path, &bytes)?;
+        super::durable::write_durably(&path, &bytes, durability)?;
         files.push(FrameFile {
             file: Layout::frame_name(episode, k),
             sha256: sha256_hex(&bytes),

@@ -139,7 +139,7 @@ pub fn merge(sources: &[PathBuf], dir: &Path, command: &str) -> Result<Report, D
             write_atomic(&out.frame(episode, k), &frame)?;
         }
         write_atomic(&out.audio(episode), &bytes)?;
-        write_row(&out, row)?;
+        write_row(&out, row, super::Durability::EachFile)?;
     }
     write_manifest(&out, &metadata)?;
     drop(locks);

@@ -24,6 +24,7 @@
 //! damaged or edited file is an error that names the file and the field, never a panic, a hang
 //! or an allocation sized by the file.
 
+pub mod durable;
 mod frames;
 pub mod limits;
 pub mod lock;
@@ -31,6 +32,7 @@ mod merge;
 mod split;
 mod verify;
 
+pub use durable::{Durability, Flusher};
 pub use frames::{
     FrameFile, FrameSpec, MAX_FRAMES_PER_EPISODE, decode_png, encode_png, read_frames, write_frames,
 };
@@ -782,17 +784,19 @@ pub fn write_manifest(layout: &Layout, metadata: &Metadata) -> Result<Vec<Record
 }
 
 /// Writes an episode: its WAV, then its row (with the checksum of the bytes written) naming
-/// it, each atomically, so that the row's presence means the episode is complete.
+/// it, each atomically, so that the row's presence means the episode is complete; synced as
+/// `durability` says ([`durable`]).
 pub fn write_episode(
     layout: &Layout,
     record: &mut Record,
     audio: &aurl_gym::Audio,
+    durability: Durability,
 ) -> Result<(), DatasetError> {
     record.audio = Layout::audio_name(record.episode);
     let wav = layout.audio(record.episode);
     let bytes = aurl_gym::encode_wav(audio, aurl_gym::WavFormat::Pcm16)
         .map_err(|reason| invalid(&wav, reason))?;
-    write_atomic(&wav, &bytes)?;
+    durable::write_durably(&wav, &bytes, durability)?;
     record.sha256 = sha256_hex(&bytes);
     record.duration_s = audio.duration();
     record.peak_dbfs = audio
@@ -800,11 +804,15 @@ pub fn write_episode(
         .into_iter()
         .map(|p| if p.is_finite() { p } else { -200.0 })
         .collect();
-    write_row(layout, record)
+    write_row(layout, record, durability)
 }
 
 /// Writes an episode's row file atomically.
-pub(crate) fn write_row(layout: &Layout, record: &Record) -> Result<(), DatasetError> {
+pub(crate) fn write_row(
+    layout: &Layout,
+    record: &Record,
+    durability: Durability,
+) -> Result<(), DatasetError> {
     let text = serde_json::to_string(record).expect("records serialise");
-    write_atomic(&layout.record(record.episode), text.as_bytes())
+    durable::write_durably(&layout.record(record.episode), text.as_bytes(), durability)
 }
