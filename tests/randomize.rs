@@ -504,18 +504,22 @@ fn the_shipped_files_apply_to_their_tasks() {
 }
 
 /// One microphone drawn 6.02 dB more sensitive: its channel doubles, the other's samples stay
-/// as they were.
+/// as they were. The converter's noise floor comes after the gain and is the same sequence in
+/// both episodes, so twice the plain channel differs from the louder one by that noise alone.
 #[test]
 fn a_microphone_s_gain_moves_its_channel_only() {
     let spec = TaskId::Swatting.spec();
     let t = aurl_gym::trajectory(&spec, &spec.action_space.high).unwrap();
-    let record = |v: Option<&Variation>| {
+    let mut noise_sigma = 0.0;
+    let mut record = |v: Option<&Variation>| {
         let mut sim = backend();
         if let Some(v) = v {
             sim.vary(&spec, v, &v.draw(0)).unwrap();
         }
         sim.reset(&spec, 3).unwrap();
-        sim.execute(&t).unwrap().audio.unwrap()
+        let audio = sim.execute(&t).unwrap().audio.unwrap();
+        noise_sigma = 10f64.powf(sim.sound().unwrap().params().sensor.noise_floor_dbfs / 20.0);
+        audio
     };
     let plain = record(None);
     let louder = record(Some(&fixed(
@@ -524,11 +528,23 @@ fn a_microphone_s_gain_moves_its_channel_only() {
         20.0 * 2f64.log10(),
     )));
     assert_eq!(plain.channels[1], louder.channels[1]);
-    let rms = |c: &[f32]| (c.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>()).sqrt();
-    let ratio = rms(&louder.channels[0]) / rms(&plain.channels[0]);
+    let rms = |c: &mut dyn Iterator<Item = f64>| {
+        let (sum, n) = c.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+        (sum / n as f64).sqrt()
+    };
+    let (left, loud) = (&plain.channels[0], &louder.channels[0]);
+    let signal = rms(&mut left.iter().map(|x| f64::from(*x)));
+    let residual = rms(&mut left
+        .iter()
+        .zip(loud)
+        .map(|(p, l)| f64::from(*l) - 2.0 * f64::from(*p)));
     assert!(
-        (ratio - 2.0).abs() < 0.02,
-        "the left channel's level rose {ratio:.4} times"
+        signal > 4.0 * noise_sigma,
+        "the plain channel ({signal:.2e} rms) stands above the noise floor ({noise_sigma:.2e})"
+    );
+    assert!(
+        residual < 1.2 * noise_sigma,
+        "the louder channel is twice the plain one but for {residual:.2e} rms, more than the noise floor's {noise_sigma:.2e}"
     );
 }
 

@@ -136,3 +136,106 @@ pub fn settle(scene: &mut impl Settling, dofs: &[(usize, Option<f64>)], settle_s
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Loose degrees of freedom as damped springs, each a mass on a spring of natural frequency
+    /// `omega` (rad/s) with its own damping ratio `zeta`, at rest at `rest`, stepped by
+    /// semi-implicit Euler: what a reset's settling sees of a swatter's shaft or a jingle.
+    struct Springs {
+        dt: f64,
+        /// Position, speed, omega, zeta, rest.
+        parts: Vec<[f64; 5]>,
+        steps: usize,
+        scaled: Vec<usize>,
+    }
+
+    impl Springs {
+        fn new(parts: &[[f64; 5]]) -> Self {
+            Self {
+                dt: 0.002,
+                parts: parts.to_vec(),
+                steps: 0,
+                scaled: vec![0; parts.len()],
+            }
+        }
+    }
+
+    impl Settling for Springs {
+        fn scale_speed(&mut self, dof: usize, factor: f64) {
+            self.parts[dof][1] *= factor;
+            self.scaled[dof] += 1;
+        }
+        fn speed(&self, dof: usize) -> f64 {
+            self.parts[dof][1]
+        }
+        fn settle_step(&mut self) {
+            for [x, v, omega, zeta, rest] in &mut self.parts {
+                *v += (-*omega * *omega * (*x - *rest) - 2.0 * *zeta * *omega * *v) * self.dt;
+                *x += *v * self.dt;
+            }
+            self.steps += 1;
+        }
+    }
+
+    const DT: f64 = 0.002;
+
+    #[test]
+    fn settling_lasts_until_the_loose_parts_are_still() {
+        // (what, the part [x, v, omega, zeta, rest], its settle time constant, settle steps,
+        // whether it ends still)
+        let rows = [
+            (
+                "a part at rest settles for the settle time",
+                [0.0, 0.0, 26.0, 0.02, 0.0],
+                Some(0.02),
+                250,
+                true,
+            ),
+            (
+                "an undamped part at rest (a bead) too",
+                [0.0, 0.0, 26.0, 0.0, 0.0],
+                None,
+                250,
+                true,
+            ),
+            (
+                // Released at 0.4 s it would still be creeping toward its rest and swing on at
+                // 6.5e-3 rad/s to the limit: the swatter's shaft, sagging from its reference.
+                "a sagging part is damped until still, released, and ends at rest",
+                [0.0, 0.0, 20.0, 0.02, 0.03],
+                Some(0.02),
+                356,
+                true,
+            ),
+            (
+                "a part that never calms ends at the limit",
+                [0.01, 0.0, 26.0, 0.0, 0.0],
+                None,
+                1000,
+                false,
+            ),
+        ];
+        for (what, part, tau, steps, still) in rows {
+            let mut scene = Springs::new(&[part]);
+            settle(&mut scene, &[(0, tau)], 0.5, DT);
+            assert_eq!(scene.steps, steps, "{what}");
+            let [x, v, _, _, rest] = scene.parts[0];
+            assert_eq!(v.abs() < STILL_SPEED, still, "{what}: {:?}", scene.parts);
+            if tau.is_none() {
+                assert_eq!(
+                    scene.scaled[0], 0,
+                    "{what}: an undamped part is never damped"
+                );
+            }
+            if still {
+                assert!(
+                    (x - rest).abs() < 1e-3,
+                    "{what}: {x} against its rest {rest}"
+                );
+            }
+        }
+    }
+}
