@@ -1,6 +1,6 @@
 //! Where a collected episode's time goes, per task, part by part: the reset's settling, MuJoCo's
 //! step (collision, constraint solver, the rest: smooth dynamics, actuation and integration),
-//! the contact recorder, the controller, the sound model (the modal synthesis of the
+//! the contact recorder with the controller, the sound model (the modal synthesis of the
 //! microphones' velocity, then the sensor chain and the 16-bit conversion) and the collector's
 //! own work on the result (the WAV's encoding, its checksum, its write and the row's, each
 //! through a temporary file, renamed, as the collector writes them: unsynced, with the
@@ -9,8 +9,9 @@
 //! Each episode runs as `aurl collect` runs it: random actions from one seed, the episode's
 //! seed from the collection's, early stop once everything is still. MuJoCo's timers
 //! (`mjcb_time`) split its step; they cost about 2 % themselves, so the totals here run a
-//! little above the `simulate` bench's. The recorder's share comes from replaying the last
-//! episode's servo reference twice, with and without it.
+//! little above the `simulate` bench's. The contact recorder and the controller are what
+//! `execute` spends beyond MuJoCo's steps and the sound; `step_profile` (aurl-sim's example)
+//! takes the recorder's own share apart by replaying an episode with and without it.
 //!
 //!     cargo run --release --example episode_profile -- [EPISODES] [DIR] [TASK...]
 //!
@@ -21,7 +22,6 @@ use aurl_gym::{RobotBackend, SAMPLE_RATE, TaskId, WavFormat, encode_wav, traject
 use aurl_learn::data::collect::{draw_actions, episode_seed};
 use aurl_learn::data::dataset::durable::{collection_durability, write_durably};
 use aurl_learn::data::dataset::sha256_hex;
-use aurl_sim::contacts::ContactRecorder;
 use aurl_sim::{SimBackend, SimConfig};
 use mujoco_rs::mujoco_c::{mjcb_time, mjtTimer};
 use mujoco_rs::prelude::*;
@@ -114,15 +114,14 @@ fn main() {
 
     println!("{episodes} episodes a task, milliseconds an episode (mean)\n");
     println!(
-        "| task | settle steps | settling: step | collision | solver | the rest | other | episode steps | contacts a step | episode: step | collision | solver | the rest | recorder | controller, other | synthesis | sensor, 16-bit | WAV encode | SHA-256 | WAV write | row write | total |"
+        "| task | settle steps | settling: step | collision | solver | the rest | other | episode steps | contacts a step | episode: step | collision | solver | the rest | recorder, controller | synthesis | sensor, 16-bit | WAV encode | SHA-256 | WAV write | row write | total |"
     );
-    println!("|{}", "---|".repeat(23));
+    println!("|{}", "---|".repeat(21));
     for task in tasks {
         let spec = task.spec();
         let mut backend = SimBackend::new(SimConfig::default());
         let actions = draw_actions(&spec, episodes, 0).expect("actions");
         let mut parts = Parts::default();
-        let mut last = None;
         for (i, action) in actions.iter().enumerate() {
             let seed = episode_seed(0, i);
             let t = trajectory(&spec, action).expect("a valid action");
@@ -199,13 +198,8 @@ fn main() {
             parts.write_wav += write_wav_ms;
             parts.write_row += write_row_ms;
             parts.contacts += contacts.samples.len();
-            last = Some((action.clone(), seed));
         }
-        // The recorder's cost a step: the last episode again, replayed with and without it.
-        let (action, seed) = last.expect("at least one episode");
-        let recorder_per_step = recorder_cost(&mut backend, &spec, &action, seed);
         let n = parts.episodes as f64;
-        let recorder = recorder_per_step * parts.run.number / n;
         let per = |v: f64| v / n;
         let rest = |s: Steps| (s.step - s.collision - s.solver) / n;
         let total =
@@ -213,7 +207,7 @@ fn main() {
                 + per(parts.synthesis + parts.sensor + parts.encode + parts.checksum)
                 + per(parts.write_wav + parts.write_row);
         println!(
-            "| {} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} |",
+            "| {} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} |",
             spec.name,
             per(parts.settle.number),
             per(parts.settle.step),
@@ -227,8 +221,7 @@ fn main() {
             per(parts.run.collision),
             per(parts.run.solver),
             rest(parts.run),
-            recorder,
-            per(parts.execute_other) - recorder,
+            per(parts.execute_other),
             per(parts.synthesis),
             per(parts.sensor),
             per(parts.encode),
@@ -240,65 +233,4 @@ fn main() {
     }
     flusher.finish().expect("the final sync");
     let _ = std::fs::remove_dir_all(&scratch);
-}
-
-/// Milliseconds the contact recorder adds to a physics step: the episode of `action` and `seed`
-/// replayed from its settled state with the servo reference the controller gave it, stepping
-/// as many steps as it ran, best of five with the recorder and five without.
-fn recorder_cost(
-    backend: &mut SimBackend,
-    spec: &aurl_gym::TaskSpec,
-    action: &[f64],
-    seed: u64,
-) -> f64 {
-    backend.reset(spec, seed).expect("reset");
-    let data = backend.data().expect("reset");
-    let (qpos, qvel) = (data.qpos().to_vec(), data.qvel().to_vec());
-    let model = backend.model().expect("reset").clone();
-    // Servo references of every step, captured while the episode runs.
-    let episode = backend
-        .execute(&trajectory(spec, action).expect("a valid action"))
-        .expect("episode");
-    let steps = (episode.joints.samples.len() * 4).max(1);
-    let ctrl: Vec<Vec<f64>> = episode
-        .joints
-        .samples
-        .iter()
-        .map(|s| {
-            (0..6)
-                .flat_map(|j| [s.q_target[j], s.qd_target[j]])
-                .collect()
-        })
-        .collect();
-    let mut replay = MjData::new(&model);
-    let mut recorder = ContactRecorder::new(&model);
-    let mut run = |record: bool| {
-        let mut best = f64::INFINITY;
-        for _ in 0..5 {
-            replay.qpos_mut().copy_from_slice(&qpos);
-            replay.qvel_mut().copy_from_slice(&qvel);
-            replay.set_time(0.0);
-            replay.forward();
-            recorder.clear();
-            let start = Instant::now();
-            for k in 0..steps {
-                replay
-                    .ctrl_mut()
-                    .copy_from_slice(&ctrl[(k / 4).min(ctrl.len() - 1)]);
-                let time = replay.time();
-                replay.step();
-                if record {
-                    recorder.record(&replay, time);
-                }
-            }
-            if record {
-                std::hint::black_box(recorder.finish());
-            }
-            best = best.min(ms(start));
-        }
-        best
-    };
-    let without = run(false);
-    let with = run(true);
-    (with - without) / steps as f64
 }

@@ -6,17 +6,10 @@
 use aurl_learn::train::crop::{CropBox, resize_box};
 use safetensors::SafeTensors;
 
-const FIXTURE: &[u8] = include_bytes!("fixtures/crop_reference.safetensors");
+mod reference;
+use reference::floats as values;
 
-fn values(st: &SafeTensors, name: &str) -> (Vec<usize>, Vec<f32>) {
-    let view = st.tensor(name).unwrap_or_else(|e| panic!("{name}: {e}"));
-    let data = view
-        .data()
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-        .collect();
-    (view.shape().to_vec(), data)
-}
+const FIXTURE: &[u8] = include_bytes!("fixtures/crop_reference.safetensors");
 
 #[test]
 fn the_interpolation_equals_torchvision_s_for_fixed_boxes() {

@@ -1,5 +1,6 @@
 //! What the tests against a reference implementation's outputs share: reading its committed
-//! tensors, and one measure of agreement.
+//! tensors, and one measure of agreement. Each test that includes it uses what it needs.
+#![allow(dead_code)]
 
 use burn::tensor::Tensor;
 use safetensors::SafeTensors;
