@@ -58,20 +58,7 @@ impl EncoderConfig {
     pub fn init(&self, device: &Device) -> ResNetish18 {
         let channels = self.stage_channels();
         let stem = channels[0];
-        let mut blocks = Vec::new();
-        let mut in_channels = stem;
-        for stage in 0..4 {
-            for block in 0..STAGE_BLOCKS[stage] {
-                let stride = if block == 0 { STAGE_STRIDES[stage] } else { 1 };
-                blocks.push(BasicBlock::new(
-                    in_channels,
-                    channels[stage],
-                    stride,
-                    device,
-                ));
-                in_channels = channels[stage];
-            }
-        }
+        let blocks = basic_blocks(&channels, device);
         ResNetish18 {
             conv1: TapConv::new(self.in_channels, stem, 7, 1, 3, device),
             bn1: BatchNormConfig::new(stem).init(device),
@@ -85,6 +72,26 @@ impl EncoderConfig {
             fc: LinearConfig::new(self.pooled_features(), LATENT).init(device),
         }
     }
+}
+
+/// The four stages of a ResNet-18's basic blocks ([`STAGE_BLOCKS`] each, the first of a stage
+/// striding by [`STAGE_STRIDES`]), from the stem's width `channels[0]` on.
+pub(crate) fn basic_blocks(channels: &[usize; 4], device: &Device) -> Vec<BasicBlock> {
+    let mut blocks = Vec::new();
+    let mut in_channels = channels[0];
+    for stage in 0..4 {
+        for block in 0..STAGE_BLOCKS[stage] {
+            let stride = if block == 0 { STAGE_STRIDES[stage] } else { 1 };
+            blocks.push(BasicBlock::new(
+                in_channels,
+                channels[stage],
+                stride,
+                device,
+            ));
+            in_channels = channels[stage];
+        }
+    }
+    blocks
 }
 
 /// Two 3x3 convolutions with a shortcut; a 1x1 convolution on the shortcut where the block
@@ -106,12 +113,7 @@ pub struct Downsample {
 }
 
 impl BasicBlock {
-    pub(crate) fn new(
-        in_channels: usize,
-        out_channels: usize,
-        stride: usize,
-        device: &Device,
-    ) -> Self {
+    fn new(in_channels: usize, out_channels: usize, stride: usize, device: &Device) -> Self {
         let downsample = (stride != 1 || in_channels != out_channels).then(|| Downsample {
             conv: TapConv::new(in_channels, out_channels, 1, stride, 0, device),
             bn: BatchNormConfig::new(out_channels).init(device),

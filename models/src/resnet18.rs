@@ -12,7 +12,7 @@
 //! of the same code; 1.0 is torchvision's network.
 
 use crate::conv::TapConv;
-use crate::encoder::{BasicBlock, STAGE_BLOCKS, STAGE_CHANNELS, STAGE_STRIDES};
+use crate::encoder::{BasicBlock, STAGE_CHANNELS, basic_blocks};
 use burn::module::Module;
 use burn::nn::pool::{AdaptiveAvgPool2d, AdaptiveAvgPool2dConfig, MaxPool2d, MaxPool2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig2d, Relu};
@@ -54,20 +54,7 @@ impl ResNet18Config {
 
     pub fn init(&self, device: &Device) -> ResNet18 {
         let channels = self.stage_channels();
-        let mut blocks = Vec::new();
-        let mut in_channels = channels[0];
-        for stage in 0..4 {
-            for block in 0..STAGE_BLOCKS[stage] {
-                let stride = if block == 0 { STAGE_STRIDES[stage] } else { 1 };
-                blocks.push(BasicBlock::new(
-                    in_channels,
-                    channels[stage],
-                    stride,
-                    device,
-                ));
-                in_channels = channels[stage];
-            }
-        }
+        let blocks = basic_blocks(&channels, device);
         ResNet18 {
             conv1: TapConv::new(3, channels[0], 7, 2, 3, device),
             bn1: BatchNormConfig::new(channels[0]).init(device),

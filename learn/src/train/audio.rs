@@ -6,7 +6,8 @@
 
 use super::data2vec::load_data2vec;
 use super::run::RunError;
-use crate::dataset::{Layout, Metadata, Record, read_manifest};
+use super::{row_of, rows, rows_by_episode};
+use crate::dataset::{Layout, Metadata, Record};
 use crate::features::resample;
 use aurl_models::Data2VecAudio;
 use aurl_models::data2vec::{SAMPLE_RATE, normalise_waveform};
@@ -38,10 +39,7 @@ impl AudioFeatures {
     ) -> Result<Self, RunError> {
         let layout = Layout::new(dir);
         let (model, _) = load_data2vec(weights, device)?;
-        let rows = read_manifest(&layout, metadata)?
-            .into_iter()
-            .map(|r| (r.episode, r))
-            .collect();
+        let rows = rows_by_episode(&layout, metadata)?;
         Ok(AudioFeatures {
             model: model.valid(),
             layout,
@@ -53,10 +51,7 @@ impl AudioFeatures {
     /// Episode `episode`'s clip as the model reads it: the microphones' mean, at 16 kHz,
     /// normalised.
     fn waveform(&self, episode: usize) -> Result<Vec<f32>, RunError> {
-        let row = self.rows.get(&episode).ok_or_else(|| RunError::Format {
-            path: self.layout.manifest(),
-            detail: format!("episode {episode} has no row"),
-        })?;
+        let row = row_of(&self.rows, &self.layout, episode)?;
         let path = self.layout.audio(episode);
         let invalid = |detail: String| RunError::Format {
             path: path.clone(),
@@ -88,14 +83,7 @@ impl AudioFeatures {
             let samples = clips[0].len();
             let data: Vec<f32> = clips.into_iter().flatten().collect();
             let x = Tensor::<2>::from_data(TensorData::new(data, [chunk.len(), samples]), device);
-            let pooled = self.model.pooled(x);
-            let width = pooled.dims()[1];
-            let values = pooled
-                .into_data()
-                .convert::<f32>()
-                .try_to_vec::<f32>()
-                .unwrap_or_default();
-            out.extend(values.chunks(width).map(<[f32]>::to_vec));
+            out.extend(rows(self.model.pooled(x)));
         }
         Ok(out)
     }

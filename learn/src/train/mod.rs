@@ -45,3 +45,38 @@ pub(crate) fn scalar(t: &burn::tensor::Tensor<1>) -> f32 {
         .unwrap_or(f32::NAN)
 }
 pub use schedule::WarmupCosine;
+
+/// Rows of a (n, d) tensor.
+pub(crate) fn rows(t: burn::tensor::Tensor<2>) -> Vec<Vec<f32>> {
+    let d = t.dims()[1];
+    t.into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .expect("a tensor converted to f32 reads as f32")
+        .chunks(d.max(1))
+        .map(<[f32]>::to_vec)
+        .collect()
+}
+
+/// A dataset's manifest rows by episode, for the feature extractors that read its files.
+pub(crate) fn rows_by_episode(
+    layout: &crate::dataset::Layout,
+    metadata: &crate::dataset::Metadata,
+) -> Result<std::collections::HashMap<usize, crate::dataset::Record>, run::RunError> {
+    Ok(crate::dataset::read_manifest(layout, metadata)?
+        .into_iter()
+        .map(|r| (r.episode, r))
+        .collect())
+}
+
+/// Episode `episode`'s row of `rows`, or an error naming the manifest.
+pub(crate) fn row_of<'a>(
+    rows: &'a std::collections::HashMap<usize, crate::dataset::Record>,
+    layout: &crate::dataset::Layout,
+    episode: usize,
+) -> Result<&'a crate::dataset::Record, run::RunError> {
+    rows.get(&episode).ok_or_else(|| run::RunError::Format {
+        path: layout.manifest(),
+        detail: format!("episode {episode} has no row"),
+    })
+}

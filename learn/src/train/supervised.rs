@@ -10,6 +10,7 @@
 //! statistics (inference mode).
 
 use super::crop::CropConfig;
+use super::rows;
 use super::views::{Boxes, EPOCH_STREAM, Pool, PoolError, ViewConfig, view, view_rng};
 use crate::features::ChannelStats;
 use aurl_models::{Regressor, ResNetish18};
@@ -127,18 +128,6 @@ pub fn fit(
         curve.push(mean);
     }
     Ok((model, curve))
-}
-
-/// Rows of a (n, d) tensor.
-fn rows(t: Tensor<2>) -> Vec<Vec<f32>> {
-    let d = t.dims()[1];
-    t.into_data()
-        .convert::<f32>()
-        .try_to_vec::<f32>()
-        .unwrap_or_default()
-        .chunks(d.max(1))
-        .map(<[f32]>::to_vec)
-        .collect()
 }
 
 /// Whole clips `indices` of the pool, normalised, in batches of `batch`, through `f`.

@@ -6,7 +6,8 @@
 
 use super::imagenet::load_resnet18_file;
 use super::run::RunError;
-use crate::dataset::{FrameSpec, Layout, Metadata, Record, read_frames, read_manifest};
+use super::{row_of, rows, rows_by_episode};
+use crate::dataset::{FrameSpec, Layout, Metadata, Record, read_frames};
 use aurl_models::ResNet18;
 use aurl_models::resnet18::normalised_images;
 use burn::module::Module;
@@ -42,10 +43,7 @@ impl VideoFeatures {
                 .into(),
         })?;
         let (net, _) = load_resnet18_file(weights, device)?;
-        let rows = read_manifest(&layout, metadata)?
-            .into_iter()
-            .map(|r| (r.episode, r))
-            .collect();
+        let rows = rows_by_episode(&layout, metadata)?;
         Ok(VideoFeatures {
             net: net.valid(),
             layout,
@@ -66,22 +64,15 @@ impl VideoFeatures {
         for chunk in episodes.chunks(EPISODES_A_PASS) {
             let mut pictures = Vec::with_capacity(chunk.len() * count);
             for &episode in chunk {
-                let row = self.rows.get(&episode).ok_or_else(|| RunError::Format {
-                    path: self.layout.manifest(),
-                    detail: format!("episode {episode} has no row"),
-                })?;
+                let row = row_of(&self.rows, &self.layout, episode)?;
                 pictures.extend(read_frames(&self.layout, &self.frames, row)?);
             }
             let views: Vec<&[u8]> = pictures.iter().map(Vec::as_slice).collect();
             let x = normalised_images(&views, w, h, device).expect("read_frames checked the size");
+            // Each episode's frames are consecutive rows: one row of all of them concatenated.
             let features = self.net.features(x);
             let width = features.dims()[1];
-            let values = features
-                .into_data()
-                .convert::<f32>()
-                .try_to_vec::<f32>()
-                .unwrap_or_default();
-            out.extend(values.chunks(width * count).map(<[f32]>::to_vec));
+            out.extend(rows(features.reshape([chunk.len(), width * count])));
         }
         Ok(out)
     }
