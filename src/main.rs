@@ -2,6 +2,7 @@
 //! layer over the crates, in a file of its own under `cli/`.
 
 mod cli;
+mod fatal_signal;
 mod twin;
 
 use anyhow::Result;
@@ -85,6 +86,7 @@ fn main() -> Result<()> {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    fatal_signal::report();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -92,6 +94,8 @@ fn main() -> Result<()> {
         )
         .with_writer(std::io::stderr)
         .init();
+    // Before any thread can use MuJoCo: its message handler is one global.
+    aurl_sim::scene::route_mujoco_logs();
     match Args::parse().command {
         Command::Demo(args) => cli::demo::run(args),
         Command::Tasks(args) => cli::tasks::run(args),

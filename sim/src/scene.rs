@@ -14,13 +14,28 @@ use std::sync::Once;
 
 static LOG_HOOK: Once = Once::new();
 
-/// Sends MuJoCo's messages to `tracing` instead of the console.
-fn route_mujoco_logs() {
+/// Sends MuJoCo's messages to `tracing` instead of the console; an error, after which MuJoCo
+/// ends the process (exit code 1), also straight to stderr, whatever the log filter lets through:
+/// else a run would end with no word of why. Called by every scene's assembly; a program that
+/// uses MuJoCo on several threads calls it first, before them (MuJoCo's handler is a global).
+pub fn route_mujoco_logs() {
     LOG_HOOK.call_once(|| {
         fn handler(msg: &MjLogMessage) {
             let text = msg.subject().to_string();
-            // Attaching with an empty prefix only affects saving the assembled model to XML.
-            if text.contains("empty prefix") || text.starts_with("compile time") {
+            if msg.level() == MjtLogLevel::mjLOG_ERROR {
+                use std::io::Write;
+                let function = msg.func().unwrap_or_default();
+                let body = msg.body().unwrap_or_default();
+                // Not eprintln!, which panics where stderr is closed (an abort, here in C's call).
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "aurl: MuJoCo stopped the process on an error: {function}{}{text}{}{body}",
+                    if function.is_empty() { "" } else { ": " },
+                    if body.is_empty() { "" } else { "\n" },
+                );
+                tracing::error!(target: "mujoco", "{function}: {text} {body}");
+            } else if text.contains("empty prefix") || text.starts_with("compile time") {
+                // Attaching with an empty prefix only affects saving the assembled model to XML.
                 tracing::trace!(target: "mujoco", "{text}");
             } else {
                 tracing::warn!(target: "mujoco", "{text}");
@@ -173,6 +188,37 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    /// Set in the environment of the process [`a_mujoco_error_is_said_on_stderr_before_mujoco_ends_the_process`]
+    /// starts, which is to raise the error.
+    const RAISE: &str = "AURL_TEST_MUJOCO_ERROR";
+
+    /// The half of the test below that MuJoCo ends: nothing, unless started by it.
+    #[test]
+    fn raise_a_mujoco_error_when_asked() {
+        if std::env::var_os(RAISE).is_some() {
+            route_mujoco_logs();
+            mujoco_rs::wrappers::mj_logging::log_error("the test's own error");
+        }
+    }
+
+    /// MuJoCo ends the process after an error; the error is on stderr even where the log filter
+    /// shows errors of nobody (no subscriber at all, here).
+    #[test]
+    fn a_mujoco_error_is_said_on_stderr_before_mujoco_ends_the_process() {
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "scene::tests::raise_a_mujoco_error_when_asked"])
+            .args(["--nocapture", "--test-threads", "1"])
+            .env(RAISE, "1")
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{said}");
+        assert!(
+            said.contains("aurl: MuJoCo stopped the process on an error: the test's own error"),
+            "{said}"
+        );
+    }
 
     /// The URDF agrees with the controller: at random joint angles, MuJoCo's flange (`tool0`) in
     /// the URDF's `base` frame is where UR's DH kinematics put it, in position and orientation, so

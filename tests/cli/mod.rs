@@ -47,12 +47,18 @@ pub fn succeed(args: &[&str]) -> String {
     text(&out)
 }
 
-/// Stdout then stderr, as text.
+/// Stdout then stderr, as text; and the signal, where one ended the command (an out-of-memory
+/// kill says nothing of its own).
 pub fn text(o: &Output) -> String {
+    use std::os::unix::process::ExitStatusExt;
     format!(
-        "{}{}",
+        "{}{}{}",
         String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
+        String::from_utf8_lossy(&o.stderr),
+        o.status
+            .signal()
+            .map(|s| format!("[ended by signal {s}]"))
+            .unwrap_or_default()
     )
 }
 
