@@ -25,10 +25,12 @@ static PREVIOUS: std::sync::OnceLock<[libc::sigaction; 4]> = std::sync::OnceLock
 /// Installs the report for every signal of a fault (once; later calls change nothing).
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 pub fn report() {
-    // SAFETY: sigaction only reads `action` and writes the zeroed structs it is given; the
-    // handler installed is async-signal-safe but for glibc's backtrace, whose first call may
-    // allocate: on a crash, a report that may hang is better than none.
+    // SAFETY: sigaction only reads `action` and writes the zeroed structs it is given;
+    // backtrace fills at most the one slot it is given. The handler is async-signal-safe but
+    // for glibc's backtrace, whose first call loads libgcc_s (allocating): made here, once.
     unsafe {
+        let mut frame = [std::ptr::null_mut(); 1];
+        libc::backtrace(frame.as_mut_ptr(), 1);
         let mut previous: [libc::sigaction; 4] = std::mem::zeroed();
         for (slot, (signal, _)) in previous.iter_mut().zip(FAULTS) {
             libc::sigaction(signal, std::ptr::null(), slot);
