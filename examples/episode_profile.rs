@@ -8,8 +8,8 @@
 //!
 //! Each episode runs as `aurl collect` runs it: random actions from one seed, the episode's
 //! seed from the collection's, early stop once everything is still. MuJoCo's timers
-//! (`mjcb_time`) split its step; they cost about 2 % themselves, so the totals here run a
-//! little above the `simulate` bench's. The contact recorder and the controller are what
+//! (`mjcb_time`) split its step; they cost a little themselves, so MuJoCo's share here is a
+//! little above what it is without them. The contact recorder and the controller are what
 //! `execute` spends beyond MuJoCo's steps and the sound; `step_profile` (aurl-sim's example)
 //! takes the recorder's own share apart by replaying an episode with and without it.
 //!
@@ -63,12 +63,13 @@ impl Steps {
         }
     }
 
-    fn minus(self, earlier: Self) -> Self {
+    /// `self` and `other` field by field, combined by `f`.
+    fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
         Self {
-            number: self.number - earlier.number,
-            step: self.step - earlier.step,
-            collision: self.collision - earlier.collision,
-            solver: self.solver - earlier.solver,
+            number: f(self.number, other.number),
+            step: f(self.step, other.step),
+            collision: f(self.collision, other.collision),
+            solver: f(self.solver, other.solver),
         }
     }
 }
@@ -132,7 +133,7 @@ fn main() {
             let start = Instant::now();
             let episode = backend.execute(&t).expect("episode");
             let execute_ms = ms(start);
-            let run = Steps::read(backend.data().expect("reset")).minus(settled);
+            let run = Steps::read(backend.data().expect("reset")).zip(settled, |a, b| a - b);
 
             let sound = backend.sound().expect("sound on");
             let contacts = episode.contacts.as_ref().expect("contacts");
@@ -177,19 +178,9 @@ fn main() {
             let write_row_ms = ms(start);
 
             parts.episodes += 1;
-            parts.settle = Steps {
-                number: parts.settle.number + settled.number,
-                step: parts.settle.step + settled.step,
-                collision: parts.settle.collision + settled.collision,
-                solver: parts.settle.solver + settled.solver,
-            };
+            parts.settle = parts.settle.zip(settled, |a, b| a + b);
             parts.settle_other += reset_ms - settled.step;
-            parts.run = Steps {
-                number: parts.run.number + run.number,
-                step: parts.run.step + run.step,
-                collision: parts.run.collision + run.collision,
-                solver: parts.run.solver + run.solver,
-            };
+            parts.run = parts.run.zip(run, |a, b| a + b);
             parts.execute_other += execute_ms - run.step - render_ms;
             parts.synthesis += synthesis_ms;
             parts.sensor += render_ms - synthesis_ms;

@@ -83,9 +83,8 @@ pub trait Settling {
 /// The damped phase ends on stillness, not at a fixed time, because the damping only takes
 /// speed away: the swatter's shaft, which sags under gravity from its straight reference, and
 /// the rope, hung at its random tilt, creep toward rest for longer than the settle time.
-/// Released while still creeping, they swung on at up to 0.04 rad/s and were never still by
-/// the limit, so every such reset ran the whole 2 s and its episode started with the part
-/// swinging.
+/// Released while still creeping, they swung on and were never still by the limit, so every
+/// such reset ran the whole 2 s and its episode started with the part swinging.
 pub fn settle(scene: &mut impl Settling, dofs: &[(usize, Option<f64>)], settle_s: f64, dt: f64) {
     let steps_of = |seconds: f64| (seconds / dt).round() as usize;
     let (steps, most) = (steps_of(settle_s), steps_of(SETTLE_MAX_S.max(settle_s)));
@@ -98,6 +97,8 @@ pub fn settle(scene: &mut impl Settling, dofs: &[(usize, Option<f64>)], settle_s
             .filter(|(_, tau)| !damped_only || tau.is_some())
             .all(|&(dof, _)| Settling::speed(scene, dof).abs() < STILL_SPEED)
     };
+    // Consecutive still steps: one more, or none again.
+    let counted = |count: usize, still: bool| if still { count + 1 } else { 0 };
     // Steps each phase has been still for, and the step the damping was released at.
     let (mut damped_still, mut still_for) = (0, 0);
     let mut released: Option<usize> = None;
@@ -113,22 +114,14 @@ pub fn settle(scene: &mut impl Settling, dofs: &[(usize, Option<f64>)], settle_s
         let done = step + 1;
         match released {
             None => {
-                damped_still = if still(scene, true) {
-                    damped_still + 1
-                } else {
-                    0
-                };
+                damped_still = counted(damped_still, still(scene, true));
                 let quiet = done + release >= steps && damped_still >= still_steps;
                 if quiet || done + release >= most {
                     released = Some(done);
                 }
             }
             Some(at) => {
-                still_for = if still(scene, false) {
-                    still_for + 1
-                } else {
-                    0
-                };
+                still_for = counted(still_for, still(scene, false));
                 if done >= steps && done >= at + release && still_for >= still_steps {
                     break;
                 }
@@ -155,7 +148,7 @@ mod tests {
     impl Springs {
         fn new(parts: &[[f64; 5]]) -> Self {
             Self {
-                dt: 0.002,
+                dt: DT,
                 parts: parts.to_vec(),
                 steps: 0,
                 scaled: vec![0; parts.len()],
@@ -202,8 +195,8 @@ mod tests {
                 true,
             ),
             (
-                // Released at 0.4 s it would still be creeping toward its rest and swing on at
-                // 6.5e-3 rad/s to the limit: the swatter's shaft, sagging from its reference.
+                // Released at 0.4 s it would still be creeping toward its rest: the swatter's
+                // shaft, sagging from its reference.
                 "a sagging part is damped until still, released, and ends at rest",
                 [0.0, 0.0, 20.0, 0.02, 0.03],
                 Some(0.02),

@@ -15,8 +15,8 @@ use std::sync::Once;
 static LOG_HOOK: Once = Once::new();
 
 /// Sends MuJoCo's messages to `tracing` instead of the console; an error, after which MuJoCo
-/// ends the process (exit code 1), also straight to stderr, whatever the log filter lets through:
-/// else a run would end with no word of why. Called by every scene's assembly; a program that
+/// ends the process (exit code 1), straight to stderr instead, whatever the log filter lets
+/// through: else a run would end with no word of why. Called by every scene's assembly; a program that
 /// uses MuJoCo on several threads calls it first, before them (MuJoCo's handler is a global).
 pub fn route_mujoco_logs() {
     LOG_HOOK.call_once(|| {
@@ -33,7 +33,6 @@ pub fn route_mujoco_logs() {
                     if function.is_empty() { "" } else { ": " },
                     if body.is_empty() { "" } else { "\n" },
                 );
-                tracing::error!(target: "mujoco", "{function}: {text} {body}");
             } else if text.contains("empty prefix") || text.starts_with("compile time") {
                 // Attaching with an empty prefix only affects saving the assembled model to XML.
                 tracing::trace!(target: "mujoco", "{text}");
